@@ -1,0 +1,226 @@
+"""The pybullet world built from a world spec: textured ground, a heightfield that feels, obstacles.
+
+The ground has two bodies in one: a flat textured mesh the camera sees (so the flat-ground
+homography holds, as on a real sidewalk) and a heightfield the wheels touch, whose bumps come from
+each terrain's feel. Friction and drag are applied per wheel from the terrain under it (see
+``feel_at``): that is physics, not sensing.
+"""
+
+from __future__ import annotations
+
+import pkgutil
+import shutil
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pybullet
+
+from models.geometry import CameraModel
+
+from .terrains import Feel, LIBRARY, bump_field, draw_tile
+from .worlds import WorldSpec
+
+HEIGHT_CELL_M = 0.05
+TEXTURE_PX_PER_M = 128
+TILE_M = 1.0
+RENDERERS = ("auto", "egl", "tiny")
+
+
+def _projection_from_intrinsics(K: np.ndarray, width: int, height: int, near: float = 0.05, far: float = 60.0) -> list[float]:
+    """OpenGL projection (column-major) that renders exactly the pinhole K (OpenCV pixel centres)."""
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5
+    p = np.array([[2 * fx / width, 0, (width - 2 * cx) / width, 0],
+                  [0, 2 * fy / height, (2 * cy - height) / height, 0],
+                  [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)],
+                  [0, 0, -1, 0]])
+    return p.T.flatten().tolist()
+
+
+def _view_from_pose(world_from_optical: np.ndarray) -> list[float]:
+    """OpenGL view matrix (column-major) of an optical frame (z forward, y down)."""
+    gl_from_optical = np.diag([1.0, -1.0, -1.0, 1.0])
+    return (gl_from_optical @ np.linalg.inv(world_from_optical)).T.flatten().tolist()
+
+
+class Scene:
+    """One pybullet client holding one world. Close it (or use ``with``) to free the client and its files."""
+
+    def __init__(self, spec: WorldSpec, seed: int = 0, renderer: str = "auto", photos: bool = True,
+                 texture_px_per_m: int = TEXTURE_PX_PER_M):
+        if renderer not in RENDERERS:
+            raise ValueError(f"renderer must be one of {RENDERERS}")
+        self.spec = spec
+        self.rng = np.random.default_rng(seed)
+        self.client = pybullet.connect(pybullet.DIRECT)
+        self._workdir = Path(tempfile.mkdtemp(prefix="alignav-scene-"))
+        self.renderer = "tiny"
+        self._egl_plugin = -1
+        if renderer in ("auto", "egl"):
+            self._egl_plugin = self._load_egl()
+            if self._egl_plugin >= 0:
+                self.renderer = "egl"
+            elif renderer == "egl":
+                self.close()
+                raise RuntimeError("the EGL renderer plugin could not be loaded here; use --renderer tiny")
+        pybullet.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        self.names = spec.terrains()
+        self.grid = spec.terrain_grid(HEIGHT_CELL_M)  # [ny, nx], row 0 at y = 0
+        self._feels = [LIBRARY[n].feel for n in self.names]
+        self.texture = self._draw_texture(texture_px_per_m, photos)
+        self._build_ground()
+        self._build_obstacles()
+
+    # -- construction -------------------------------------------------------------------------
+    def _load_egl(self) -> int:
+        loader = pkgutil.get_loader("eglRenderer")
+        if loader is None:
+            return -1
+        try:
+            return pybullet.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
+        except pybullet.error:
+            return -1
+
+    def _draw_texture(self, px_per_m: int, photos: bool) -> np.ndarray:
+        """The world's ground image, RGB, row 0 at minimum y, column 0 at x = 0."""
+        sx, sy = self.spec.size_m
+        w, h = int(round(sx * px_per_m)), int(round(sy * px_per_m))
+        labels = cv2.resize(self.grid.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
+        tex = np.zeros((h, w, 3), dtype=np.uint8)
+        tile_px = int(round(TILE_M * px_per_m))
+        for k, name in enumerate(self.names):
+            mask = labels == k
+            if not mask.any():
+                continue
+            rows = np.flatnonzero(mask.any(axis=1))
+            cols = np.flatnonzero(mask.any(axis=0))
+            for r0 in range(rows[0] // tile_px * tile_px, rows[-1] + 1, tile_px):
+                for c0 in range(cols[0] // tile_px * tile_px, cols[-1] + 1, tile_px):
+                    sub = mask[r0:r0 + tile_px, c0:c0 + tile_px]
+                    if not sub.any():
+                        continue
+                    tile = draw_tile(LIBRARY[name], self.rng, tile_px, TILE_M, photos)[:sub.shape[0], :sub.shape[1]]
+                    tex[r0:r0 + tile_px, c0:c0 + tile_px][sub] = tile[sub]
+        return tex
+
+    def _build_ground(self) -> None:
+        sx, sy = self.spec.size_m
+        # Visual: a grid of 1 m quads (small triangles keep both renderers' clipping sane) with the world texture.
+        nx, ny = int(np.ceil(sx)), int(np.ceil(sy))
+        xs, ys = np.linspace(0, sx, nx + 1), np.linspace(0, sy, ny + 1)
+        lines = [f"v {x:.4f} {y:.4f} 0" for y in ys for x in xs]
+        # OBJ texture v runs bottom-up in the image, so v = 1 - y / sy puts texture row 0 at y = 0.
+        lines += [f"vt {x / sx:.6f} {1.0 - y / sy:.6f}" for y in ys for x in xs]
+        lines.append("vn 0 0 1")
+        for j in range(ny):
+            for i in range(nx):
+                a = j * (nx + 1) + i + 1
+                b, c, d = a + 1, a + nx + 1, a + nx + 2
+                lines += [f"f {a}/{a}/1 {b}/{b}/1 {d}/{d}/1", f"f {a}/{a}/1 {d}/{d}/1 {c}/{c}/1"]
+        obj = self._workdir / "ground.obj"
+        obj.write_text("\n".join(lines) + "\n")
+        png = self._workdir / "ground.png"
+        cv2.imwrite(str(png), cv2.cvtColor(self.texture, cv2.COLOR_RGB2BGR))
+        # Collision: a heightfield of each terrain's bumps, blended over 0.1 m at borders.
+        heights = np.zeros(self.grid.shape, dtype=np.float32)
+        for k, feel in enumerate(self._feels):
+            mask = (self.grid == k).astype(np.float32)
+            if mask.any():
+                blend = cv2.GaussianBlur(mask, (0, 0), 0.1 / HEIGHT_CELL_M)
+                heights += blend * bump_field(self.rng, self.grid.shape, HEIGHT_CELL_M, feel)
+        self.heights = heights
+        ny_c, nx_c = heights.shape
+        shape = pybullet.createCollisionShape(
+            pybullet.GEOM_HEIGHTFIELD, meshScale=[HEIGHT_CELL_M, HEIGHT_CELL_M, 1.0],
+            heightfieldData=heights.ravel().tolist(), numHeightfieldRows=nx_c, numHeightfieldColumns=ny_c,
+            physicsClientId=self.client)
+        # pybullet centres a heightfield on its AABB, heights included: shift so height 0 sits at z = 0.
+        mid = (float(heights.max()) + float(heights.min())) / 2.0
+        cx = (nx_c - 1) * HEIGHT_CELL_M / 2.0 + HEIGHT_CELL_M / 2.0
+        cy = (ny_c - 1) * HEIGHT_CELL_M / 2.0 + HEIGHT_CELL_M / 2.0
+        # One body: the heightfield collides, the flat mesh is what renders (a body's collision shape
+        # is drawn only when it has no visual shape).
+        visual = pybullet.createVisualShape(pybullet.GEOM_MESH, fileName=str(obj), visualFramePosition=[-cx, -cy, -mid],
+                                            physicsClientId=self.client)
+        self.ground = pybullet.createMultiBody(0, shape, visual, [cx, cy, mid], physicsClientId=self.client)
+        tex_id = pybullet.loadTexture(str(png), physicsClientId=self.client)
+        pybullet.changeVisualShape(self.ground, -1, textureUniqueId=tex_id, rgbaColor=[1, 1, 1, 1],
+                                   physicsClientId=self.client)
+        pybullet.changeDynamics(self.ground, -1, lateralFriction=1.0, restitution=0.0,
+                                physicsClientId=self.client)
+
+    def _build_obstacles(self) -> None:
+        self.obstacle_ids = []
+        for o in self.spec.obstacles:
+            if o.kind == "box":
+                half = [o.size[0] / 2, o.size[1] / 2, o.size[2] / 2]
+                col = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half, physicsClientId=self.client)
+                vis = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.55, 0.35, 0.2, 1],
+                                                 physicsClientId=self.client)
+                z = o.size[2] / 2
+            else:
+                col = pybullet.createCollisionShape(pybullet.GEOM_CYLINDER, radius=o.radius, height=o.height,
+                                                    physicsClientId=self.client)
+                vis = pybullet.createVisualShape(pybullet.GEOM_CYLINDER, radius=o.radius, length=o.height,
+                                                 rgbaColor=[0.35, 0.25, 0.15, 1], physicsClientId=self.client)
+                z = o.height / 2
+            orn = pybullet.getQuaternionFromEuler([0, 0, np.radians(o.yaw_deg)])
+            self.obstacle_ids.append(pybullet.createMultiBody(0, col, vis, [o.center[0], o.center[1], z], orn,
+                                                              physicsClientId=self.client))
+
+    # -- queries ------------------------------------------------------------------------------
+    def _cell(self, x: float, y: float) -> int:
+        j = int(np.clip(y / HEIGHT_CELL_M, 0, self.grid.shape[0] - 1))
+        i = int(np.clip(x / HEIGHT_CELL_M, 0, self.grid.shape[1] - 1))
+        return int(self.grid[j, i])
+
+    def feel_at(self, x: float, y: float) -> Feel:
+        """The feel of the ground under a world point (used by the physics of the wheels)."""
+        return self._feels[self._cell(x, y)]
+
+    def terrain_name_at(self, x: float, y: float) -> str:
+        """Ground-truth terrain name (evaluation topic ``/sim/terrain`` only)."""
+        return self.names[self._cell(x, y)]
+
+    def render(self, camera: CameraModel, world_from_base: np.ndarray) -> np.ndarray:
+        """RGB uint8 image of the camera mounted on a base at ``world_from_base`` (4x4, base_footprint)."""
+        view = _view_from_pose(camera.world_from_optical(world_from_base))
+        proj = _projection_from_intrinsics(camera.K, camera.width, camera.height)
+        renderer = pybullet.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else pybullet.ER_TINY_RENDERER
+        night = self.spec.lighting == "night"
+        _, _, rgba, _, _ = pybullet.getCameraImage(
+            camera.width, camera.height, view, proj, renderer=renderer, shadow=0,
+            lightDirection=[0.4, 0.3, 1.0], lightAmbientCoeff=0.75, lightDiffuseCoeff=0.3, lightSpecularCoeff=0.0,
+            flags=pybullet.ER_NO_SEGMENTATION_MASK, physicsClientId=self.client)
+        img = np.asarray(rgba, dtype=np.uint8).reshape(camera.height, camera.width, 4)[:, :, :3]
+        return apply_night(img, self.rng) if night else np.ascontiguousarray(img)
+
+    def close(self) -> None:
+        if self.client is not None and self.client >= 0:
+            try:
+                if self._egl_plugin >= 0:
+                    pybullet.unloadPlugin(self._egl_plugin, physicsClientId=self.client)
+                pybullet.disconnect(self.client)
+            except pybullet.error:
+                pass
+            self.client = -1
+        shutil.rmtree(self._workdir, ignore_errors=True)
+
+    def __enter__(self) -> "Scene":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def apply_night(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Night as a camera sees it: a headlight pool that falls off with distance, blue cast, sensor noise."""
+    h, w = img.shape[:2]
+    rows = np.linspace(0.0, 1.0, h)[:, None]
+    cols = np.linspace(-1.0, 1.0, w)[None, :]
+    # Brightest at the bottom centre (near ground in the headlight), dark towards the horizon.
+    light = np.clip(0.08 + 0.55 * rows ** 2 * (1.0 - 0.5 * cols ** 2), 0.0, 1.0)
+    out = img.astype(np.float32) * light[..., None] * np.array([0.8, 0.9, 1.15])
+    out += rng.normal(0.0, 3.0, out.shape)
+    return np.clip(out, 0, 255).astype(np.uint8)
