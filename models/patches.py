@@ -96,3 +96,17 @@ def cut_view(image: np.ndarray, camera: CameraModel, view_pose: tuple[float, flo
     """The ``patch_px`` square of ground at ``center_pose`` as seen in ``image`` taken at ``view_pose``."""
     h = patch_homography(camera, view_pose, center_pose, rules.patch_size_m, rules.patch_px)
     return warp_patch(image, h, rules.patch_px)
+
+
+def view_agreement_ratio(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """MAD(a, b) / MAD(a, c) over pixels seen in all three (uint8 patches): below 1 when a and b agree more.
+
+    a and b are two views of one spot, c a view of another spot. Pixels black in any of them (outside
+    the image when cut) are left out; NaN when fewer than a quarter of the pixels remain.
+    """
+    seen = (a.max(axis=-1) > 0) & (b.max(axis=-1) > 0) & (c.max(axis=-1) > 0)
+    if seen.mean() < 0.25:
+        return float("nan")
+    a, b, c = (x.astype(np.float32)[seen] for x in (a, b, c))
+    other = np.abs(a - c).mean()
+    return float(np.abs(a - b).mean() / other) if other > 0 else float("nan")

@@ -15,7 +15,6 @@ from models.geometry import wrap_angle
 
 from .worlds import WorldSpec
 
-MAX_SPEED_MPS = 1.0
 MAX_OMEGA_RAD_S = 1.2
 
 
@@ -23,7 +22,7 @@ class ExploreDriver:
     """Random exploration. margin_m: how close to the world's edge the robot centre may go."""
 
     def __init__(self, spec: WorldSpec, rng: np.random.Generator, margin_m: float = 1.0,
-                 speed_range_mps: tuple[float, float] = (0.4, 1.0)):
+                 speed_range_mps: tuple[float, float] = (0.5, 1.1)):
         self.spec = spec
         self.rng = rng
         self.margin = margin_m

@@ -13,7 +13,8 @@ Sensors read only the physics state:
 - IMU at the chassis centre, 200 Hz: specific force (acceleration from the change of the chassis
   velocity, minus gravity, rotated into the chassis frame) and angular velocity, both with noise.
 - Wheel joint states: position, velocity and motor effort of the four wheels.
-- Odometry as a Husky's EKF gives it: speed from the wheels, heading from the integrated gyro.
+- Odometry as a fused estimator gives it: forward speed with 1% scale error and noise, heading from
+  the integrated gyro (see ``_integrate_odometry``).
 """
 
 from __future__ import annotations
@@ -21,11 +22,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet
 
 from models.geometry import CameraModel, transform, wrap_angle
 
-from .scene import Scene
+from .scene import Scene, pybullet
 
 CHASSIS_SIZE_M = (0.99, 0.67, 0.22)
 CHASSIS_MASS_KG = 46.0
@@ -48,6 +48,8 @@ CAMERA_RPY_RAD = (0.0, float(np.radians(30.0)), 0.0)  # positive pitch about y t
 
 GYRO_NOISE_RAD_S = 0.004
 ACCEL_NOISE_M_S2 = 0.04
+ODOM_SPEED_NOISE_MPS = 0.02
+ODOM_SCALE_ERROR = 0.01  # standard deviation of the per-run speed scale error
 
 
 def husky_camera() -> CameraModel:
@@ -105,7 +107,9 @@ class HuskyRobot:
             linkParentIndices=[0] * 4, linkJointTypes=[pybullet.JOINT_REVOLUTE] * 4, linkJointAxis=[[0, 0, 1]] * 4,
             physicsClientId=c)
         for j in range(4):
+            # Tyres slide sideways far more easily than they roll-slip: a skid-steer base cannot turn without it.
             pybullet.changeDynamics(self.body, j, lateralFriction=0.9, rollingFriction=0.0, spinningFriction=0.0,
+                                    anisotropicFriction=[1.0, 1.0, 0.1],
                                     physicsClientId=c)
             pybullet.setJointMotorControl2(self.body, j, pybullet.VELOCITY_CONTROL, targetVelocity=0.0,
                                            force=WHEEL_MAX_TORQUE_NM, physicsClientId=c)
@@ -118,6 +122,7 @@ class HuskyRobot:
         # Odometry state (wheel speed + integrated gyro), starts at the true start pose.
         self.odom_pose = np.array([start_xy[0], start_xy[1], start_yaw], dtype=float)
         self.odom_twist = np.zeros(2)
+        self._odom_scale_error = float(rng.normal(0.0, ODOM_SCALE_ERROR))
         self._settle()
 
     def _settle(self, seconds: float = 0.5) -> None:
@@ -167,11 +172,13 @@ class HuskyRobot:
         self._integrate_odometry()
 
     def _integrate_odometry(self) -> None:
-        joints = self.joint_states()
-        v = float(np.mean(joints.velocity)) * WHEEL_RADIUS_M
-        _, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self.client)
+        """Odometry as a robot's fused estimator (wheels, IMU, visual odometry) gives it: forward speed with
+        a per-run scale error and noise, heading from the integrated gyro. Wheel slip shows in the joint
+        states, not here: raw wheel odometry slips by tens of percent on bush and sand."""
+        lin, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self.client)
         _, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         rot = np.array(pybullet.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        v = float((rot.T @ np.array(lin))[0]) * (1.0 + self._odom_scale_error) + self.rng.normal(0.0, ODOM_SPEED_NOISE_MPS)
         w = float((rot.T @ np.array(ang))[2]) + self.rng.normal(0.0, GYRO_NOISE_RAD_S)
         x, y, yaw = self.odom_pose
         yaw_mid = yaw + 0.5 * w * self.dt

@@ -8,19 +8,46 @@ each terrain's feel. Friction and drag are applied per wheel from the terrain un
 
 from __future__ import annotations
 
+import os
 import pkgutil
+import sys
+from contextlib import contextmanager
 import shutil
 import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet
 
 from models.geometry import CameraModel
 
+
 from .terrains import Feel, LIBRARY, bump_field, draw_tile
 from .worlds import WorldSpec
+
+
+@contextmanager
+def quiet_c_output():
+    """Silence what C code writes to the process's stdout and stderr (descriptors 1 and 2) for a moment."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
+with quiet_c_output():  # pybullet prints its build banner on import
+    import pybullet
+
+
 
 HEIGHT_CELL_M = 0.05
 TEXTURE_PX_PER_M = 128
@@ -42,6 +69,32 @@ def _view_from_pose(world_from_optical: np.ndarray) -> list[float]:
     """OpenGL view matrix (column-major) of an optical frame (z forward, y down)."""
     gl_from_optical = np.diag([1.0, -1.0, -1.0, 1.0])
     return (gl_from_optical @ np.linalg.inv(world_from_optical)).T.flatten().tolist()
+
+
+def draw_ground_texture(spec: WorldSpec, rng: np.random.Generator, px_per_m: int = TEXTURE_PX_PER_M,
+                        photos: bool = True) -> np.ndarray:
+    """The world's ground image, RGB, row 0 at minimum y, column 0 at x = 0: tiles of each terrain."""
+    names = spec.terrains()
+    grid = spec.terrain_grid(HEIGHT_CELL_M)
+    sx, sy = spec.size_m
+    w, h = int(round(sx * px_per_m)), int(round(sy * px_per_m))
+    labels = cv2.resize(grid.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
+    tex = np.zeros((h, w, 3), dtype=np.uint8)
+    tile_px = int(round(TILE_M * px_per_m))
+    for k, name in enumerate(names):
+        mask = labels == k
+        if not mask.any():
+            continue
+        rows = np.flatnonzero(mask.any(axis=1))
+        cols = np.flatnonzero(mask.any(axis=0))
+        for r0 in range(rows[0] // tile_px * tile_px, rows[-1] + 1, tile_px):
+            for c0 in range(cols[0] // tile_px * tile_px, cols[-1] + 1, tile_px):
+                sub = mask[r0:r0 + tile_px, c0:c0 + tile_px]
+                if not sub.any():
+                    continue
+                tile = draw_tile(LIBRARY[name], rng, tile_px, TILE_M, photos)[:sub.shape[0], :sub.shape[1]]
+                tex[r0:r0 + tile_px, c0:c0 + tile_px][sub] = tile[sub]
+    return tex
 
 
 class Scene:
@@ -68,7 +121,7 @@ class Scene:
         self.names = spec.terrains()
         self.grid = spec.terrain_grid(HEIGHT_CELL_M)  # [ny, nx], row 0 at y = 0
         self._feels = [LIBRARY[n].feel for n in self.names]
-        self.texture = self._draw_texture(texture_px_per_m, photos)
+        self.texture = draw_ground_texture(spec, self.rng, texture_px_per_m, photos)
         self._build_ground()
         self._build_obstacles()
 
@@ -77,32 +130,11 @@ class Scene:
         loader = pkgutil.get_loader("eglRenderer")
         if loader is None:
             return -1
-        try:
-            return pybullet.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
-        except pybullet.error:
-            return -1
-
-    def _draw_texture(self, px_per_m: int, photos: bool) -> np.ndarray:
-        """The world's ground image, RGB, row 0 at minimum y, column 0 at x = 0."""
-        sx, sy = self.spec.size_m
-        w, h = int(round(sx * px_per_m)), int(round(sy * px_per_m))
-        labels = cv2.resize(self.grid.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
-        tex = np.zeros((h, w, 3), dtype=np.uint8)
-        tile_px = int(round(TILE_M * px_per_m))
-        for k, name in enumerate(self.names):
-            mask = labels == k
-            if not mask.any():
-                continue
-            rows = np.flatnonzero(mask.any(axis=1))
-            cols = np.flatnonzero(mask.any(axis=0))
-            for r0 in range(rows[0] // tile_px * tile_px, rows[-1] + 1, tile_px):
-                for c0 in range(cols[0] // tile_px * tile_px, cols[-1] + 1, tile_px):
-                    sub = mask[r0:r0 + tile_px, c0:c0 + tile_px]
-                    if not sub.any():
-                        continue
-                    tile = draw_tile(LIBRARY[name], self.rng, tile_px, TILE_M, photos)[:sub.shape[0], :sub.shape[1]]
-                    tex[r0:r0 + tile_px, c0:c0 + tile_px][sub] = tile[sub]
-        return tex
+        with quiet_c_output():  # the plugin prints its GL driver banner from C
+            try:
+                return pybullet.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
+            except pybullet.error:
+                return -1
 
     def _build_ground(self) -> None:
         sx, sy = self.spec.size_m
@@ -199,9 +231,10 @@ class Scene:
     def close(self) -> None:
         if self.client is not None and self.client >= 0:
             try:
-                if self._egl_plugin >= 0:
-                    pybullet.unloadPlugin(self._egl_plugin, physicsClientId=self.client)
-                pybullet.disconnect(self.client)
+                with quiet_c_output():
+                    if self._egl_plugin >= 0:
+                        pybullet.unloadPlugin(self._egl_plugin, physicsClientId=self.client)
+                    pybullet.disconnect(self.client)
             except pybullet.error:
                 pass
             self.client = -1

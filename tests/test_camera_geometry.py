@@ -1,7 +1,7 @@
 """The flat-ground homography agrees with what pybullet renders."""
 
 import numpy as np
-import pybullet
+from sim.scene import pybullet
 import pytest
 
 from models.geometry import ground_homography, project_points

@@ -1,0 +1,73 @@
+"""Pictures a person would rather look at than read: world maps and multi-view patch grids."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
+from sim.scene import draw_ground_texture  # noqa: E402
+from sim.worlds import WorldSpec  # noqa: E402
+
+
+def draw_world_map(spec: WorldSpec, out: str | Path, paths: dict[str, np.ndarray] | None = None) -> None:
+    """Top-down picture of a world: its ground texture, region labels, obstacles, start, goal and paths."""
+    tex = draw_ground_texture(spec, np.random.default_rng(0), px_per_m=32)
+    sx, sy = spec.size_m
+    fig, ax = plt.subplots(figsize=(min(16, 2 + sx * 0.6), min(12, 1.5 + sy * 0.6)))
+    ax.imshow(tex, origin="lower", extent=(0, sx, 0, sy))
+    for r in spec.regions:
+        c = r.polygon.mean(axis=0)
+        ax.text(c[0], c[1], r.terrain.replace("_", "\n"), ha="center", va="center", fontsize=8, color="white",
+                bbox={"facecolor": "black", "alpha": 0.45, "pad": 1, "edgecolor": "none"})
+    for o in spec.obstacles:
+        if o.kind == "box":
+            ax.add_patch(Rectangle((o.center[0] - o.size[0] / 2, o.center[1] - o.size[1] / 2), o.size[0], o.size[1],
+                                   angle=o.yaw_deg, rotation_point="center", color="saddlebrown"))
+        else:
+            ax.add_patch(Circle(o.center, o.radius, color="saddlebrown"))
+    ax.add_patch(Circle(spec.start.center, max(spec.start.radius_m, 0.2), fill=False, color="cyan", lw=2))
+    ax.text(*spec.start.center, "start", color="cyan", fontsize=9, ha="center", va="bottom")
+    if spec.goal is not None:
+        ax.add_patch(Circle(spec.goal.center, spec.goal.radius_m, fill=False, color="magenta", lw=2))
+        ax.text(*spec.goal.center, "goal", color="magenta", fontsize=9, ha="center", va="bottom")
+    for name, xy in (paths or {}).items():
+        ax.plot(xy[:, 0], xy[:, 1], lw=2, label=name)
+    if paths:
+        ax.legend(loc="upper right", fontsize=8)
+    ax.set_xlim(0, sx)
+    ax.set_ylim(0, sy)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    pref = " > ".join("=".join(g) for g in spec.preference)
+    ax.set_title(f"{spec.name} ({spec.lighting})" + (f"\npreference: {pref}" if pref else ""), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def draw_view_grid(dataset, out: str | Path, rows: int = 10, views_per_row: int = 8) -> None:
+    """A grid: one row per sample (spread over the dataset), its views left to right, tag on the left."""
+    n = len(dataset)
+    picks = np.linspace(0, n - 1, min(rows, n)).astype(int)
+    fig, axes = plt.subplots(len(picks), views_per_row, figsize=(views_per_row * 1.1, len(picks) * 1.15))
+    axes = np.atleast_2d(axes)
+    for r, i in enumerate(picks):
+        views = dataset.sample_views(int(i))
+        for c in range(views_per_row):
+            ax = axes[r, c]
+            ax.axis("off")
+            if c < len(views):
+                ax.imshow(views[c])
+        tag = dataset.samples[int(i)].get("tag") or ""
+        axes[r, 0].set_title(f"#{i} {tag}", fontsize=7, loc="left")
+    fig.suptitle("multi-view patches: each row is one spot of ground seen from earlier poses", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,163 @@
+"""The ``alignav`` command line.
+
+    alignav sim worlds                          list the built-in worlds
+    alignav sim show --world W --out map.png    draw a world's terrain map
+    alignav sim record --world W --duration S --seed N --out run.mcap
+    alignav bag info BAG                        topics, types, counts, rates of any ROS 1/2 bag
+    alignav dataset build BAG... --profile P --out DIR
+    alignav dataset show DIR --out grid.png     counts and a grid of multi-view patches
+    alignav bench foundation --out FILE.json    rendering, recording and dataset-building speed
+    alignav demo                                the main job (for now: record, build, draw)
+
+Expected failures (bad files, bad specs) print one line ``error: ...`` and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from models.errors import AlignavError
+
+
+def _cmd_sim_worlds(args) -> int:
+    from sim.worlds import builtin_worlds, load_world
+    for name in builtin_worlds():
+        w = load_world(name)
+        print(f"{name:16s} {w.size_m[0]:g} x {w.size_m[1]:g} m  {w.lighting:5s}  {len(w.terrains())} terrains  {w.description}")
+    return 0
+
+
+def _cmd_sim_show(args) -> int:
+    from bench.plots import draw_world_map
+    from sim.worlds import load_world
+    draw_world_map(load_world(args.world), args.out)
+    print(args.out)
+    return 0
+
+
+def _cmd_sim_record(args) -> int:
+    from sim.record import record
+    from sim.worlds import load_world
+    summary = record(load_world(args.world), args.duration, args.seed, args.out, driver=args.driver,
+                     renderer=args.renderer, progress=not args.quiet)
+    print(json.dumps(summary.__dict__, indent=1))
+    return 0
+
+
+def _cmd_bag_info(args) -> int:
+    from store.bags import topic_summary
+    for topic, e in topic_summary(args.bag).items():
+        print(f"{topic:32s} {e['type']:36s} {e['count']:7d} msgs  {e['rate_hz']:8.2f} Hz")
+    return 0
+
+
+def _cmd_dataset_build(args) -> int:
+    from store.datasets import build_dataset
+    from store.profiles import load_profile
+    manifest = build_dataset(args.bags, load_profile(args.profile), args.out, progress=not args.quiet,
+                             overwrite=args.overwrite)
+    c = manifest["counts"]
+    print(f"{args.out}: {c['samples']} samples, {c['views']} views (mean {c['mean_views']:.1f}), "
+          f"tags: {', '.join(manifest['tags']) or 'none'}")
+    return 0
+
+
+def _cmd_dataset_show(args) -> int:
+    from bench.plots import draw_view_grid
+    from store.datasets import open_dataset
+    ds = open_dataset(args.dataset)
+    c = ds.manifest["counts"]
+    print(f"{ds.root}: {c['samples']} samples, {c['views']} views (mean {c['mean_views']:.1f}, "
+          f"min {c['min_views']}, max {c['max_views']}); ipt {tuple(ds.ipt.shape)}; tags {ds.manifest['tags']}")
+    if args.out:
+        draw_view_grid(ds, args.out)
+        print(args.out)
+    return 0
+
+
+def _cmd_bench_foundation(args) -> int:
+    from bench.foundation import main as bench_main
+    return bench_main(out=args.out, duration_s=args.duration, renderers=args.renderers)
+
+
+def _cmd_demo(args) -> int:
+    from server.demo import run_demo
+    return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="alignav", description="Preference-aligned robot navigation: simulate, record, "
+                                "build terrain datasets (and, as issues land, train, rank, plan and serve).",
+                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("sim", help="the pybullet simulator").add_subparsers(dest="sim_command", required=True)
+    w = sim.add_parser("worlds", help="list the built-in worlds")
+    w.set_defaults(func=_cmd_sim_worlds)
+    s = sim.add_parser("show", help="draw a world's terrain map, obstacles, start and goal as a PNG")
+    s.add_argument("--world", required=True, help="built-in name or path to a world YAML/JSON file")
+    s.add_argument("--out", required=True, help="PNG path")
+    s.set_defaults(func=_cmd_sim_show)
+    r = sim.add_parser("record", help="drive a simulated Husky and write a ROS 2 bag (MCAP storage)")
+    r.add_argument("--world", required=True, help="built-in name (see 'alignav sim worlds') or a world file path")
+    r.add_argument("--duration", type=float, default=60.0, help="sim seconds to drive (default 60)")
+    r.add_argument("--seed", type=int, default=0, help="fixes textures, bumps, start pose, driver and noise")
+    r.add_argument("--out", required=True, help="bag to create (a rosbag2 directory, e.g. run.mcap)")
+    r.add_argument("--driver", choices=("explore", "waypoints"), default="explore",
+                   help="explore: random sweeps (data collection); waypoints: follow the world's route")
+    r.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto",
+                   help="auto uses the EGL plugin where it loads, else TinyRenderer")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_sim_record)
+
+    bag = sub.add_parser("bag", help="inspect recordings").add_subparsers(dest="bag_command", required=True)
+    bi = bag.add_parser("info", help="topics, types, counts and rates of a ROS 1 .bag or ROS 2 bag directory")
+    bi.add_argument("bag")
+    bi.set_defaults(func=_cmd_bag_info)
+
+    ds = sub.add_parser("dataset", help="STERLING datasets").add_subparsers(dest="dataset_command", required=True)
+    b = ds.add_parser("build", help="cut multi-view patches and IPT spectra from bags into a dataset folder")
+    b.add_argument("bags", nargs="+", help="ROS 1 .bag files or ROS 2 bag directories")
+    b.add_argument("--profile", required=True, help="robot profile: built-in name (husky-sim) or YAML path")
+    b.add_argument("--out", required=True, help="dataset folder to create")
+    b.add_argument("--overwrite", action="store_true", help="replace an existing dataset folder")
+    b.add_argument("--quiet", action="store_true", help="no progress bars")
+    b.set_defaults(func=_cmd_dataset_build)
+    sh = ds.add_parser("show", help="print a dataset's counts; with --out, draw a grid of its multi-view patches")
+    sh.add_argument("dataset")
+    sh.add_argument("--out", help="PNG path for the patch grid")
+    sh.set_defaults(func=_cmd_dataset_show)
+
+    bench = sub.add_parser("bench", help="benchmarks (print and save JSON + Markdown)").add_subparsers(
+        dest="bench_command", required=True)
+    bf = bench.add_parser("foundation", help="render frames/s (TinyRenderer, EGL), sim s per wall s, dataset samples/s")
+    bf.add_argument("--out", default="bench/results/foundation.json", help="JSON path (a .md table is written beside)")
+    bf.add_argument("--duration", type=float, default=60.0, help="sim seconds of the recording measured")
+    bf.add_argument("--renderers", nargs="+", default=["tiny", "egl"], choices=("tiny", "egl"))
+    bf.set_defaults(func=_cmd_bench_foundation)
+
+    d = sub.add_parser("demo", help="the main job: record a simulated collection run, build its dataset, draw it")
+    d.add_argument("--out", default="runs/demo", help="folder for the bag, dataset and pictures")
+    d.add_argument("--duration", type=float, default=60.0, help="sim seconds to record")
+    d.add_argument("--seed", type=int, default=1)
+    d.set_defaults(func=_cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except AlignavError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except FileExistsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""A simulated recording is a real ROS 2 bag, and the dataset built from it is what STERLING needs."""
+
+import csv
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from models.patches import view_agreement_ratio
+from sim.robot import husky_camera
+from sim.record import record
+from sim.worlds import parse_world
+from store.bags import open_bag, topic_summary
+from store.datasets import open_dataset
+from store.profiles import load_profile
+
+from .conftest import run_cli
+
+EXPECTED_TYPES = {
+    "/camera/image/compressed": "sensor_msgs/msg/CompressedImage",
+    "/camera/camera_info": "sensor_msgs/msg/CameraInfo",
+    "/imu": "sensor_msgs/msg/Imu",
+    "/odom": "nav_msgs/msg/Odometry",
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/sim/terrain": "std_msgs/msg/String",
+}
+
+
+def test_bag_round_trips_with_types_and_rates(short_bag):
+    summary = topic_summary(short_bag)
+    assert {t: e["type"] for t, e in summary.items()} == EXPECTED_TYPES
+    assert summary["/camera/image/compressed"]["rate_hz"] >= 10 * 0.99
+    assert summary["/imu"]["rate_hz"] >= 190
+    assert summary["/odom"]["rate_hz"] >= 25 and summary["/joint_states"]["rate_hz"] >= 25
+    assert summary["/imu"]["count"] == 16 * 200
+    r = run_cli("bag", "info", str(short_bag))
+    assert r.returncode == 0 and "/imu" in r.stdout
+
+
+def test_same_seed_same_bag(tmp_path):
+    world = parse_world({"size_m": [8, 6], "ground": "grass", "regions": [{"terrain": "cement", "rect": [0, 2, 8, 4]}],
+                         "start": {"center": [2, 3]}})
+
+    def digest(path):
+        """Hash of every message (topic, time stamp, serialised bytes), in bag order."""
+        h = hashlib.sha256()
+        with open_bag(path) as reader:
+            for conn, t, raw in reader.messages():
+                h.update(conn.topic.encode())
+                h.update(t.to_bytes(8, "little"))
+                h.update(bytes(raw))
+        return h.hexdigest()
+
+    a = record(world, 2.0, 7, tmp_path / "a.mcap", renderer="tiny", progress=False)
+    b = record(world, 2.0, 7, tmp_path / "b.mcap", renderer="tiny", progress=False)
+    c = record(world, 2.0, 8, tmp_path / "c.mcap", renderer="tiny", progress=False)
+    assert a.counts["camera"] == 20
+    assert digest(tmp_path / "a.mcap") == digest(tmp_path / "b.mcap")
+    assert digest(tmp_path / "a.mcap") != digest(tmp_path / "c.mcap")
+
+
+def test_builtin_profile_matches_the_simulated_camera():
+    cam = load_profile("husky-sim").camera()
+    sim = husky_camera()
+    np.testing.assert_allclose(cam.K, sim.K)
+    np.testing.assert_allclose(cam.base_from_optical, sim.base_from_optical, atol=1e-12)
+    assert (cam.width, cam.height) == (sim.width, sim.height)
+
+
+def test_dataset_layout_is_the_contract(short_dataset):
+    files = {p.name for p in short_dataset.iterdir()}
+    assert files == {"manifest.json", "views.npy", "view_offsets.npy", "ipt.npy", "samples.csv"}
+    m = json.loads((short_dataset / "manifest.json").read_text())
+    ds = open_dataset(short_dataset)
+    n = len(ds)
+    assert n == m["counts"]["samples"] > 50
+    assert ds.views.dtype == np.uint8 and ds.views.shape[1:] == (64, 64, 3)
+    assert ds.offsets.dtype == np.int64 and ds.offsets.shape == (n + 1,) and np.all(np.diff(ds.offsets) >= 2)
+    assert np.all(np.diff(ds.offsets) <= 20)
+    assert ds.ipt.dtype == np.float32 and ds.ipt.shape == (n, 7, 201)
+    assert np.all(np.isfinite(ds.ipt)) and ds.ipt.min() >= 0 and ds.ipt.max() <= 1
+    assert m["ipt"]["channels"][0] == "imu.wx" and len(m["ipt"]["freqs_hz"]) == 201
+    assert np.array(m["ipt"]["min"]).shape == (7, 201)
+    with open(short_dataset / "samples.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["index", "bag", "stamp", "x", "y", "yaw", "tag"] and len(rows) == n + 1
+    assert set(m["tags"]) <= {"cement", "pebble_pavement", "red_bricks", "yellow_bricks", "grass", "bush", "mulch",
+                              "marble_rocks", "dirt", "sand"} and len(m["tags"]) >= 3
+
+
+def test_two_views_of_a_spot_agree_far_better_than_views_of_different_spots(short_dataset):
+    ds = open_dataset(short_dataset)
+    rng = np.random.default_rng(0)
+    ratios = []
+    for i in range(len(ds)):
+        v = ds.sample_views(i)
+        j = (i + len(ds) // 2) % len(ds)
+        a, b = rng.choice(len(v), 2, replace=False)
+        ratios.append(view_agreement_ratio(v[a], v[b], ds.sample_views(j)[0]))
+    assert np.nanmedian(ratios) <= 0.6
+
+
+def test_failed_build_leaves_nothing(tmp_path, short_bag):
+    bad_profile = tmp_path / "p.yaml"
+    import yaml
+    data = load_profile("husky-sim").to_dict()
+    data["topics"]["imu"] = "/no_such_imu"
+    bad_profile.write_text(yaml.safe_dump(data))
+    out = tmp_path / "ds"
+    r = run_cli("dataset", "build", str(short_bag), "--profile", str(bad_profile), "--out", str(out), "--quiet")
+    assert r.returncode == 2 and "missing topic" in r.stderr and "/no_such_imu" in r.stderr
+    assert list(tmp_path.iterdir()) == [bad_profile]
+
+
+def test_dataset_refuses_to_overwrite(short_bag, short_dataset):
+    r = run_cli("dataset", "build", str(short_bag), "--profile", "husky-sim", "--out", str(short_dataset), "--quiet")
+    assert r.returncode == 2 and "exists" in r.stderr
+
+
+@pytest.mark.parametrize("renderer", ["tiny"])
+def test_night_lighting_is_darker(tmp_path, renderer):
+    from sim.robot import HuskyRobot
+    from sim.scene import Scene
+    means = {}
+    for lighting in ("day", "night"):
+        w = parse_world({"size_m": [6, 6], "ground": "cement", "lighting": lighting})
+        with Scene(w, seed=0, renderer=renderer) as s:
+            img = HuskyRobot(s, (2, 3), 0.0, np.random.default_rng(0)).render()
+            means[lighting] = img[240:].mean()
+    assert means["night"] < 0.5 * means["day"]

@@ -1,0 +1,100 @@
+import json
+
+import numpy as np
+import pytest
+
+from models.errors import WorldSpecError
+from sim.terrains import LIBRARY, draw_tile
+from sim.worlds import builtin_worlds, load_world, parse_world
+
+from .conftest import run_cli
+
+THESIS_TERRAINS = {"cement", "red_bricks", "yellow_bricks", "pebble_pavement", "grass", "bush", "mulch", "marble_rocks"}
+
+
+def test_library_has_the_thesis_terrains():
+    assert THESIS_TERRAINS <= set(LIBRARY) and len(LIBRARY) >= 8
+
+
+def test_builtin_worlds_load_and_collection_has_every_terrain():
+    names = builtin_worlds()
+    assert {"collection"} <= set(names) and len(names) >= 3
+    for n in names:
+        load_world(n)
+    assert set(load_world("collection").terrains()) == set(LIBRARY)
+
+
+def test_cli_lists_worlds():
+    r = run_cli("sim", "worlds")
+    assert r.returncode == 0
+    for n in builtin_worlds():
+        assert n in r.stdout
+
+
+def test_world_file_from_anywhere_works(tmp_path):
+    spec = {"size_m": [6, 4], "ground": "grass", "regions": [{"terrain": "cement", "rect": [0, 1, 6, 2]}],
+            "start": {"center": [1, 1.5]}, "goal": {"center": [5, 1.5]}, "lighting": "night"}
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps(spec))
+    w = load_world(path)
+    assert w.name == "mine" and w.lighting == "night"
+    assert w.terrain_at(3, 1.5) == "cement" and w.terrain_at(3, 3.0) == "grass"
+    r = run_cli("sim", "show", "--world", str(path), "--out", str(tmp_path / "map.png"))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "map.png").stat().st_size > 1000
+
+
+def test_terrain_grid_rows_start_at_minimum_y():
+    w = parse_world({"size_m": [4, 4], "ground": "grass", "regions": [{"terrain": "sand", "rect": [0, 0, 4, 1]}]})
+    g = w.terrain_grid(0.5)
+    assert w.terrains()[g[0, 0]] == "sand" and w.terrains()[g[-1, 0]] == "grass"
+
+
+@pytest.mark.parametrize("spec, words", [
+    ({"size_m": [5, 5], "regions": [{"terrain": "cement", "rect": [0, 0, 3, 3]},
+                                    {"terrain": "grass", "rect": [2, 2, 5, 5]}]}, "overlaps"),
+    ({"size_m": [5, 5], "regions": [{"terrain": "lava", "rect": [0, 0, 3, 3]}]}, "unknown terrain 'lava'"),
+    ({"size_m": [5, 5], "regions": [{"terrain": "grass", "rect": [0, 0, 6, 3]}]}, "outside the world"),
+    ({"size_m": [5, 5], "lighting": "dusk"}, "lighting"),
+    ({"size_m": [5, 5], "colour": "red"}, "unknown keys"),
+])
+def test_bad_world_files_get_one_clear_line(tmp_path, spec, words):
+    with pytest.raises(WorldSpecError, match=words):
+        parse_world(spec)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(spec))
+    r = run_cli("sim", "record", "--world", str(path), "--duration", "1", "--out", str(tmp_path / "x.mcap"))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and words.split()[0] in lines[0]
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_touching_regions_are_not_overlaps():
+    parse_world({"size_m": [5, 5], "regions": [{"terrain": "cement", "rect": [0, 0, 2.5, 5]},
+                                               {"terrain": "grass", "rect": [2.5, 0, 5, 5]}]})
+
+
+@pytest.mark.parametrize("photos", [True, False])
+def test_no_two_tiles_of_a_terrain_are_alike(photos):
+    rng = np.random.default_rng(0)
+    for name in ("grass", "cement", "marble_rocks"):
+        tiles = [draw_tile(LIBRARY[name], rng, 64, 0.5, photos=photos).astype(int) for _ in range(6)]
+        for i in range(len(tiles)):
+            for j in range(i + 1, len(tiles)):
+                assert np.abs(tiles[i] - tiles[j]).mean() > 3.0
+
+
+def _mean_colour(name, photos=True):
+    rng = np.random.default_rng(0)
+    return np.mean([draw_tile(LIBRARY[name], rng, 64, 0.5, photos=photos).reshape(-1, 3).mean(0) for _ in range(20)], 0)
+
+
+def test_the_two_hard_cases_are_expressed():
+    grass, bush, cement, pebble = (LIBRARY[n].feel for n in ("grass", "bush", "cement", "pebble_pavement"))
+    # Grass and bush: alike to the eye, far apart to the wheels.
+    assert np.linalg.norm(_mean_colour("grass") - _mean_colour("bush")) < 40
+    assert bush.roughness_m > 3 * grass.roughness_m and bush.drag_n_per_mps > 3 * grass.drag_n_per_mps
+    # Pebble pavement and cement: different to the eye, alike to the wheels.
+    assert abs(pebble.friction - cement.friction) < 0.1 and pebble.roughness_m < 2 * cement.roughness_m
+    assert pebble.drag_n_per_mps < 2 * cement.drag_n_per_mps
