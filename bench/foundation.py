@@ -26,6 +26,7 @@ from sim.robot import HuskyRobot
 from sim.record import record
 from sim.scene import Scene
 from sim.worlds import load_world
+from store.bags import read_streams
 from store.datasets import build_dataset, open_dataset
 from store.profiles import load_profile
 
@@ -62,14 +63,36 @@ def median_view_agreement(ds, seed: int = 0) -> float:
     return float(np.nanmedian(ratios))
 
 
-def ipt_heldout_accuracy(ds, train_bag: str, test_bag: str, classes: list[str] | None) -> dict:
-    """Logistic regression on flattened spectra: trained on one bag's samples, scored on the other's."""
+def single_terrain_windows(ds, bags: dict[str, Path]) -> np.ndarray:
+    """Per sample: True where every ``/sim/terrain`` tag in its IPT window names the sample's own tag.
+
+    A 2 s window before a sample spans about 1.5 m of driving, so samples just past a border feel the
+    terrain before it; the evaluation keeps the samples whose whole window lies on one terrain.
+    """
+    window = ds.manifest["ipt"]["window_s"]
+    profile = load_profile("husky-sim")
+    tags_by_bag = {name: read_streams(path, profile).tags for name, path in bags.items()}
+    keep = np.zeros(len(ds), dtype=bool)
+    for i, s in enumerate(ds.samples):
+        tt, names = tags_by_bag[s["bag"]]
+        t = float(s["stamp"])
+        inside = [names[k] for k in np.flatnonzero((tt >= t - window) & (tt <= t))]
+        keep[i] = bool(inside) and all(n == s["tag"] for n in inside)
+    return keep
+
+
+def ipt_heldout_accuracy(ds, train_bag: str, test_bag: str, classes: list[str] | None,
+                         usable: np.ndarray | None = None) -> dict:
+    """Logistic regression on flattened spectra: trained on one bag's samples, scored on the other's
+    (only ``usable`` samples, where given)."""
     from sklearn.linear_model import LogisticRegression
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
     tags = np.array(ds.tags)
     bags = np.array([s["bag"] for s in ds.samples])
     keep = np.isin(tags, classes) if classes else tags != ""
+    if usable is not None:
+        keep &= usable
     x = ds.ipt.reshape(len(ds), -1)
     tr, te = keep & (bags == train_bag), keep & (bags == test_bag)
     clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000, C=0.1))
@@ -102,8 +125,11 @@ def main(out: str = "bench/results/foundation.json", duration_s: float = 60.0,
         results["dataset"] = {"seconds": build_s, "samples": len(ds), "samples_per_second": len(ds) / build_s,
                               "samples_per_bag": per_bag, "mean_views": manifest["counts"]["mean_views"],
                               "tags": manifest["tags"], "median_view_agreement_ratio": median_view_agreement(ds)}
-        results["ipt_cement_vs_marble"] = ipt_heldout_accuracy(ds, "run1.mcap", "run2.mcap", ["cement", "marble_rocks"])
-        results["ipt_all_terrains"] = ipt_heldout_accuracy(ds, "run1.mcap", "run2.mcap", None)
+        pure = single_terrain_windows(ds, {f"run{s}.mcap": work / f"run{s}.mcap" for s in (1, 2)})
+        results["dataset"]["single_terrain_window_share"] = float(pure.mean())
+        results["ipt_cement_vs_marble"] = ipt_heldout_accuracy(ds, "run1.mcap", "run2.mcap", ["cement", "marble_rocks"],
+                                                               pure)
+        results["ipt_all_terrains"] = ipt_heldout_accuracy(ds, "run1.mcap", "run2.mcap", None, pure)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     out.write_text(json.dumps(results, indent=1))
@@ -127,9 +153,10 @@ def markdown(r: dict) -> str:
         lines.append(f"| samples per bag, mean views | {d['samples_per_bag']}, {d['mean_views']:.1f} |")
         lines.append(f"| median view-agreement ratio (same spot / other spot) | {d['median_view_agreement_ratio']:.3f} |")
         lines.append(f"| terrains seen | {len(d['tags'])}: {', '.join(d['tags'])} |")
+        lines.append(f"| samples whose 2 s IPT window lies on one terrain | {d['single_terrain_window_share']:.2f} |")
     for key, label in (("ipt_cement_vs_marble", "IPT logistic regression, cement vs marble rocks"),
                        ("ipt_all_terrains", "IPT logistic regression, all terrains")):
         if key in r:
             e = r[key]
-            lines.append(f"| {label} (train run 1, test run 2) | {e['accuracy']:.3f} ({e['train']} / {e['test']} samples) |")
+            lines.append(f"| {label} (train run 1, test run 2, single-terrain windows) | {e['accuracy']:.3f} ({e['train']} / {e['test']} samples) |")
     return "\n".join(lines) + "\n"
