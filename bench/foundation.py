@@ -95,6 +95,9 @@ def ipt_heldout_accuracy(ds, train_bag: str, test_bag: str, classes: list[str] |
         keep &= usable
     x = ds.ipt.reshape(len(ds), -1)
     tr, te = keep & (bags == train_bag), keep & (bags == test_bag)
+    if len(set(tags[tr])) < 2 or te.sum() == 0:
+        return {"accuracy": float("nan"), "train": int(tr.sum()), "test": int(te.sum()),
+                "classes": sorted(set(tags[tr])), "reason": "too few single-terrain samples of some class"}
     clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000, C=0.1))
     clf.fit(x[tr], tags[tr])
     return {"accuracy": float((clf.predict(x[te]) == tags[te]).mean()), "train": int(tr.sum()), "test": int(te.sum()),

@@ -45,3 +45,18 @@ def test_ground_point_lands_on_the_rendered_marker(renderer):
             assert len(rows) > 4, f"marker not rendered near ({u:.1f}, {v:.1f})"
             centre = np.array([cols.mean() + max(c0, 0), rows.mean() + max(r0, 0)])
             assert np.linalg.norm(centre - [u, v]) <= 2.0, (centre, (u, v))
+
+
+def test_the_camera_sees_the_terrain_the_physics_feels():
+    """Texture and terrain map agree: looking at the bricks region shows red, looking at the lawn shows green."""
+    world = parse_world({"size_m": [8, 8], "ground": "grass", "regions": [{"terrain": "red_bricks", "rect": [3, 0, 8, 3]}]})
+    with Scene(world, seed=0, renderer="tiny") as scene:
+        colours = {}
+        for y in (1.5, 5.5):
+            robot = HuskyRobot(scene, (3.5, y), 0.0, np.random.default_rng(0))
+            colours[scene.terrain_name_at(4.8, y)] = robot.render()[300:, 200:440].reshape(-1, 3).mean(0)
+            pybullet.removeBody(robot.body, physicsClientId=scene.client)
+    r, g, _ = colours["red_bricks"]
+    assert r > 1.5 * g
+    r, g, _ = colours["grass"]
+    assert g > r
