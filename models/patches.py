@@ -23,7 +23,7 @@ class ViewSelection:
     max_views: views kept per sample; max_distance_m: a view's pose is at most this far from the sample's;
     min_move_m: consecutive kept views' poses differ by more than this; min_visible: fraction of the
     patch inside the image; min_views: samples with fewer views are dropped; max_lookback_s: only frames
-    this recent (odometry drifts over long loops); sample_spacing_m: distance driven between samples.
+    this recent (odometry drifts over turns and loops); sample_spacing_m: distance driven between samples.
     """
 
     patch_size_m: float = 0.5
@@ -33,7 +33,7 @@ class ViewSelection:
     min_move_m: float = 0.1
     min_visible: float = 0.5
     min_views: int = 2
-    max_lookback_s: float = 30.0
+    max_lookback_s: float = 10.0
     sample_spacing_m: float = 0.1
 
 

@@ -102,11 +102,11 @@ class BagWriter:
                                        linear_acceleration_covariance=cov)
         self._write("/imu", stamp_ns, msg)
 
-    def odometry(self, stamp_ns: int, x: float, y: float, yaw: float, v: float, omega: float) -> None:
+    def odometry(self, stamp_ns: int, x: float, y: float, yaw: float, vx: float, vy: float, omega: float) -> None:
         q = [0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2))]
         pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0),
                                            orientation=_quat_xyzw(q))
-        twist = T["geometry_msgs/msg/Twist"](linear=_vec([v, 0, 0]), angular=_vec([0, 0, omega]))
+        twist = T["geometry_msgs/msg/Twist"](linear=_vec([vx, vy, 0]), angular=_vec([0, 0, omega]))
         msg = T["nav_msgs/msg/Odometry"](header=_header(stamp_ns, "odom"), child_frame_id="base_footprint",
                                          pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
                                          twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)))

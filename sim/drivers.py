@@ -21,7 +21,7 @@ MAX_OMEGA_RAD_S = 1.2
 class ExploreDriver:
     """Random exploration. margin_m: how close to the world's edge the robot centre may go."""
 
-    def __init__(self, spec: WorldSpec, rng: np.random.Generator, margin_m: float = 1.0,
+    def __init__(self, spec: WorldSpec, rng: np.random.Generator, margin_m: float = 0.9,
                  speed_range_mps: tuple[float, float] = (0.5, 1.1)):
         self.spec = spec
         self.rng = rng
@@ -38,7 +38,7 @@ class ExploreDriver:
         lo, hi = np.full(2, self.margin), size - self.margin
         t = self.rng.uniform(lo, hi)
         a = self.long_axis
-        end_band = min(1.5, (hi[a] - lo[a]) / 4)
+        end_band = min(0.5, (hi[a] - lo[a]) / 4)  # legs end close to the edge, so end areas are driven over
         t[a] = self.rng.uniform(hi[a] - end_band, hi[a]) if self.toward_high_end else self.rng.uniform(lo[a], lo[a] + end_band)
         self.toward_high_end = not self.toward_high_end
         return t
@@ -48,7 +48,7 @@ class ExploreDriver:
         if self.target is None:
             self.toward_high_end = pose[self.long_axis] < self.spec.size_m[self.long_axis] / 2
             self.target = self._new_target(pose)
-        if np.linalg.norm(self.target - pose[:2]) < 1.0:
+        if np.linalg.norm(self.target - pose[:2]) < 0.6:
             self.target = self._new_target(pose)
         # Wandering curvature and speed (Ornstein-Uhlenbeck processes).
         self.curv_noise += -self.curv_noise * dt / 2.0 + self.rng.normal(0.0, 0.6 * np.sqrt(dt))

@@ -95,8 +95,8 @@ def record(spec: WorldSpec, duration_s: float, seed: int, out: str | Path, drive
                     bag.imu(stamp, m.orientation_xyzw, m.angular_velocity, m.linear_acceleration)
                     counts["imu"] += 1
                 if (k + 1) % every["odom"] == 0:
-                    (x, y, th), (v, w) = robot.odom_pose, robot.odom_twist
-                    bag.odometry(stamp, x, y, th, v, w)
+                    (x, y, th), (vx, vy, w) = robot.odom_pose, robot.odom_twist
+                    bag.odometry(stamp, x, y, th, vx, vy, w)
                     j = robot.joint_states()
                     bag.joint_states(stamp, WHEEL_NAMES, j.position, j.velocity, j.effort)
                     counts["odom"] += 1

@@ -13,8 +13,8 @@ Sensors read only the physics state:
 - IMU at the chassis centre, 200 Hz: specific force (acceleration from the change of the chassis
   velocity, minus gravity, rotated into the chassis frame) and angular velocity, both with noise.
 - Wheel joint states: position, velocity and motor effort of the four wheels.
-- Odometry as a fused estimator gives it: forward speed with 1% scale error and noise, heading from
-  the integrated gyro (see ``_integrate_odometry``).
+- Odometry as a fused estimator gives it: planar velocity with 1% scale error and noise, heading
+  from the integrated gyro (see ``_integrate_odometry``).
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ class HuskyRobot:
         self.time_s = 0.0
         # Odometry state (wheel speed + integrated gyro), starts at the true start pose.
         self.odom_pose = np.array([start_xy[0], start_xy[1], start_yaw], dtype=float)
-        self.odom_twist = np.zeros(2)
+        self.odom_twist = np.zeros(3)  # vx, vy (m/s, chassis frame), omega (rad/s)
         self._odom_scale_error = float(rng.normal(0.0, ODOM_SCALE_ERROR))
         self._settle()
 
@@ -172,19 +172,22 @@ class HuskyRobot:
         self._integrate_odometry()
 
     def _integrate_odometry(self) -> None:
-        """Odometry as a robot's fused estimator (wheels, IMU, visual odometry) gives it: forward speed with
-        a per-run scale error and noise, heading from the integrated gyro. Wheel slip shows in the joint
-        states, not here: raw wheel odometry slips by tens of percent on bush and sand."""
+        """Odometry as a robot's fused estimator (wheels, IMU, visual odometry) gives it: planar velocity in
+        the chassis frame (forward and the sideways skid of turns) with a per-run scale error and noise,
+        heading from the integrated gyro. Wheel slip shows in the joint states, not here: raw wheel
+        odometry slips by tens of percent on bush and sand."""
         lin, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self.client)
         _, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         rot = np.array(pybullet.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        v = float((rot.T @ np.array(lin))[0]) * (1.0 + self._odom_scale_error) + self.rng.normal(0.0, ODOM_SPEED_NOISE_MPS)
+        body_v = rot.T @ np.array(lin)
+        vx, vy = body_v[:2] * (1.0 + self._odom_scale_error) + self.rng.normal(0.0, ODOM_SPEED_NOISE_MPS, 2)
         w = float((rot.T @ np.array(ang))[2]) + self.rng.normal(0.0, GYRO_NOISE_RAD_S)
         x, y, yaw = self.odom_pose
         yaw_mid = yaw + 0.5 * w * self.dt
-        self.odom_pose = np.array([x + v * np.cos(yaw_mid) * self.dt, y + v * np.sin(yaw_mid) * self.dt,
+        c, s = np.cos(yaw_mid), np.sin(yaw_mid)
+        self.odom_pose = np.array([x + (c * vx - s * vy) * self.dt, y + (s * vx + c * vy) * self.dt,
                                    float(wrap_angle(yaw + w * self.dt))])
-        self.odom_twist = np.array([v, w])
+        self.odom_twist = np.array([vx, vy, w])
 
     # -- state and sensors --------------------------------------------------------------------
     def world_from_chassis(self) -> np.ndarray:

@@ -24,7 +24,7 @@ patch:
   min_move_m: 0.1                      # consecutive views at least this far apart
   min_visible: 0.5                     # fraction of the patch inside the image
   min_views: 2
-  max_lookback_s: 30.0
+  max_lookback_s: 10.0                 # views only from the recent approach, not from before a turn
   sample_spacing_m: 0.1                # distance driven between samples
 ipt:
   window_s: 2.0                        # the 2 s before each sample
