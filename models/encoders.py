@@ -1,0 +1,106 @@
+"""STERLING's networks: the visual encoder, the IPT encoder, the shared projector, and a patch decoder
+for the reconstruction-autoencoder baseline.
+
+The visual encoder follows the released code's shape (convolution, BatchNorm and pooling stages down
+to 2 x 2, then a linear layer to a 64-d L2-normalised representation), with ReLU rather than Mish and
+a strided 5 x 5 first layer: on this CPU that is several times faster for the same size (DESIGN.md).
+Run it in ``channels_last`` memory format for speed (``prepare_patches`` does).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+from torch.nn import functional as F
+
+REPRESENTATION_DIM = 64
+
+
+def prepare_patches(patches: np.ndarray | Tensor) -> Tensor:
+    """uint8 ``[N, H, W, 3]`` patches -> float ``[N, 3, H, W]`` in [-0.5, 0.5], channels_last."""
+    t = torch.as_tensor(np.asarray(patches)) if not isinstance(patches, Tensor) else patches
+    t = t.permute(0, 3, 1, 2).float().div_(255.0).sub_(0.5)
+    return t.contiguous(memory_format=torch.channels_last)
+
+
+def _stage(c_in: int, c_out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(c_in, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True),
+                         nn.Conv2d(c_out, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True),
+                         nn.MaxPool2d(2))
+
+
+class VisualEncoder(nn.Module):
+    """64 x 64 RGB patch -> 64-d unit vector (about 0.2 M parameters)."""
+
+    def __init__(self, dim: int = REPRESENTATION_DIM, width: int = 16):
+        super().__init__()
+        w = width
+        self.stem = nn.Sequential(nn.Conv2d(3, w, 5, stride=2, padding=2, bias=False), nn.BatchNorm2d(w), nn.ReLU(inplace=True))
+        self.stages = nn.Sequential(_stage(w, 2 * w), _stage(2 * w, 4 * w), _stage(4 * w, 4 * w), _stage(4 * w, 4 * w))
+        self.head = nn.Linear(4 * w * 2 * 2, dim)
+
+    def features(self, x: Tensor) -> Tensor:
+        return self.stages(self.stem(x)).flatten(1)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return F.normalize(self.head(self.features(x)), dim=1)
+
+
+class IptEncoder(nn.Module):
+    """IPT spectra ``[N, C, F]`` -> 64-d unit vector: one MLP per modality, concatenated, projected.
+
+    modalities: per modality, the channel indices it reads and how many leading bins are valid.
+    """
+
+    def __init__(self, modalities: list[tuple[list[int], int]], dim: int = REPRESENTATION_DIM, hidden: int = 128):
+        super().__init__()
+        self.modalities = [(list(ch), int(bins)) for ch, bins in modalities]
+        self.mlps = nn.ModuleList(nn.Sequential(nn.Linear(len(ch) * bins, hidden), nn.ReLU(inplace=True),
+                                                nn.Linear(hidden, 32), nn.ReLU(inplace=True))
+                                  for ch, bins in self.modalities)
+        self.head = nn.Linear(32 * len(self.modalities), dim)
+
+    def forward(self, ipt: Tensor) -> Tensor:
+        parts = [mlp(ipt[:, ch, :bins].flatten(1)) for (ch, bins), mlp in zip(self.modalities, self.mlps)]
+        return F.normalize(self.head(torch.cat(parts, dim=1)), dim=1)
+
+
+class Projector(nn.Module):
+    """The shared projector of VICReg training (64 -> 64 -> 64)."""
+
+    def __init__(self, dim: int = REPRESENTATION_DIM, hidden: int = 64):
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(dim, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True), nn.Linear(hidden, dim))
+
+    def forward(self, z: Tensor) -> Tensor:
+        return self.net(z)
+
+
+class PatchDecoder(nn.Module):
+    """64-d representation -> 64 x 64 RGB patch in [-0.5, 0.5] (reconstruction-autoencoder baseline)."""
+
+    def __init__(self, dim: int = REPRESENTATION_DIM, width: int = 16):
+        super().__init__()
+        w = width
+        self.fc = nn.Linear(dim, 4 * w * 4 * 4)
+        self.w = w
+
+        def up(c_in, c_out):
+            return nn.Sequential(nn.ConvTranspose2d(c_in, c_out, 4, stride=2, padding=1), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True))
+        self.net = nn.Sequential(up(4 * w, 4 * w), up(4 * w, 2 * w), up(2 * w, w), nn.ConvTranspose2d(w, 3, 4, stride=2, padding=1))
+
+    def forward(self, z: Tensor) -> Tensor:
+        return 0.5 * torch.tanh(self.net(self.fc(z).view(-1, 4 * self.w, 4, 4)))
+
+
+def ipt_modalities(channel_sources: list[str], valid_bins: list[int]) -> list[tuple[list[int], int]]:
+    """Group IPT channels into modalities by their source and bin count (IMU axes together, joints together)."""
+    groups: dict[tuple[str, int], list[int]] = {}
+    for i, (src, bins) in enumerate(zip(channel_sources, valid_bins)):
+        groups.setdefault((src, int(bins)), []).append(i)
+    return [(chans, bins) for (_, bins), chans in groups.items()]
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())

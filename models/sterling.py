@@ -1,0 +1,118 @@
+"""STERLING training steps and its ablations, on arrays: no files, no progress bars (see workers/training.py).
+
+Methods (one code path, so the baselines are trained and evaluated identically):
+
+- ``sterling``: L = w_vi L_VI + w_mm L_MM (visual invariance across views + visual-IPT agreement);
+- ``vi_only``: L_VI alone; ``mm_only``: L_MM alone;
+- ``autoencoder``: reconstruct the patch from its 64-d code (mean squared error);
+- ``pixels`` (no training): a downsampled patch with a colour histogram, see ``pixel_features``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+from torch.nn import functional as F
+
+from .augment import AugmentSettings, augment
+from .encoders import IptEncoder, PatchDecoder, Projector, VisualEncoder, prepare_patches
+from .vicreg import SterlingWeights, VICRegWeights, sterling_loss
+
+TRAINED_METHODS = ("sterling", "vi_only", "mm_only", "autoencoder")
+METHODS = TRAINED_METHODS + ("pixels",)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyper-parameters (DESIGN.md numbers; the thesis trains 50 epochs)."""
+
+    method: str = "sterling"
+    epochs: int = 50
+    batch_size: int = 128
+    lr: float = 3e-4
+    weight_decay: float = 5e-5
+    seed: int = 0
+    w_vi: float = 1.0
+    w_mm: float = 1.0
+    vicreg_invariance: float = 25.0
+    vicreg_variance: float = 25.0
+    vicreg_covariance: float = 1.0
+    augment: AugmentSettings = field(default_factory=AugmentSettings)
+    checkpoint_every: int = 5  # epochs
+
+    def __post_init__(self):
+        if self.method not in TRAINED_METHODS:
+            raise ValueError(f"method must be one of {TRAINED_METHODS}, got {self.method!r}")
+        if self.epochs < 1 or self.batch_size < 2 or not self.lr > 0:
+            raise ValueError("epochs >= 1, batch_size >= 2 and lr > 0 are required")
+
+    def sterling_weights(self) -> SterlingWeights:
+        vi = 0.0 if self.method == "mm_only" else self.w_vi
+        mm = 0.0 if self.method == "vi_only" else self.w_mm
+        return SterlingWeights(vi, mm, VICRegWeights(self.vicreg_invariance, self.vicreg_variance, self.vicreg_covariance))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> "TrainConfig":
+        d = dict(d)
+        d["augment"] = AugmentSettings(**d.get("augment", {}))
+        return TrainConfig(**d)
+
+
+class TerrainModel(nn.Module):
+    """The trained networks: the visual encoder (what is deployed), and what training needs besides."""
+
+    def __init__(self, method: str, modalities: list[tuple[list[int], int]]):
+        super().__init__()
+        self.method = method
+        self.visual = VisualEncoder()
+        self.ipt = IptEncoder(modalities) if method in ("sterling", "mm_only") else None
+        self.projector = Projector() if method != "autoencoder" else None
+        self.decoder = PatchDecoder() if method == "autoencoder" else None
+
+
+def view_pairs(offsets: np.ndarray, samples: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of two different views of each sample in ``samples``."""
+    start, count = offsets[samples], offsets[samples + 1] - offsets[samples]
+    a = rng.integers(0, count)
+    b = (a + 1 + rng.integers(0, count - 1)) % count  # a different view
+    return start + a, start + b
+
+
+def training_loss(model: TerrainModel, v1: Tensor, v2: Tensor, ipt: Tensor, config: TrainConfig,
+                  generator: torch.Generator) -> dict[str, Tensor]:
+    """The method's loss on one batch (views already as float tensors, unaugmented)."""
+    a1, a2 = augment(v1, config.augment, generator), augment(v2, config.augment, generator)
+    if model.method == "autoencoder":
+        recon = model.decoder(model.visual(a1))
+        return {"loss": F.mse_loss(recon, v1.contiguous())}
+    z1, z2 = model.visual(a1), model.visual(a2)
+    p1, p2 = model.projector(z1), model.projector(z2)
+    p_i = model.projector(model.ipt(ipt)) if model.ipt is not None else p1.detach()
+    return sterling_loss(p1, p2, p_i, config.sterling_weights())
+
+
+@torch.no_grad()
+def encode_patches(visual: VisualEncoder, patches: np.ndarray, batch: int = 512) -> np.ndarray:
+    """64-d representations ``[N, 64]`` of uint8 patches ``[N, 64, 64, 3]`` (eval mode, batched)."""
+    was_training = visual.training
+    visual.eval()
+    out = [visual(prepare_patches(patches[i:i + batch])).numpy() for i in range(0, len(patches), batch)]
+    visual.train(was_training)
+    return np.concatenate(out) if out else np.zeros((0, 64), dtype=np.float32)
+
+
+def pixel_features(patches: np.ndarray, size: int = 8, bins: int = 8) -> np.ndarray:
+    """The raw-pixel baseline: the patch downsampled to ``size`` x ``size`` plus a per-channel colour histogram."""
+    x = torch.as_tensor(np.asarray(patches)).permute(0, 3, 1, 2).float() / 255.0
+    small = F.adaptive_avg_pool2d(x, size).flatten(1).numpy()
+    idx = np.minimum((np.asarray(patches) // (256 // bins)).astype(np.int64), bins - 1)
+    hist = np.stack([np.stack([np.bincount(p[..., c].ravel(), minlength=bins) for c in range(3)]).ravel()
+                     for p in idx]).astype(np.float32)
+    hist /= hist.sum(axis=1, keepdims=True) / 3.0
+    return np.concatenate([small, hist], axis=1).astype(np.float32)

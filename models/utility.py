@@ -1,0 +1,138 @@
+"""The operator's ranking of terrain clusters turned into a utility u >= 0 and a cost C = exp(-u).
+
+A ranking lists clusters best first; a group is a tie: ``[[2], [0, 3], [1]]``. The utility is a
+2-layer MLP on the 64-d visual representation, trained over pairs of representations from clusters
+of different ranks with the margin ranking loss (Zucker et al.; the thesis's formulation), or with a
+Bradley-Terry (logistic) loss as a setting. Ties are pulled together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+from torch.nn import functional as F
+
+from .errors import AlignavError
+
+UTILITY_LOSSES = ("margin", "bradley_terry")
+
+
+class RankingError(AlignavError):
+    """A ranking that does not name every cluster exactly once."""
+
+
+def validate_ranking(ranking, cluster_ids: list[int]) -> list[list[int]]:
+    """The ranking as lists of ints, or RankingError naming unknown, missing or repeated clusters."""
+    if not isinstance(ranking, (list, tuple)) or not ranking:
+        raise RankingError("a ranking is a non-empty list of groups, best first, e.g. [[2], [0, 3], [1]]")
+    groups, seen, repeated, unknown = [], set(), [], []
+    known = set(int(c) for c in cluster_ids)
+    for g in ranking:
+        g = g if isinstance(g, (list, tuple)) else [g]
+        if not g:
+            raise RankingError("a ranking group may not be empty")
+        out = []
+        for c in g:
+            if isinstance(c, bool) or not isinstance(c, (int, np.integer)):
+                raise RankingError(f"cluster ids are integers, got {c!r}")
+            c = int(c)
+            if c not in known:
+                unknown.append(c)
+            elif c in seen:
+                repeated.append(c)
+            seen.add(c)
+            out.append(c)
+        groups.append(out)
+    missing = sorted(known - seen)
+    problems = []
+    if unknown:
+        problems.append(f"unknown cluster(s) {sorted(set(unknown))}")
+    if repeated:
+        problems.append(f"repeated cluster(s) {sorted(set(repeated))}")
+    if missing:
+        problems.append(f"missing cluster(s) {missing}")
+    if problems:
+        raise RankingError("; ".join(problems) + f" (the model's clusters are {sorted(known)})")
+    return groups
+
+
+def rank_of(groups: list[list[int]]) -> dict[int, int]:
+    """Cluster -> rank (0 best)."""
+    return {c: r for r, g in enumerate(groups) for c in g}
+
+
+class UtilityMLP(nn.Module):
+    """u(z) >= 0 from a 64-d representation: Linear - ReLU - Linear - softplus."""
+
+    def __init__(self, dim: int = 64, hidden: int = 32):
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(dim, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 1))
+
+    def forward(self, z: Tensor) -> Tensor:
+        return F.softplus(self.net(z)).squeeze(-1)
+
+
+def cost_from_utility(u: Tensor | np.ndarray):
+    """C = exp(-u): 1 for the least preferred terrain (u = 0), towards 0 for the most preferred."""
+    return torch.exp(-u) if isinstance(u, Tensor) else np.exp(-u)
+
+
+@dataclass(frozen=True)
+class UtilityConfig:
+    loss: str = "margin"
+    margin: float = 1.0
+    steps: int = 600
+    pairs_per_step: int = 256
+    lr: float = 1e-2
+    tie_weight: float = 0.5
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.loss not in UTILITY_LOSSES:
+            raise ValueError(f"loss must be one of {UTILITY_LOSSES}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def pair_loss(u_better: Tensor, u_worse: Tensor, config: UtilityConfig) -> Tensor:
+    """Loss on pairs where the first should have the higher utility."""
+    if config.loss == "margin":
+        return F.margin_ranking_loss(u_better, u_worse, torch.ones_like(u_better), margin=config.margin)
+    return F.softplus(-(u_better - u_worse)).mean()  # -log sigmoid(u_b - u_w)
+
+
+def fit_utility(z: np.ndarray, labels: np.ndarray, groups: list[list[int]], config: UtilityConfig = UtilityConfig()
+                ) -> tuple[UtilityMLP, list[float]]:
+    """Train u on representations ``z`` whose clusters are ranked by ``groups``; returns u and the loss curve."""
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    ranks = rank_of(groups)
+    r = np.array([ranks[int(c)] for c in labels])
+    zt = torch.as_tensor(z, dtype=torch.float32)
+    model = UtilityMLP(z.shape[1])
+    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    history = []
+    for _ in range(config.steps):
+        i = rng.integers(0, len(z), config.pairs_per_step)
+        j = rng.integers(0, len(z), config.pairs_per_step)
+        better, worse = np.where(r[i] < r[j], i, j), np.where(r[i] < r[j], j, i)
+        strict = r[i] != r[j]
+        u = model(zt)
+        loss = pair_loss(u[better[strict]], u[worse[strict]], config) if strict.any() else u.sum() * 0
+        tie = ~strict & (i != j)
+        if tie.any() and config.tie_weight > 0:
+            loss = loss + config.tie_weight * (u[i[tie]] - u[j[tie]]).pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        history.append(float(loss))
+    return model, history
+
+
+@torch.no_grad()
+def utility_of(model: UtilityMLP, z: np.ndarray) -> np.ndarray:
+    return model(torch.as_tensor(z, dtype=torch.float32)).numpy()
