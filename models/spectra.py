@@ -51,9 +51,11 @@ def resample_window(stamps_s: np.ndarray, values: np.ndarray, end_s: float, wind
     return np.interp(grid, stamps_s[lo:hi], values[lo:hi])
 
 
-def power_spectrum(signal: np.ndarray, rate_hz: float) -> np.ndarray:
-    """One-sided periodogram (power spectral density, units^2 / Hz) of a uniformly sampled signal, mean removed."""
-    _, psd = periodogram(signal, fs=rate_hz, detrend="constant", scaling="density")
+def power_spectrum(signal: np.ndarray, rate_hz: float, detrend: bool = True) -> np.ndarray:
+    """One-sided periodogram (power spectral density, units^2 / Hz) of a uniformly sampled signal.
+
+    detrend removes the mean first (the default); without it bin 0 carries the signal's level."""
+    _, psd = periodogram(signal, fs=rate_hz, detrend="constant" if detrend else False, scaling="density")
     return psd.astype(np.float64)
 
 

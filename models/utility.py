@@ -129,7 +129,7 @@ def fit_utility(z: np.ndarray, labels: np.ndarray, groups: list[list[int]], conf
         opt.zero_grad()
         loss.backward()
         opt.step()
-        history.append(float(loss))
+        history.append(float(loss.detach()))
     return model, history
 
 

@@ -6,7 +6,11 @@
     alignav bag info BAG                        topics, types, counts, rates of any ROS 1/2 bag
     alignav dataset build BAG... --profile P --out DIR
     alignav dataset show DIR --out grid.png     counts and a grid of multi-view patches
+    alignav train sterling DATASET --out MODEL  self-supervised terrain representations
+    alignav cluster MODEL DATASET               k-means clusters for the operator to rank
+    alignav utility MODEL --ranking '[[2], [0, 3], [1]]'
     alignav bench foundation --out FILE.json    rendering, recording and dataset-building speed
+    alignav bench representation                k-means accuracy of STERLING and baselines
     alignav demo                                the main job (for now: record, build, draw)
 
 Expected failures (bad files, bad specs) print one line ``error: ...`` and exit with status 2.
@@ -83,6 +87,56 @@ def _cmd_bench_foundation(args) -> int:
     return bench_main(out=args.out, duration_s=args.duration, renderers=args.renderers)
 
 
+def _cmd_train(args) -> int:
+    from models.sterling import TrainConfig
+    from workers.training import train_model
+    config = TrainConfig(method=args.method, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                         weight_decay=args.weight_decay, seed=args.seed, w_vi=args.w_vi, w_mm=args.w_mm,
+                         checkpoint_every=args.checkpoint_every)
+    out = train_model(args.dataset, args.out, config, progress=not args.quiet)
+    metrics = json.loads((out / "metrics.json").read_text())
+    print(f"{out}: {args.method}, {config.epochs} epochs in {metrics['train_seconds']:.0f} s, "
+          f"final loss {metrics['final_loss']:.3f}; loss curve {out / 'loss.png'}")
+    return 0
+
+
+def _cmd_cluster(args) -> int:
+    from workers.clustering import cluster
+    summary = cluster(args.model, args.dataset, k_max=args.k_max, seed=args.seed, overwrite=args.overwrite)
+    print(f"k = {summary['k']} (silhouette {summary['silhouettes'][summary['k']]:.3f})")
+    for c in summary["clusters"]:
+        tags = ", ".join(f"{t} {n}" for t, n in sorted(c.get("tags", {}).items(), key=lambda kv: -kv[1])[:3])
+        print(f"  cluster {c['id']:2d}: {c['size']:5d} samples  {Path(args.model) / 'clusters' / c['samples_png']}"
+              + (f"  ({tags})" if tags else ""))
+    print(f"embedding plot: {Path(args.model) / 'clusters' / 'embedding.png'}")
+    return 0
+
+
+def _cmd_utility(args) -> int:
+    from models.utility import RankingError, UtilityConfig
+    from workers.clustering import fit_ranking_utility
+    try:
+        ranking = json.loads(args.ranking)
+    except json.JSONDecodeError as err:
+        raise RankingError(f"--ranking is not JSON ({err.msg}); write it like '[[2], [0, 3], [1]]'") from None
+    report = fit_ranking_utility(args.model, ranking, UtilityConfig(loss=args.loss, seed=args.seed),
+                                 overwrite=args.overwrite)
+    for c in sorted(report["clusters"], key=lambda c: c["rank"]):
+        print(f"  rank {c['rank']}: cluster {c['id']:2d}  utility {c['mean_utility']:.3f}  cost {c['mean_cost']:.3f}")
+    return 0
+
+
+def _cmd_bench_representation(args) -> int:
+    from bench.representation import main as bench_main
+    return bench_main(args.out, args.world, args.train_seeds, args.test_seeds, args.duration, args.epochs, args.cache,
+                      args.methods, args.seed)
+
+
+def _cmd_bench_ipt(args) -> int:
+    from bench.ipt import main as bench_main
+    return bench_main(args.data, args.out, args.test_data, epochs=args.epochs, seed=args.seed)
+
+
 def _cmd_demo(args) -> int:
     from server.demo import run_demo
     return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed)
@@ -138,6 +192,58 @@ def build_parser() -> argparse.ArgumentParser:
     bf.add_argument("--duration", type=float, default=60.0, help="sim seconds of the recording measured")
     bf.add_argument("--renderers", nargs="+", default=["tiny", "egl"], choices=("tiny", "egl"))
     bf.set_defaults(func=_cmd_bench_foundation)
+
+    tr = sub.add_parser("train", help="train terrain representations").add_subparsers(dest="train_command", required=True)
+    ts = tr.add_parser("sterling", help="STERLING (or an ablation) on a dataset; resumable, checkpointed, seeded")
+    ts.add_argument("dataset", help="dataset folder (alignav dataset build)")
+    ts.add_argument("--out", required=True, help="model artifact folder to create (resumes MODEL.partial if present)")
+    ts.add_argument("--method", default="sterling", choices=("sterling", "vi_only", "mm_only", "autoencoder"))
+    ts.add_argument("--epochs", type=int, default=50, help="passes over the dataset (thesis: 50)")
+    ts.add_argument("--batch-size", type=int, default=128)
+    ts.add_argument("--lr", type=float, default=3e-4)
+    ts.add_argument("--weight-decay", type=float, default=5e-5)
+    ts.add_argument("--w-vi", type=float, default=1.0, help="weight of L_VI (released code: 0.5)")
+    ts.add_argument("--w-mm", type=float, default=1.0, help="weight of L_MM (released code: 0.5)")
+    ts.add_argument("--seed", type=int, default=0)
+    ts.add_argument("--checkpoint-every", type=int, default=5, help="epochs between checkpoints")
+    ts.add_argument("--quiet", action="store_true")
+    ts.set_defaults(func=_cmd_train)
+
+    cl = sub.add_parser("cluster", help="k-means on a model's representations of a dataset, k by silhouette")
+    cl.add_argument("model")
+    cl.add_argument("dataset")
+    cl.add_argument("--k-max", type=int, default=10, help="largest k tried (from 2)")
+    cl.add_argument("--seed", type=int, default=0)
+    cl.add_argument("--overwrite", action="store_true", help="replace MODEL/clusters")
+    cl.set_defaults(func=_cmd_cluster)
+
+    ut = sub.add_parser("utility", help="fit the utility u >= 0 (cost exp(-u)) from a ranking of the clusters")
+    ut.add_argument("model")
+    ut.add_argument("--ranking", required=True, help="JSON, clusters best first, a group is a tie: '[[2], [0, 3], [1]]'")
+    ut.add_argument("--loss", choices=("margin", "bradley_terry"), default="margin")
+    ut.add_argument("--seed", type=int, default=0)
+    ut.add_argument("--overwrite", action="store_true", help="replace MODEL/utility")
+    ut.set_defaults(func=_cmd_utility)
+
+    br = bench.add_parser("representation", help="k-means accuracy of STERLING and its baselines on held-out runs")
+    br.add_argument("--out", default="bench/results/representation.json")
+    br.add_argument("--world", nargs="+", default=["collection"], help="worlds to record in (names or files)")
+    br.add_argument("--train-seeds", nargs="+", type=int, default=[1, 2, 3, 4])
+    br.add_argument("--test-seeds", nargs="+", type=int, default=[101, 102])
+    br.add_argument("--duration", type=float, default=60.0, help="sim seconds per run")
+    br.add_argument("--epochs", type=int, default=50)
+    br.add_argument("--cache", default="runs/bench-cache", help="recordings, datasets and models are reused from here")
+    br.add_argument("--methods", nargs="+", default=["sterling", "vi_only", "mm_only", "autoencoder", "pixels"])
+    br.add_argument("--seed", type=int, default=0)
+    br.set_defaults(func=_cmd_bench_representation)
+
+    bi2 = bench.add_parser("ipt", help="self-supervised IPT features on real BorealTC-layout data, runs held out whole")
+    bi2.add_argument("--data", required=True, help="folder of <TERRAIN>/imu_XX.csv and pro_XX.csv")
+    bi2.add_argument("--test-data", help="train on all of --data and test on this folder instead")
+    bi2.add_argument("--out", default="bench/results/ipt.json")
+    bi2.add_argument("--epochs", type=int, default=60)
+    bi2.add_argument("--seed", type=int, default=0)
+    bi2.set_defaults(func=_cmd_bench_ipt)
 
     d = sub.add_parser("demo", help="the main job: record a simulated collection run, build its dataset, draw it")
     d.add_argument("--out", default="runs/demo", help="folder for the bag, dataset and pictures")

@@ -1,0 +1,148 @@
+"""Representation benchmark (the thesis's k-means accuracy table, in simulation).
+
+    alignav bench representation --out bench/results/representation.json [--world W ...]
+
+Records (or reuses, from ``--cache``) training runs and held-out runs of exploration in each world,
+builds a training and a held-out dataset, trains every method on the training runs with the same
+settings (``sterling``, ``vi_only``, ``mm_only``, ``autoencoder``; ``pixels`` needs no training),
+encodes one view of every held-out sample and clusters it. Per method: k-means accuracy with k = the
+number of terrains (Hungarian matching against tags), NMI, the k the silhouette score picks, and
+training time. For STERLING it also checks the utility: a scripted operator ranks the training
+clusters by the world's preference order applied to each cluster's majority tag, and the mean cost
+of the held-out samples of each cluster must follow that ranking.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from sklearn.preprocessing import StandardScaler
+
+from models.clustering import kmeans, majority_tags, matched_accuracy, nmi, select_k
+from models.sterling import TRAINED_METHODS, TrainConfig, encode_patches, pixel_features
+from models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
+from sim.record import record
+from sim.worlds import load_world
+from store.datasets import build_dataset, open_dataset
+from store.profiles import load_profile
+from workers.clustering import representative_views
+from workers.training import load_model, train_model
+
+METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
+
+
+def recordings(world: str, seeds: list[int], duration_s: float, cache: Path) -> list[Path]:
+    spec = load_world(world)
+    out = []
+    for seed in seeds:
+        bag = cache / "bags" / f"{spec.name}-{int(duration_s)}s-seed{seed}.mcap"
+        if not bag.exists():
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            record(spec, duration_s, seed, bag, progress=True)
+        out.append(bag)
+    return out
+
+
+def dataset_for(bags: list[Path], name: str, cache: Path) -> Path:
+    path = cache / "datasets" / name
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        build_dataset(bags, load_profile("husky-sim"), path)
+    return path
+
+
+def evaluate(z: np.ndarray, tags: np.ndarray, seed: int = 0, k_max: int = 12) -> dict:
+    n_tags = len(np.unique(tags))
+    labels = kmeans(z, n_tags, seed).labels_
+    chosen = select_k(z, k_max=k_max, seed=seed)
+    return {"kmeans_accuracy": matched_accuracy(labels, tags), "nmi": nmi(labels, tags), "k": chosen.k,
+            "k_tags": n_tags, "silhouette_k_accuracy": matched_accuracy(chosen.labels, tags)}
+
+
+def utility_check(z_train: np.ndarray, tags_train: np.ndarray, z_test: np.ndarray, tags_test: np.ndarray,
+                  preference: dict[str, int], seed: int = 0) -> dict:
+    """Scripted operator on the silhouette-chosen training clusters; held-out costs per cluster must follow it."""
+    clusters = select_k(z_train, k_max=12, seed=seed)
+    major = majority_tags(clusters.labels, tags_train)
+    ranks = {c: preference.get(t, len(preference)) for c, t in major.items()}
+    groups = [[c for c in ranks if ranks[c] == r] for r in sorted(set(ranks.values()))]
+    model, _ = fit_utility(z_train, clusters.labels, groups, UtilityConfig(seed=seed))
+    test_labels = clusters.assign(z_test)
+    cost = cost_from_utility(utility_of(model, z_test))
+    per = {}
+    for c in range(clusters.k):
+        m = test_labels == c
+        if m.any():
+            per[c] = {"rank": ranks[c], "majority_tag": major[c], "held_out_samples": int(m.sum()),
+                      "mean_cost": float(cost[m].mean())}
+    # Ordered: every cluster of a better rank has a lower mean cost than every cluster of a worse rank.
+    violations = sum(1 for a in per.values() for b in per.values()
+                     if a["rank"] < b["rank"] and a["mean_cost"] >= b["mean_cost"])
+    return {"k": clusters.k, "ranking": groups, "clusters": per, "order_violations": violations}
+
+
+def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[int], duration_s: float, epochs: int,
+         cache: str, methods: list[str], seed: int = 0) -> int:
+    out_path = Path(out)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    cache_dir = Path(cache)
+    tag = "+".join(Path(w).stem for w in worlds)
+    train_bags = [b for w in worlds for b in recordings(w, train_seeds, duration_s, cache_dir)]
+    test_bags = [b for w in worlds for b in recordings(w, test_seeds, duration_s, cache_dir)]
+    train_ds = open_dataset(dataset_for(train_bags, f"{tag}-train-{len(train_seeds)}x{int(duration_s)}s", cache_dir))
+    test_ds = open_dataset(dataset_for(test_bags, f"{tag}-test-{len(test_seeds)}x{int(duration_s)}s", cache_dir))
+    test_tags = np.array(test_ds.tags)
+    test_views = representative_views(test_ds)
+    results = {"worlds": worlds, "train_samples": len(train_ds), "test_samples": len(test_ds),
+               "terrains": sorted(set(test_tags)), "epochs": epochs, "methods": {}}
+    for method in [m for m in METHOD_ORDER if m in methods]:
+        if method == "pixels":
+            t0 = time.perf_counter()
+            scaler = StandardScaler().fit(pixel_features(representative_views(train_ds)))
+            z = scaler.transform(pixel_features(test_views))
+            entry = evaluate(z, test_tags, seed) | {"train_seconds": time.perf_counter() - t0}
+        else:
+            model_dir = cache_dir / "models" / f"{tag}-{method}-e{epochs}-s{seed}-n{len(train_ds)}"
+            if not model_dir.exists():
+                train_model(train_ds.root, model_dir, TrainConfig(method=method, epochs=epochs, seed=seed))
+            metrics = json.loads((model_dir / "metrics.json").read_text())
+            visual = load_model(model_dir).visual
+            z = encode_patches(visual, test_views)
+            entry = evaluate(z, test_tags, seed) | {"train_seconds": metrics["train_seconds"]}
+            if method == "sterling":
+                z_train = encode_patches(visual, representative_views(train_ds))
+                spec = load_world(worlds[0])
+                entry["utility_check"] = utility_check(z_train, np.array(train_ds.tags), z, test_tags,
+                                                       spec.preference_rank(), seed)
+        results["methods"][method] = entry
+        print(f"{method:12s} accuracy {entry['kmeans_accuracy']:.3f}  nmi {entry['nmi']:.3f}  k {entry['k']}  "
+              f"train {entry['train_seconds']:.0f} s", flush=True)
+    out_path.write_text(json.dumps(results, indent=1))
+    out_path.with_suffix(".md").write_text(markdown(results))
+    print(markdown(results))
+    print(f"saved {out_path} and {out_path.with_suffix('.md')}")
+    return 0
+
+
+def markdown(r: dict) -> str:
+    lines = [f"Held-out k-means accuracy over {len(r['terrains'])} terrains ({', '.join(r['terrains'])}); "
+             f"{r['train_samples']} training and {r['test_samples']} held-out samples, {r['epochs']} epochs.", "",
+             "| method | k-means accuracy (k = terrains) | NMI | silhouette k | accuracy at silhouette k | train s |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for m, e in r["methods"].items():
+        lines.append(f"| {m} | {e['kmeans_accuracy']:.3f} | {e['nmi']:.3f} | {e['k']} | "
+                     f"{e['silhouette_k_accuracy']:.3f} | {e['train_seconds']:.0f} |")
+    u = r["methods"].get("sterling", {}).get("utility_check")
+    if u:
+        lines += ["", f"Utility (STERLING, scripted operator, {u['k']} clusters): held-out mean cost per cluster, "
+                      f"{u['order_violations']} order violations.", "", "| cluster | majority tag | rank | held-out samples | mean cost |",
+                  "| --- | --- | --- | --- | --- |"]
+        for c, e in sorted(u["clusters"].items(), key=lambda kv: kv[1]["rank"]):
+            lines.append(f"| {c} | {e['majority_tag']} | {e['rank']} | {e['held_out_samples']} | {e['mean_cost']:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["main", "TRAINED_METHODS"]

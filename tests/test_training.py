@@ -1,0 +1,78 @@
+"""Training is seeded, checkpointed, and resumes after a kill to the same result as an uninterrupted run."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import torch
+
+from models.encoders import VisualEncoder, count_parameters, prepare_patches
+from models.sterling import TrainConfig
+from store.datasets import open_dataset
+from workers.clustering import cluster, fit_ranking_utility
+from workers.training import load_model, train_model
+
+from .conftest import REPO, run_cli
+
+SMALL = ["--epochs", "6", "--batch-size", "32", "--checkpoint-every", "1", "--quiet"]
+
+
+def test_visual_encoder_shape_and_size():
+    enc = VisualEncoder().eval()
+    z = enc(prepare_patches(np.zeros((3, 64, 64, 3), np.uint8)))
+    assert z.shape == (3, 64) and torch.allclose(z.norm(dim=1), torch.ones(3), atol=1e-5)
+    assert 150_000 < count_parameters(enc) < 300_000
+
+
+def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
+    killed = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "server.cli", "train", "sterling", str(short_dataset), "--out", str(killed), *SMALL]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = tmp_path / "killed.partial" / "checkpoint.pt"
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        if ckpt.exists() and torch.load(ckpt, weights_only=False)["epoch"] >= 2:
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, "training finished before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not killed.exists() and ckpt.exists()  # no artifact, only the partial folder
+    r = run_cli("train", "sterling", str(short_dataset), "--out", str(killed), *SMALL)
+    assert r.returncode == 0, r.stderr
+    assert not (tmp_path / "killed.partial").exists()
+    assert {p.name for p in killed.iterdir()} == {"weights.pt", "config.json", "metrics.json", "lineage.json", "loss.png"}
+    assert len(json.loads((killed / "metrics.json").read_text())["history"]) == 6
+
+    straight = tmp_path / "straight"
+    r = run_cli("train", "sterling", str(short_dataset), "--out", str(straight), *SMALL)
+    assert r.returncode == 0, r.stderr
+    a, b = load_model(killed).state_dict(), load_model(straight).state_dict()
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6, msg=k)
+    # An artifact is never overwritten.
+    r = run_cli("train", "sterling", str(short_dataset), "--out", str(straight), *SMALL)
+    assert r.returncode == 2 and "never overwritten" in r.stderr
+
+
+def test_cluster_and_utility_write_their_outputs(tmp_path, short_dataset):
+    model = train_model(short_dataset, tmp_path / "m", TrainConfig(epochs=2, batch_size=32), progress=False)
+    summary = cluster(model, short_dataset, k_max=4)
+    files = {p.name for p in (model / "clusters").iterdir()}
+    assert {"clusters.json", "clustering.npz", "embedding.png"} <= files
+    assert all(c["samples_png"] in files for c in summary["clusters"])
+    assert sum(c["size"] for c in summary["clusters"]) == len(open_dataset(short_dataset))
+    ids = [c["id"] for c in summary["clusters"]]
+    r = run_cli("utility", str(model), "--ranking", json.dumps([[ids[0]], ids[1:]]))
+    assert r.returncode == 0, r.stderr
+    report = json.loads((model / "utility" / "utility.json").read_text())
+    assert report["ranking"] == [[ids[0]], ids[1:]]
+    r = run_cli("utility", str(model), "--ranking", json.dumps([[ids[0]], [99]]), "--overwrite")
+    assert r.returncode == 2 and "unknown cluster(s) [99]" in r.stderr and "missing" in r.stderr
+    # The refused ranking changed nothing.
+    assert json.loads((model / "utility" / "utility.json").read_text()) == report
+    fit_ranking_utility(model, [ids], overwrite=True)  # all tied is a valid ranking

@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+
+from models.clustering import matched_accuracy, select_k
+from models.utility import RankingError, UtilityConfig, cost_from_utility, fit_utility, utility_of, validate_ranking
+
+from .conftest import run_cli
+
+
+@pytest.mark.parametrize("ranking, words", [
+    ([[2], [0, 7], [1]], "unknown cluster(s) [7]"),
+    ([[2], [0], [1], [0, 3]], "repeated cluster(s) [0]"),
+    ([[2], [0]], "missing cluster(s) [1, 3]"),
+    ([], "non-empty"),
+    ([["a"], [0, 1, 2, 3]], "integers"),
+    ([[2], [], [0, 1, 3]], "empty"),
+])
+def test_bad_rankings_are_refused(ranking, words):
+    with pytest.raises(RankingError) as err:
+        validate_ranking(ranking, [0, 1, 2, 3])
+    assert words in str(err.value)
+
+
+def test_good_ranking_with_ties():
+    assert validate_ranking([[2], [0, 3], [1]], [0, 1, 2, 3]) == [[2], [0, 3], [1]]
+    assert validate_ranking([2, [0, 3], 1], [0, 1, 2, 3]) == [[2], [0, 3], [1]]
+
+
+@pytest.mark.parametrize("loss", ["margin", "bradley_terry"])
+def test_utility_orders_held_out_points_as_ranked(loss):
+    rng = np.random.default_rng(0)
+    centres = rng.normal(size=(4, 8)) * 3
+    labels = np.repeat(np.arange(4), 60)
+    z = centres[labels] + rng.normal(size=(240, 8))
+    groups = [[2], [0, 3], [1]]
+    model, history = fit_utility(z, labels, groups, UtilityConfig(loss=loss, steps=300))
+    assert history[-1] < history[0]
+    held_labels = np.repeat(np.arange(4), 30)
+    held = centres[held_labels] + rng.normal(size=(120, 8))
+    u = utility_of(model, held)
+    assert np.all(u >= 0)
+    cost = {c: cost_from_utility(u[held_labels == c]).mean() for c in range(4)}
+    assert cost[2] < min(cost[0], cost[3]) and max(cost[0], cost[3]) < cost[1]
+    assert abs(cost[0] - cost[3]) < 0.5 * (cost[1] - cost[2])  # ties within a small margin
+
+
+def test_select_k_and_matched_accuracy():
+    rng = np.random.default_rng(1)
+    z = np.concatenate([rng.normal(loc=c, size=(50, 2)) for c in ([0, 0], [8, 0], [0, 8])])
+    tags = np.repeat(np.array(["a", "b", "c"]), 50)
+    result = select_k(z, k_max=6)
+    assert result.k == 3
+    assert matched_accuracy(result.labels, tags) == 1.0
+    assert matched_accuracy(np.zeros(150, int), tags) == pytest.approx(1 / 3)
+
+
+def test_cli_rejects_a_ranking_that_is_not_json(tmp_path):
+    r = run_cli("utility", str(tmp_path), "--ranking", "[[2], [0")
+    assert r.returncode == 2 and "not JSON" in r.stderr

@@ -1,0 +1,161 @@
+"""The train-encoder job: train a terrain model on a dataset into a model artifact directory.
+
+Artifact (immutable once complete): ``weights.pt`` (state dicts), ``config.json``, ``metrics.json``
+(loss curve, seconds, parameter count), ``lineage.json`` (dataset path, its manifest's source bags and
+counts), ``loss.png``. Training runs in ``MODEL.partial/`` with a checkpoint every few epochs (model,
+optimiser and random-generator state); a run killed part-way resumes from its last checkpoint when
+started again with the same arguments, and the folder is renamed to ``MODEL`` only when complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from models.encoders import count_parameters, ipt_modalities, prepare_patches
+from models.errors import AlignavError, DatasetError
+from models.sterling import TerrainModel, TrainConfig, training_loss, view_pairs
+from store.datasets import Dataset, open_dataset
+
+CHECKPOINT = "checkpoint.pt"
+
+
+class ModelError(AlignavError):
+    """A model directory that cannot be created, resumed or read."""
+
+
+def dataset_modalities(ds: Dataset) -> list[tuple[list[int], int]]:
+    sources = [c["source"] for c in ds.manifest["profile"]["ipt"]["channels"]]
+    return ipt_modalities(sources, ds.manifest["ipt"]["valid_bins"])
+
+
+def _atomic_save(obj, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, progress: bool = True,
+                samples: np.ndarray | None = None, stop_after_epochs: int | None = None) -> Path:
+    """Train ``config.method`` on the dataset (optionally only on ``samples``); returns the artifact path.
+
+    ``stop_after_epochs`` ends the run early (leaving the checkpoint), as a kill would: for tests.
+    """
+    out = Path(out)
+    if out.exists():
+        raise ModelError(f"{out} exists already: a model artifact is never overwritten")
+    ds = open_dataset(dataset_dir)
+    idx = np.arange(len(ds)) if samples is None else np.asarray(samples)
+    if len(idx) < config.batch_size // 4 or len(idx) < 4:
+        raise DatasetError(f"{ds.root}: {len(idx)} samples are too few to train with batch {config.batch_size}")
+    work = out.with_name(out.name + ".partial")
+    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    torch.manual_seed(config.seed)
+    model = TerrainModel(config.method, dataset_modalities(ds))
+    model.visual.to(memory_format=torch.channels_last)
+    opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    rng = np.random.default_rng(config.seed)
+    gen = torch.Generator().manual_seed(config.seed)
+    history: list[dict] = []
+    start_epoch, elapsed = 0, 0.0
+    ckpt_path = work / CHECKPOINT
+    if ckpt_path.exists():
+        ckpt = torch.load(ckpt_path, weights_only=False)
+        if ckpt["config"] != config.to_dict() or ckpt["dataset"] != str(ds.root.resolve()):
+            raise ModelError(f"{work} holds a run with another config or dataset; remove it or use another --out")
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+        rng.bit_generator.state = ckpt["numpy_rng"]
+        gen.set_state(ckpt["torch_rng"])
+        torch.set_rng_state(ckpt["torch_global_rng"])
+        history, start_epoch, elapsed = ckpt["history"], ckpt["epoch"], ckpt["seconds"]
+    else:
+        shutil.rmtree(work, ignore_errors=True)
+        work.mkdir(parents=True)
+        (work / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
+
+    ipt_all = torch.as_tensor(ds.ipt)
+    steps_per_epoch = max(1, len(idx) // config.batch_size)
+    bar = tqdm(total=config.epochs, initial=start_epoch, desc=f"training {config.method}", unit="epoch",
+               disable=not progress)
+    model.train()
+    for epoch in range(start_epoch, config.epochs):
+        t0 = time.perf_counter()
+        order = rng.permutation(idx)
+        losses = []
+        for s in range(steps_per_epoch):
+            batch = order[s * config.batch_size:(s + 1) * config.batch_size]
+            r1, r2 = view_pairs(ds.offsets, batch, rng)
+            v1, v2 = prepare_patches(ds.views[r1]), prepare_patches(ds.views[r2])
+            terms = training_loss(model, v1, v2, ipt_all[batch], config, gen)
+            opt.zero_grad()
+            terms["loss"].backward()
+            opt.step()
+            losses.append({k: float(v.detach()) for k, v in terms.items()})
+        elapsed += time.perf_counter() - t0
+        history.append({k: float(np.mean([d[k] for d in losses])) for k in losses[0]} | {"epoch": epoch + 1})
+        bar.update(1)
+        bar.set_postfix(loss=f"{history[-1]['loss']:.3f}")
+        done = epoch + 1 == config.epochs
+        if (epoch + 1) % config.checkpoint_every == 0 or done or stop_after_epochs == epoch + 1:
+            _atomic_save({"config": config.to_dict(), "dataset": str(ds.root.resolve()), "model": model.state_dict(),
+                          "optimizer": opt.state_dict(), "numpy_rng": rng.bit_generator.state,
+                          "torch_rng": gen.get_state(), "torch_global_rng": torch.get_rng_state(),
+                          "history": history, "epoch": epoch + 1, "seconds": elapsed}, ckpt_path)
+        if stop_after_epochs is not None and epoch + 1 >= stop_after_epochs and not done:
+            bar.close()
+            return work
+    bar.close()
+    _finish(model, ds, config, history, elapsed, len(idx), work)
+    os.replace(work, out)
+    return out
+
+
+def _finish(model: TerrainModel, ds: Dataset, config: TrainConfig, history: list[dict], seconds: float,
+            n_train: int, work: Path) -> None:
+    torch.save({"method": config.method, "modalities": dataset_modalities(ds), "state": model.state_dict()},
+               work / "weights.pt")
+    metrics = {"history": history, "train_seconds": seconds, "final_loss": history[-1]["loss"],
+               "visual_parameters": count_parameters(model.visual), "train_samples": n_train}
+    (work / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    lineage = {"dataset": str(ds.root.resolve()), "dataset_bags": [b["path"] for b in ds.manifest["bags"]],
+               "dataset_counts": ds.manifest["counts"], "method": config.method}
+    (work / "lineage.json").write_text(json.dumps(lineage, indent=1))
+    draw_loss_curve(history, work / "loss.png", config.method)
+    (work / CHECKPOINT).unlink(missing_ok=True)
+
+
+def draw_loss_curve(history: list[dict], out: Path, title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 3))
+    epochs = [h["epoch"] for h in history]
+    for key in [k for k in history[0] if k != "epoch"]:
+        ax.plot(epochs, [h[key] for h in history], label=key)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss")
+    ax.set_title(f"{title} training loss")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+
+
+def load_model(model_dir: str | Path) -> TerrainModel:
+    """The trained networks of a complete model artifact (eval mode)."""
+    path = Path(model_dir) / "weights.pt"
+    if not path.exists():
+        raise ModelError(f"{model_dir}: not a complete model artifact (no weights.pt)")
+    blob = torch.load(path, weights_only=False)
+    model = TerrainModel(blob["method"], blob["modalities"])
+    model.load_state_dict(blob["state"])
+    model.eval()
+    return model
