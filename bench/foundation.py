@@ -12,7 +12,6 @@ on run 1, tested on run 2). Figures go to the JSON file and a Markdown table bes
 
 from __future__ import annotations
 
-import json
 import platform
 import shutil
 import tempfile
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.report import save
 from models.patches import view_agreement_ratio
 from sim.robot import HuskyRobot
 from sim.record import record
@@ -106,8 +106,6 @@ def ipt_heldout_accuracy(ds, train_bag: str, test_bag: str, classes: list[str] |
 
 def main(out: str = "bench/results/foundation.json", duration_s: float = 60.0,
          renderers: tuple[str, ...] = ("tiny", "egl")) -> int:
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     results: dict = {"machine": {"cpus": __import__("os").cpu_count(), "python": platform.python_version(),
                                  "platform": platform.platform()}}
     results["render_640x480"] = {r: render_ms(r) for r in renderers}
@@ -135,11 +133,7 @@ def main(out: str = "bench/results/foundation.json", duration_s: float = 60.0,
         results["ipt_all_terrains"] = ipt_heldout_accuracy(ds, "run1.mcap", "run2.mcap", None, pure)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    out.write_text(json.dumps(results, indent=1))
-    out.with_suffix(".md").write_text(markdown(results))
-    print(markdown(results))
-    print(f"saved {out} and {out.with_suffix('.md')}")
-    return 0
+    return save(out, results, markdown)
 
 
 def markdown(r: dict) -> str:

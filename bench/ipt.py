@@ -6,24 +6,27 @@ Windows every run into 2 s spectra (IMU at 100 Hz: 6 axes; motor currents and wh
 6.5 Hz: 4 channels), normalised per bin with the training runs' minimum and maximum. The IPT encoder
 is trained self-supervised (VICReg on temporally adjacent windows; no label read). Runs are held out
 whole: for each terrain every third run (or, with ``--test-data``, all of that folder) is tested.
-Reported: k-means accuracy of the learned features on the test runs (k = number of terrains, Hungarian
-matching), a linear probe (logistic regression trained on the training runs' features and labels),
+Reported: k-means accuracy of the learned features (the encoder's 64-d output before its L2
+normalisation) on the test runs (k = number of terrains, Hungarian matching), a linear probe
+(logistic regression trained on the training runs' features and labels, C chosen by cross-validation
+over training runs),
 its confusion matrix, and two references on the raw normalised spectra of the same split: a
 supervised linear classifier (``psd_linear``) and k-means (``psd_kmeans``).
 """
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import confusion_matrix
+from sklearn.model_selection import GroupKFold
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
+from bench.report import save
 from models.clustering import kmeans, matched_accuracy
 from models.encoders import ipt_modalities
 from models.ipt_ssl import IptSslConfig, encode_ipt, run_windows, train_ipt_ssl
@@ -58,10 +61,24 @@ def held_out_runs(runs: list[str]) -> set[str]:
     return out
 
 
-def _linear(train_x, train_y, test_x, test_y, classes):
-    clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=5000, C=0.1)).fit(train_x, train_y)
+C_GRID = (0.01, 0.1, 1.0, 10.0)
+
+
+def _linear(train_x, train_y, train_runs, test_x, test_y, classes):
+    """Logistic regression whose C is chosen by cross-validation over training runs (3 folds, runs kept whole),
+    then fit on all training runs and scored on the test runs. The same for every feature set."""
+    folds = GroupKFold(n_splits=3)
+    scores = {}
+    for c in C_GRID:
+        accs = []
+        for tr, va in folds.split(train_x, train_y, train_runs):
+            clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=5000, C=c)).fit(train_x[tr], train_y[tr])
+            accs.append((clf.predict(train_x[va]) == train_y[va]).mean())
+        scores[c] = float(np.mean(accs))
+    best = max(scores, key=scores.get)
+    clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=5000, C=best)).fit(train_x, train_y)
     pred = clf.predict(test_x)
-    return float((pred == test_y).mean()), confusion_matrix(test_y, pred, labels=classes)
+    return float((pred == test_y).mean()), confusion_matrix(test_y, pred, labels=classes), best
 
 
 def main(data: str, out: str, test_data: str | None = None, window_s: float = 2.0, hop_s: float = 0.5,
@@ -92,26 +109,20 @@ def main(data: str, out: str, test_data: str | None = None, window_s: float = 2.
     t_train = time.perf_counter()
     encoder, history = train_ipt_ssl(xtr, run_codes, train["end"], modalities, IptSslConfig(epochs=epochs, seed=seed))
     train_seconds = time.perf_counter() - t_train
-    ftr, fte = encode_ipt(encoder, xtr), encode_ipt(encoder, xte)
+    ftr, fte = encode_ipt(encoder, xtr, normalise=False), encode_ipt(encoder, xte, normalise=False)
     k = len(classes)
     km = kmeans(fte, k, seed).labels_
-    probe, confusion = _linear(ftr, train["terrain"], fte, test["terrain"], classes)
+    probe, confusion, probe_c = _linear(ftr, train["terrain"], train["run"], fte, test["terrain"], classes)
     flat_tr, flat_te = xtr[:, mask], xte[:, mask]
-    psd_linear, _ = _linear(flat_tr, train["terrain"], flat_te, test["terrain"], classes)
+    psd_linear, _, psd_c = _linear(flat_tr, train["terrain"], train["run"], flat_te, test["terrain"], classes)
     psd_km = kmeans(StandardScaler().fit(flat_tr).transform(flat_te), k, seed).labels_
     result = {"kmeans_accuracy": matched_accuracy(km, test["terrain"]), "linear_probe_accuracy": probe,
               "classes": classes, "confusion": confusion.tolist(),
               "baselines": {"psd_linear": psd_linear, "psd_kmeans": matched_accuracy(psd_km, test["terrain"])},
               "windows": {"train": int(len(xtr)), "test": int(len(xte)), "window_s": window_s, "hop_s": hop_s},
-              "split": split, "train_seconds": train_seconds, "epochs": epochs, "loss_history": history,
+              "chosen_C": {"probe": probe_c, "psd_linear": psd_c}, "split": split, "train_seconds": train_seconds, "epochs": epochs, "loss_history": history,
               "seconds": time.perf_counter() - t0}
-    out_path = Path(out)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(json.dumps(result, indent=1))
-    out_path.with_suffix(".md").write_text(markdown(result))
-    print(markdown(result))
-    print(f"saved {out_path} and {out_path.with_suffix('.md')}")
-    return 0
+    return save(out, result, markdown)
 
 
 def markdown(r: dict) -> str:

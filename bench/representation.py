@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.preprocessing import StandardScaler
 
+from bench.report import save
 from models.clustering import kmeans, majority_tags, matched_accuracy, nmi, select_k
 from models.sterling import TRAINED_METHODS, TrainConfig, encode_patches, pixel_features
 from models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
@@ -86,8 +87,6 @@ def utility_check(z_train: np.ndarray, tags_train: np.ndarray, z_test: np.ndarra
 
 def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[int], duration_s: float, epochs: int,
          cache: str, methods: list[str], seed: int = 0) -> int:
-    out_path = Path(out)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
     cache_dir = Path(cache)
     tag = "+".join(Path(w).stem for w in worlds)
     train_bags = [b for w in worlds for b in recordings(w, train_seeds, duration_s, cache_dir)]
@@ -120,11 +119,7 @@ def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[i
         results["methods"][method] = entry
         print(f"{method:12s} accuracy {entry['kmeans_accuracy']:.3f}  nmi {entry['nmi']:.3f}  k {entry['k']}  "
               f"train {entry['train_seconds']:.0f} s", flush=True)
-    out_path.write_text(json.dumps(results, indent=1))
-    out_path.with_suffix(".md").write_text(markdown(results))
-    print(markdown(results))
-    print(f"saved {out_path} and {out_path.with_suffix('.md')}")
-    return 0
+    return save(out, results, markdown)
 
 
 def markdown(r: dict) -> str:

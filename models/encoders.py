@@ -61,9 +61,13 @@ class IptEncoder(nn.Module):
                                   for ch, bins in self.modalities)
         self.head = nn.Linear(32 * len(self.modalities), dim)
 
-    def forward(self, ipt: Tensor) -> Tensor:
+    def unnormalised(self, ipt: Tensor) -> Tensor:
+        """The 64-d output before its L2 normalisation (keeps the norm, which a linear probe can use)."""
         parts = [mlp(ipt[:, ch, :bins].flatten(1)) for (ch, bins), mlp in zip(self.modalities, self.mlps)]
-        return F.normalize(self.head(torch.cat(parts, dim=1)), dim=1)
+        return self.head(torch.cat(parts, dim=1))
+
+    def forward(self, ipt: Tensor) -> Tensor:
+        return F.normalize(self.unnormalised(ipt), dim=1)
 
 
 class Projector(nn.Module):

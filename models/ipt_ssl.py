@@ -1,7 +1,7 @@
 """Self-supervised IPT representations without a camera (for proprioception-only data such as BorealTC).
 
 STERLING's IPT encoder learns from agreeing with the camera. Where there is no camera, the same
-encoder learns from time: two 2 s windows of one run a second apart are (almost always) the same
+encoder learns from time: two 2 s windows of one run up to 3 s apart are (almost always) the same
 ground, so VICReg pulls their representations together while its variance and covariance terms keep
 the representation from collapsing. No terrain label is read.
 """
@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch.nn import functional as F
 
 from .encoders import IptEncoder, Projector
 from .spectra import log_power, power_spectrum, resample_window, spectrum_bins
@@ -54,7 +53,7 @@ class IptSslConfig:
     batch_size: int = 256
     lr: float = 1e-3
     weight_decay: float = 1e-5
-    max_pair_gap_s: float = 1.0
+    max_pair_gap_s: float = 3.0
     noise: float = 0.03  # std of additive noise on normalised spectra
     seed: int = 0
 
@@ -101,6 +100,8 @@ def train_ipt_ssl(x: np.ndarray, run_ids: np.ndarray, ends: np.ndarray, modaliti
 
 
 @torch.no_grad()
-def encode_ipt(encoder: IptEncoder, x: np.ndarray) -> np.ndarray:
+def encode_ipt(encoder: IptEncoder, x: np.ndarray, normalise: bool = True) -> np.ndarray:
+    """64-d representations of spectra ``[N, C, F]`` (unit vectors, or the encoder's output before normalising)."""
     encoder.eval()
-    return F.normalize(encoder(torch.as_tensor(x, dtype=torch.float32)), dim=1).numpy()
+    xt = torch.as_tensor(x, dtype=torch.float32)
+    return (encoder(xt) if normalise else encoder.unnormalised(xt)).numpy()

@@ -53,8 +53,8 @@ def test_same_seed_same_bag(tmp_path):
         return h.hexdigest()
 
     a = record(world, 2.0, 7, tmp_path / "a.mcap", renderer="tiny", progress=False)
-    b = record(world, 2.0, 7, tmp_path / "b.mcap", renderer="tiny", progress=False)
-    c = record(world, 2.0, 8, tmp_path / "c.mcap", renderer="tiny", progress=False)
+    record(world, 2.0, 7, tmp_path / "b.mcap", renderer="tiny", progress=False)
+    record(world, 2.0, 8, tmp_path / "c.mcap", renderer="tiny", progress=False)
     assert a.counts["camera"] == 20
     assert digest(tmp_path / "a.mcap") == digest(tmp_path / "b.mcap")
     assert digest(tmp_path / "a.mcap") != digest(tmp_path / "c.mcap")
