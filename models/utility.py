@@ -83,7 +83,7 @@ def cost_from_utility(u: Tensor | np.ndarray):
 @dataclass(frozen=True)
 class UtilityConfig:
     loss: str = "margin"
-    margin: float = 1.0
+    margin: float = 0.5  # per rank step: 7 ranks span u of about 3, costs of about 0.05 to 1
     steps: int = 600
     pairs_per_step: int = 256
     lr: float = 1e-2
@@ -116,14 +116,25 @@ def fit_utility(z: np.ndarray, labels: np.ndarray, groups: list[list[int]], conf
     model = UtilityMLP(z.shape[1])
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     history = []
+    members = [np.flatnonzero(r == k) for k in range(len(groups))]
+    members = [m if len(m) else None for m in members]
+    present = [k for k, m in enumerate(members) if m is not None]
     for _ in range(config.steps):
-        i = rng.integers(0, len(z), config.pairs_per_step)
-        j = rng.integers(0, len(z), config.pairs_per_step)
-        better, worse = np.where(r[i] < r[j], i, j), np.where(r[i] < r[j], j, i)
-        strict = r[i] != r[j]
+        # Rank pairs drawn evenly, half of them adjacent ranks, so the least-represented orderings
+        # (often the worst terrains) get as many pairs as the rest.
+        n = config.pairs_per_step
+        pa = rng.integers(0, len(present) - 1, n) if len(present) > 1 else np.zeros(n, int)
+        far = rng.random(n) < 0.5
+        pb = np.where(far, [rng.integers(a + 1, len(present)) if a + 1 < len(present) else a for a in pa], pa + 1)
+        pb = np.minimum(pb, len(present) - 1)
+        better = np.array([rng.choice(members[present[a]]) for a in pa])
+        worse = np.array([rng.choice(members[present[b]]) for b in pb])
+        strict = r[better] < r[worse]
         u = model(zt)
         loss = pair_loss(u[better[strict]], u[worse[strict]], config) if strict.any() else u.sum() * 0
-        tie = ~strict & (i != j)
+        i = rng.integers(0, len(z), n)
+        j = rng.integers(0, len(z), n)
+        tie = (r[i] == r[j]) & (labels[i] != labels[j])
         if tie.any() and config.tie_weight > 0:
             loss = loss + config.tie_weight * (u[i[tie]] - u[j[tie]]).pow(2).mean()
         opt.zero_grad()

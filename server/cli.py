@@ -11,7 +11,7 @@
     alignav utility MODEL --ranking '[[2], [0, 3], [1]]'
     alignav bench foundation --out FILE.json    rendering, recording and dataset-building speed
     alignav bench representation                k-means accuracy of STERLING and baselines
-    alignav demo                                the main job (for now: record, build, draw)
+    alignav demo                                the main job (record, build, train, cluster, draw)
 
 Expected failures (bad files, bad specs) print one line ``error: ...`` and exit with status 2.
 """
@@ -139,7 +139,7 @@ def _cmd_bench_ipt(args) -> int:
 
 def _cmd_demo(args) -> int:
     from server.demo import run_demo
-    return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed)
+    return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed, epochs=args.epochs)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -245,10 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
     bi2.add_argument("--seed", type=int, default=0)
     bi2.set_defaults(func=_cmd_bench_ipt)
 
-    d = sub.add_parser("demo", help="the main job: record a simulated collection run, build its dataset, draw it")
+    d = sub.add_parser("demo", help="the main job: record a collection run, build its dataset, train STERLING, cluster")
     d.add_argument("--out", default="runs/demo", help="folder for the bag, dataset and pictures")
     d.add_argument("--duration", type=float, default=60.0, help="sim seconds to record")
     d.add_argument("--seed", type=int, default=1)
+    d.add_argument("--epochs", type=int, default=15, help="STERLING training epochs for the demo's small model")
     d.set_defaults(func=_cmd_demo)
     return p
 

@@ -1,0 +1,113 @@
+"""Costmaps from one camera frame, in one batched pass.
+
+The frame is warped once to a bird's-eye view at the patch resolution (128 px/m: a 0.5 m patch is
+64 px), the 0.5 m squares centred on the costmap's cells are sliced from it as views (no copies), and
+every visible one goes through the visual encoder and the utility in a single batch. Patches are
+aligned with the robot's heading, as the training patches are.
+
+Costmap contract (DESIGN.md): robot-centred grid in the base frame; ``resolution`` m per cell;
+``origin`` is the base-frame position of the corner of cell (0, 0); row-major, row 0 at minimum y,
+column 0 at minimum x; values as Nav2's costmap_2d: 0 free .. 252 costly, 255 unknown (not seen).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import cv2
+
+from .geometry import CameraModel, bev_to_base, ground_homography
+from .patches import visible_fractions
+
+NAV2_MAX_COST = 252
+NAV2_UNKNOWN = 255
+
+
+@dataclass(frozen=True)
+class CostmapSpec:
+    """resolution_m: cell side; x_range_m, y_range_m: extent in the base frame; patch_size_m, patch_px: as trained."""
+
+    resolution_m: float = 0.25
+    x_range_m: tuple[float, float] = (0.0, 6.0)
+    y_range_m: tuple[float, float] = (-3.0, 3.0)
+    patch_size_m: float = 0.5
+    patch_px: int = 64
+    min_visible: float = 0.9
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows along y, columns along x)."""
+        return (int(round((self.y_range_m[1] - self.y_range_m[0]) / self.resolution_m)),
+                int(round((self.x_range_m[1] - self.x_range_m[0]) / self.resolution_m)))
+
+    def cell_centres(self) -> np.ndarray:
+        """``[rows, cols, 2]`` base-frame (x, y) of each cell's centre."""
+        rows, cols = self.shape
+        xs = self.x_range_m[0] + (np.arange(cols) + 0.5) * self.resolution_m
+        ys = self.y_range_m[0] + (np.arange(rows) + 0.5) * self.resolution_m
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack([gx, gy], axis=-1)
+
+
+class CostmapProjector:
+    """Precomputed geometry for one camera and costmap spec: which cells are seen, and where their patches lie."""
+
+    def __init__(self, camera: CameraModel, spec: CostmapSpec = CostmapSpec()):
+        self.camera, self.spec = camera, spec
+        centres = spec.cell_centres().reshape(-1, 2)
+        # Visibility of each cell's patch from the current pose (the base frame is the world frame here).
+        fractions = np.array([visible_fractions(camera, np.zeros((1, 3)), (x, y, 0.0), spec.patch_size_m)[0]
+                              for x, y in centres])
+        self.visible = (fractions >= spec.min_visible).reshape(spec.shape)
+        px_per_m = spec.patch_px / spec.patch_size_m
+        half = spec.patch_size_m / 2
+        seen = centres[self.visible.ravel()]
+        # The bird's-eye image spans the visible cells' patches; patch of a cell = a window sliced from it.
+        self.x_range = (float(seen[:, 0].min() - half), float(seen[:, 0].max() + half))
+        self.y_range = (float(seen[:, 1].min() - half), float(seen[:, 1].max() + half))
+        self.px_per_m = px_per_m
+        self.bev_size = (int(round((self.y_range[1] - self.y_range[0]) * px_per_m)),
+                         int(round((self.x_range[1] - self.x_range[0]) * px_per_m)))  # (width, height)
+        self.homography = ground_homography(camera, np.eye(4)) @ bev_to_base(self.x_range, self.y_range, px_per_m)
+        # Top-left pixel of each visible cell's window in the bird's-eye image.
+        rows = np.round((self.x_range[1] - seen[:, 0] - half) * px_per_m).astype(int)
+        cols = np.round((self.y_range[1] - seen[:, 1] - half) * px_per_m).astype(int)
+        self.window_rc = np.column_stack([rows, cols])
+        self.visible_index = np.flatnonzero(self.visible.ravel())
+
+    def bird_eye(self, image: np.ndarray) -> np.ndarray:
+        return cv2.warpPerspective(image, self.homography, self.bev_size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+
+    def patches(self, image: np.ndarray, cells: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Patches ``[M, 64, 64, 3]`` of the visible cells (or of ``cells``, flat indices into the grid that are
+        visible) and the flat cell indices they belong to."""
+        bev = self.bird_eye(image)
+        px = self.spec.patch_px
+        windows = np.lib.stride_tricks.sliding_window_view(bev, (px, px), axis=(0, 1))  # [H', W', 3, px, px]
+        idx = np.arange(len(self.visible_index))
+        if cells is not None:
+            pos = {c: i for i, c in enumerate(self.visible_index)}
+            idx = np.array([pos[c] for c in cells if c in pos], dtype=int)
+        rc = self.window_rc[idx]
+        batch = windows[rc[:, 0], rc[:, 1]].transpose(0, 2, 3, 1)
+        return np.ascontiguousarray(batch), self.visible_index[idx]
+
+
+def terrain_cost_grid(projector: CostmapProjector, image: np.ndarray,
+                      cost_of_patches: Callable[[np.ndarray], np.ndarray], cells: np.ndarray | None = None) -> np.ndarray:
+    """float32 ``[rows, cols]`` terrain cost in [0, 1] of the seen cells, NaN elsewhere (one batched call)."""
+    patches, flat = projector.patches(image, cells)
+    out = np.full(projector.spec.shape[0] * projector.spec.shape[1], np.nan, dtype=np.float32)
+    if len(flat):
+        out[flat] = np.clip(cost_of_patches(patches), 0.0, 1.0)
+    return out.reshape(projector.spec.shape)
+
+
+def to_nav2(cost: np.ndarray) -> np.ndarray:
+    """uint8 Nav2 values: cost 0..1 -> 0..252, unknown (NaN) -> 255."""
+    out = np.full(cost.shape, NAV2_UNKNOWN, dtype=np.uint8)
+    known = np.isfinite(cost)
+    out[known] = np.round(np.clip(cost[known], 0.0, 1.0) * NAV2_MAX_COST).astype(np.uint8)
+    return out
