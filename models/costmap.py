@@ -29,7 +29,7 @@ NAV2_UNKNOWN = 255
 class CostmapSpec:
     """resolution_m: cell side; x_range_m, y_range_m: extent in the base frame; patch_size_m, patch_px: as trained."""
 
-    resolution_m: float = 0.25
+    resolution_m: float = 0.5  # one patch per cell: 0.25 m cells cost 4x the encoder time
     x_range_m: tuple[float, float] = (0.0, 6.0)
     y_range_m: tuple[float, float] = (-3.0, 3.0)
     patch_size_m: float = 0.5
@@ -111,3 +111,48 @@ def to_nav2(cost: np.ndarray) -> np.ndarray:
     known = np.isfinite(cost)
     out[known] = np.round(np.clip(cost[known], 0.0, 1.0) * NAV2_MAX_COST).astype(np.uint8)
     return out
+
+
+class CostMemory:
+    """The latest terrain cost seen at each cell of a world-frame grid, so ground seen in earlier frames
+    (under and beside the robot, where the camera no longer looks) keeps its cost."""
+
+    def __init__(self, centre_xy: tuple[float, float], half_extent_m: float = 40.0, resolution_m: float = 0.5):
+        self.res = resolution_m
+        self.origin = np.array(centre_xy, dtype=float) - half_extent_m
+        n = int(round(2 * half_extent_m / resolution_m))
+        self.grid = np.full((n, n), np.nan, dtype=np.float32)  # [row along y, column along x]
+
+    def _index(self, world_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ij = np.floor((world_xy - self.origin) / self.res).astype(int)
+        ok = (ij >= 0).all(1) & (ij < self.grid.shape[0]).all(1)
+        return ij[:, 1], ij[:, 0], ok
+
+    def update(self, pose: tuple[float, float, float], cost: np.ndarray, spec: CostmapSpec) -> None:
+        """Write a base-frame cost grid taken at ``pose`` (x, y, yaw) into the world grid (known cells only)."""
+        centres = spec.cell_centres().reshape(-1, 2)
+        values = cost.reshape(-1)
+        known = np.isfinite(values)
+        world = to_world(centres[known], pose)
+        r, c, ok = self._index(world)
+        self.grid[r[ok], c[ok]] = values[known][ok]
+
+    def query(self, points_base: np.ndarray, pose: tuple[float, float, float]) -> np.ndarray:
+        """Costs at base-frame points seen from ``pose`` (NaN where never seen)."""
+        r, c, ok = self._index(to_world(points_base, pose))
+        out = np.full(len(points_base), np.nan, dtype=np.float32)
+        out[ok] = self.grid[r[ok], c[ok]]
+        return out
+
+
+def to_world(points_base: np.ndarray, pose: tuple[float, float, float]) -> np.ndarray:
+    x, y, yaw = pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.column_stack([x + c * points_base[:, 0] - s * points_base[:, 1], y + s * points_base[:, 0] + c * points_base[:, 1]])
+
+
+def to_base(points_world: np.ndarray, pose: tuple[float, float, float]) -> np.ndarray:
+    x, y, yaw = pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    d = np.asarray(points_world, dtype=float).reshape(-1, 2) - [x, y]
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])

@@ -137,6 +137,11 @@ def _cmd_bench_ipt(args) -> int:
     return bench_main(args.data, args.out, args.test_data, epochs=args.epochs, seed=args.seed)
 
 
+def _cmd_bench_navigation(args) -> int:
+    from bench.navigation import main as bench_main
+    return bench_main(args.out, args.world, args.trials, args.cache, args.epochs, args.methods, args.seed)
+
+
 def _cmd_demo(args) -> int:
     from server.demo import run_demo
     return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed, epochs=args.epochs)
@@ -244,6 +249,17 @@ def build_parser() -> argparse.ArgumentParser:
     bi2.add_argument("--epochs", type=int, default=60)
     bi2.add_argument("--seed", type=int, default=0)
     bi2.set_defaults(func=_cmd_bench_ipt)
+
+    from bench.navigation import METHODS as NAV_METHODS, NAV_WORLDS
+    bn = bench.add_parser("navigation", help="closed-loop success, Hausdorff distance and aligned %% per world and method")
+    bn.add_argument("--out", default="bench/results/navigation.json")
+    bn.add_argument("--world", nargs="+", default=list(NAV_WORLDS), help="world names or files")
+    bn.add_argument("--trials", type=int, default=5)
+    bn.add_argument("--methods", nargs="+", default=list(NAV_METHODS), choices=NAV_METHODS)
+    bn.add_argument("--cache", default="runs/bench-cache", help="the representation benchmark's recordings and models")
+    bn.add_argument("--epochs", type=int, default=50, help="STERLING epochs (a cached model is reused)")
+    bn.add_argument("--seed", type=int, default=0)
+    bn.set_defaults(func=_cmd_bench_navigation)
 
     d = sub.add_parser("demo", help="the main job: record a collection run, build its dataset, train STERLING, cluster")
     d.add_argument("--out", default="runs/demo", help="folder for the bag, dataset and pictures")

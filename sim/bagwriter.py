@@ -24,6 +24,7 @@ TOPICS = {
     "/imu": "sensor_msgs/msg/Imu",
     "/odom": "nav_msgs/msg/Odometry",
     "/joint_states": "sensor_msgs/msg/JointState",
+    "/scan": "sensor_msgs/msg/LaserScan",
     "/sim/terrain": "std_msgs/msg/String",
 }
 
@@ -117,6 +118,16 @@ class BagWriter:
                                               position=np.asarray(position, float), velocity=np.asarray(velocity, float),
                                               effort=np.asarray(effort, float))
         self._write("/joint_states", stamp_ns, msg)
+
+    def scan(self, stamp_ns: int, ranges: np.ndarray, angle_min: float, angle_increment: float, range_min: float,
+             range_max: float, scan_time: float, frame: str = "laser") -> None:
+        msg = T["sensor_msgs/msg/LaserScan"](header=_header(stamp_ns, frame), angle_min=float(angle_min),
+                                             angle_max=float(angle_min + angle_increment * (len(ranges) - 1)),
+                                             angle_increment=float(angle_increment), time_increment=0.0,
+                                             scan_time=float(scan_time), range_min=float(range_min),
+                                             range_max=float(range_max), ranges=np.asarray(ranges, np.float32),
+                                             intensities=np.zeros(0, np.float32))
+        self._write("/scan", stamp_ns, msg)
 
     def terrain(self, stamp_ns: int, name: str) -> None:
         self._write("/sim/terrain", stamp_ns, T["std_msgs/msg/String"](data=name))

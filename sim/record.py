@@ -2,7 +2,7 @@
 
 Physics runs at 400 Hz of sim time; the IMU is sampled at 200 Hz, odometry and wheel joint states at
 50 Hz, the camera (JPEG) with its CameraInfo and the evaluation-only ``/sim/terrain`` at 10 Hz, and
-the driver decides at 20 Hz. One seed fixes the world's textures and bumps, the start pose, the
+the laser scan at 10 Hz, and the driver decides at 20 Hz. One seed fixes the world's textures and bumps, the start pose, the
 driver and the sensor noise, so the same seed writes the same bag.
 """
 
@@ -20,7 +20,7 @@ from models.errors import WorldSpecError
 
 from .bagwriter import BagWriter
 from .drivers import ExploreDriver, WaypointDriver
-from .robot import WHEEL_NAMES, HuskyRobot
+from .robot import LASER_BEAMS, LASER_MIN_RANGE_M, LASER_RANGE_M, WHEEL_NAMES, HuskyRobot
 from .scene import Scene
 from .worlds import WorldSpec
 
@@ -109,6 +109,9 @@ def record(spec: WorldSpec, duration_s: float, seed: int, out: str | Path, drive
                                             [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
                     bag.image(stamp, jpeg.tobytes())
                     bag.camera_info(stamp, cam.K, cam.width, cam.height)
+                    ranges = robot.scan()
+                    bag.scan(stamp, ranges, -np.pi, 2 * np.pi / LASER_BEAMS, LASER_MIN_RANGE_M, LASER_RANGE_M,
+                             1.0 / CAMERA_HZ)
                     tx, ty, _ = robot.true_pose()
                     bag.terrain(stamp, scene.terrain_name_at(tx, ty))
                     counts["camera"] += 1

@@ -13,6 +13,7 @@ Sensors read only the physics state:
 - IMU at the chassis centre, 200 Hz: specific force (acceleration from the change of the chassis
   velocity, minus gravity, rotated into the chassis frame) and angular velocity, both with noise.
 - Wheel joint states: position, velocity and motor effort of the four wheels.
+- A 2-D laser scan at 10 Hz from the chassis top (360 beams, 12 m), ray cast in pybullet.
 - Odometry as a fused estimator gives it: planar velocity with 1% scale error and noise, heading
   from the integrated gyro (see ``_integrate_odometry``).
 """
@@ -45,6 +46,12 @@ CAMERA_WIDTH, CAMERA_HEIGHT = 640, 480
 CAMERA_FX = CAMERA_FY = 380.0
 CAMERA_XYZ_M = (0.40, 0.0, 0.70)
 CAMERA_RPY_RAD = (0.0, float(np.radians(30.0)), 0.0)  # positive pitch about y tilts the x axis down
+
+LASER_BEAMS = 360
+LASER_HEIGHT_M = 0.45
+LASER_MIN_RANGE_M = 0.1
+LASER_RANGE_M = 12.0
+LASER_NOISE_M = 0.01
 
 GYRO_NOISE_RAD_S = 0.004
 ACCEL_NOISE_M_S2 = 0.04
@@ -218,4 +225,29 @@ class HuskyRobot:
 
     def render(self) -> np.ndarray:
         return self.scene.render(self.camera, self.world_from_footprint())
+
+    def scan(self) -> np.ndarray:
+        """A 2-D laser scan from the chassis top: ranges (m) of LASER_BEAMS beams from -pi, counter-clockwise;
+        inf where nothing is within LASER_RANGE_M (pybullet ray casts against every body but the robot)."""
+        t = self.world_from_footprint()
+        origin = t[:3, :3] @ np.array([0.0, 0.0, LASER_HEIGHT_M]) + t[:3, 3]
+        angles = laser_angles()
+        dirs_base = np.column_stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)])
+        dirs = dirs_base @ t[:3, :3].T
+        dirs[:, 2] = 0.0  # the scan plane stays level with the ground, as a gimballed laser would
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        starts = origin + dirs * LASER_MIN_RANGE_M
+        ends = origin + dirs * LASER_RANGE_M
+        hits = pybullet.rayTestBatch(starts.tolist(), ends.tolist(), physicsClientId=self.client)
+        ranges = np.full(len(angles), np.inf)
+        for i, h in enumerate(hits):
+            if h[0] >= 0 and h[0] != self.body:
+                ranges[i] = LASER_MIN_RANGE_M + h[2] * (LASER_RANGE_M - LASER_MIN_RANGE_M)
+        noisy = ranges + self.rng.normal(0.0, LASER_NOISE_M, len(ranges))
+        return np.where(np.isfinite(ranges), noisy, np.inf)
+
+
+def laser_angles() -> np.ndarray:
+    """Beam angles (rad) in the base frame: LASER_BEAMS from -pi, counter-clockwise."""
+    return -np.pi + np.arange(LASER_BEAMS) * (2 * np.pi / LASER_BEAMS)
 

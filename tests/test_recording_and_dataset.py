@@ -23,6 +23,7 @@ EXPECTED_TYPES = {
     "/imu": "sensor_msgs/msg/Imu",
     "/odom": "nav_msgs/msg/Odometry",
     "/joint_states": "sensor_msgs/msg/JointState",
+    "/scan": "sensor_msgs/msg/LaserScan",
     "/sim/terrain": "std_msgs/msg/String",
 }
 

@@ -1,0 +1,214 @@
+"""Navigation benchmark (the thesis's success-rate table, in simulation).
+
+    alignav bench navigation --out bench/results/navigation.json [--world W ...] [--trials 5]
+
+Per world and method, trials from random start poses in the world's start area drive to its goal
+with the planner in the loop. Methods: ``geometric`` (alpha = 1), ``rca`` (a visual cost regressed from
+the IPT vibration energy, self-supervised), ``supervised`` (a visual terrain classifier trained on tags,
+cost from the operator's ranking: the oracle) and ``sterling`` (STERLING representations, the utility
+fitted from a scripted operator who ranks clusters by the world's preference applied to their majority
+tag). All visual models are trained on the representation benchmark's collection runs (``--cache``).
+
+Per trial: success (reach the goal and never drive over terrain less preferred than the worst terrain
+of the reference path), the Hausdorff distance to the reference path, and the percentage of the path on
+preference-aligned terrain. The reference path is the least-cost path on a 0.1 m grid under the
+world's ground-truth preference (the only place tags and preferences are read directly).
+"""
+
+from __future__ import annotations
+
+import heapq
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.distance import directed_hausdorff
+
+from bench.report import save
+from bench.representation import dataset_for, recordings
+from models.clustering import majority_tags, select_k
+from models.planner import PlannerSettings
+from models.sterling import encode_patches
+from models.supervised import predict, train_patch_head, vibration_energy
+from models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
+from sim.navigate import navigate
+from sim.record import start_pose
+from sim.robot import HuskyRobot
+from sim.scene import Scene
+from sim.worlds import WorldSpec, load_world
+from store.datasets import open_dataset
+from workers.clustering import representative_views
+from workers.training import load_model
+
+METHODS = ("geometric", "rca", "supervised", "sterling")
+NAV_WORLDS = ("trail_narrow", "marble_detour", "grass_bush", "equal_bricks", "sidewalk_straight", "sidewalk_lawn")
+GRID_M = 0.1
+ROBOT_CLEARANCE_M = 0.6
+
+
+def terrain_ranks(spec: WorldSpec) -> dict[str, int]:
+    """Rank (0 best) of every terrain in the world; terrains the preference leaves out rank last."""
+    ranks = spec.preference_rank()
+    worst = max(ranks.values(), default=0) + 1
+    return {t: ranks.get(t, worst) for t in spec.terrains()}
+
+
+def reference_path(spec: WorldSpec, start_xy: tuple[float, float], weight: float = 20.0) -> np.ndarray:
+    """Least-cost path (A*, 8-connected, 0.1 m) where a metre on rank r costs 1 + weight * r; obstacles and
+    the world's edge inflated by the robot's clearance."""
+    grid = spec.terrain_grid(GRID_M)
+    names = spec.terrains()
+    ranks = terrain_ranks(spec)
+    cell_cost = 1.0 + weight * np.array([ranks[n] for n in names], dtype=float)[grid]
+    ny, nx = grid.shape
+    ys, xs = (np.arange(ny) + 0.5) * GRID_M, (np.arange(nx) + 0.5) * GRID_M
+    gx, gy = np.meshgrid(xs, ys)
+    blocked = (gx < ROBOT_CLEARANCE_M) | (gx > spec.size_m[0] - ROBOT_CLEARANCE_M) | \
+              (gy < ROBOT_CLEARANCE_M) | (gy > spec.size_m[1] - ROBOT_CLEARANCE_M)
+    for o in spec.obstacles:
+        blocked |= np.hypot(gx - o.center[0], gy - o.center[1]) < o.footprint_radius() + ROBOT_CLEARANCE_M
+    cell = lambda p: (int(np.clip(p[1] / GRID_M, 0, ny - 1)), int(np.clip(p[0] / GRID_M, 0, nx - 1)))  # noqa: E731
+    s, g = cell(start_xy), cell(spec.goal.center)
+    blocked[s] = blocked[g] = False
+    best = {s: 0.0}
+    parent = {}
+    frontier = [(0.0, s)]
+    moves = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+    while frontier:
+        _, cur = heapq.heappop(frontier)
+        if cur == g:
+            break
+        for dr, dc in moves:
+            nb = (cur[0] + dr, cur[1] + dc)
+            if not (0 <= nb[0] < ny and 0 <= nb[1] < nx) or blocked[nb]:
+                continue
+            step = GRID_M * np.hypot(dr, dc) * 0.5 * (cell_cost[cur] + cell_cost[nb])
+            new = best[cur] + step
+            if new < best.get(nb, np.inf):
+                best[nb] = new
+                parent[nb] = cur
+                h = GRID_M * np.hypot(nb[0] - g[0], nb[1] - g[1])
+                heapq.heappush(frontier, (new + h, nb))
+    path = [g]
+    while path[-1] != s:
+        path.append(parent[path[-1]])
+    return np.array([[(c + 0.5) * GRID_M, (r + 0.5) * GRID_M] for r, c in reversed(path)])
+
+
+def path_metrics(spec: WorldSpec, driven: np.ndarray, terrains: list[str], reached: bool, reference: np.ndarray) -> dict:
+    ranks = terrain_ranks(spec)
+    ref_worst = max(ranks[spec.terrain_at(x, y)] for x, y in reference)
+    driven_ranks = np.array([ranks[t] for t in terrains])
+    aligned = driven_ranks <= ref_worst
+    hd = max(directed_hausdorff(driven[:, :2], reference)[0], directed_hausdorff(reference, driven[:, :2])[0])
+    return {"success": bool(reached and aligned.all()), "reached": bool(reached), "hausdorff_m": float(hd),
+            "aligned_pct": float(100.0 * aligned.mean())}
+
+
+class CostModels:
+    """The visual cost functions, trained once on the collection runs and re-ranked per world."""
+
+    def __init__(self, cache: Path, epochs: int, seed: int = 0):
+        train_bags = recordings("collection", [1, 2, 3, 4], 60.0, cache)
+        self.ds = open_dataset(dataset_for(train_bags, "collection-train-4x60s", cache))
+        model_dir = cache / "models" / f"collection-sterling-e{epochs}-s{seed}-n{len(self.ds)}"
+        if not model_dir.exists():
+            from models.sterling import TrainConfig
+            from workers.training import train_model
+            train_model(self.ds.root, model_dir, TrainConfig(epochs=epochs, seed=seed))
+        self.visual = load_model(model_dir).visual
+        views = representative_views(self.ds)
+        self.z = encode_patches(self.visual, views)
+        self.clusters = select_k(self.z, k_max=12, seed=seed)
+        self.tags = np.array(self.ds.tags)
+        self.classes = sorted(set(self.tags))
+        self.classifier = train_patch_head(self.ds.views, self.ds.offsets,
+                                           np.array([self.classes.index(t) for t in self.tags]), classify=True,
+                                           epochs=15, seed=seed)
+        channels = self.ds.manifest["ipt"]["channels"]
+        az = channels.index("imu.az")
+        energy = vibration_energy(self.ds.ipt, az, self.ds.manifest["ipt"]["valid_bins"][az])
+        self.rca = train_patch_head(self.ds.views, self.ds.offsets, energy.astype(np.float32), classify=False,
+                                    epochs=15, seed=seed)
+        pred = predict(self.rca, views)
+        self.rca_range = (float(np.percentile(pred, 2)), float(np.percentile(pred, 98)))
+        self.seed = seed
+
+    def cost_function(self, method: str, spec: WorldSpec):
+        if method == "geometric":
+            return None
+        ranks = terrain_ranks(spec)
+        worst = max(ranks.values())
+        if method == "rca":
+            lo, hi = self.rca_range
+            return lambda p: np.clip((predict(self.rca, p) - lo) / max(hi - lo, 1e-6), 0, 1)
+        if method == "supervised":
+            class_cost = np.array([ranks.get(t, worst + 1) for t in self.classes], dtype=float)
+            class_cost = np.clip(class_cost / max(worst, 1), 0, 1)
+            return lambda p: predict(self.classifier, p, probabilities=True) @ class_cost
+        # STERLING: the scripted operator ranks clusters by majority tag; the utility is fitted from that ranking.
+        major = majority_tags(self.clusters.labels, self.tags)
+        cluster_rank = {c: ranks.get(t, worst + 1) for c, t in major.items()}
+        groups = [[c for c in cluster_rank if cluster_rank[c] == r] for r in sorted(set(cluster_rank.values()))]
+        util, _ = fit_utility(self.z, self.clusters.labels, groups, UtilityConfig(seed=self.seed))
+        c = cost_from_utility(utility_of(util, self.z))
+        best = float(np.mean(c[np.isin(self.clusters.labels, groups[0])]))
+        worst_c = float(np.mean(c[np.isin(self.clusters.labels, groups[-1])]))
+        # Calibrated to the ranked clusters' range, so the planner sees 0 for the best and 1 for the worst.
+        return lambda p: np.clip((cost_from_utility(utility_of(util, encode_patches(self.visual, p))) - best)
+                                 / max(worst_c - best, 1e-6), 0, 1)
+
+
+def run_trial(spec: WorldSpec, method_cost, seed: int, settings: PlannerSettings, timeout_s: float) -> tuple:
+    rng = np.random.default_rng(seed)
+    with Scene(spec, seed=seed, renderer="auto") as scene:
+        xy, yaw = start_pose(spec, rng)
+        robot = HuskyRobot(scene, xy, yaw, rng)
+        result = navigate(scene, robot, spec.goal.center, spec.goal.radius_m, method_cost, settings,
+                          timeout_s=timeout_s)
+    return xy, result
+
+
+def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, methods: list[str], seed: int = 0) -> int:
+    from bench.plots import draw_world_map
+    models = CostModels(Path(cache), epochs, seed)
+    settings = PlannerSettings()
+    results = {"worlds": {}, "settings": settings.to_dict(), "trials": trials}
+    out_path = Path(out)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    for w in worlds:
+        spec = load_world(w)
+        ref = reference_path(spec, spec.start.center)
+        straight = float(np.hypot(*(np.array(spec.goal.center) - spec.start.center)))
+        timeout = 3.0 * straight / 0.9 + 20.0
+        results["worlds"][spec.name] = {}
+        paths = {"reference": ref}
+        for method in [m for m in METHODS if m in methods]:
+            cost = models.cost_function(method, spec)
+            per = []
+            for t in range(trials):
+                start_xy, res = run_trial(spec, cost, 1000 + t, settings, timeout)
+                m = path_metrics(spec, res.path, res.terrains, res.reached, reference_path(spec, start_xy))
+                per.append(m | {"plan_ms_median": float(np.median(res.plan_ms)) if res.plan_ms else 0.0})
+                if t == 0:
+                    paths[method] = res.path[:, :2]
+                print(f"{spec.name:18s} {method:10s} trial {t}: success {m['success']}  reached {m['reached']}  "
+                      f"aligned {m['aligned_pct']:.1f}%  hausdorff {m['hausdorff_m']:.2f} m", flush=True)
+            results["worlds"][spec.name][method] = {
+                "successes": int(sum(p["success"] for p in per)), "trials": trials,
+                "hausdorff_m": float(np.mean([p["hausdorff_m"] for p in per])),
+                "aligned_pct": float(np.mean([p["aligned_pct"] for p in per])), "per_trial": per}
+        draw_world_map(spec, out_path.parent / f"navigation_{spec.name}.png", paths)
+    return save(out, results, markdown)
+
+
+def markdown(r: dict) -> str:
+    methods = [m for m in METHODS if any(m in w for w in r["worlds"].values())]
+    lines = [f"Successes out of {r['trials']} trials (mean aligned %, mean Hausdorff m) per world.", "",
+             "| world | " + " | ".join(methods) + " |", "| --- " * (len(methods) + 1) + "|"]
+    for name, w in r["worlds"].items():
+        cells = [f"{w[m]['successes']}/{w[m]['trials']} ({w[m]['aligned_pct']:.1f}%, {w[m]['hausdorff_m']:.2f} m)"
+                 if m in w else "" for m in methods]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+

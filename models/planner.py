@@ -1,0 +1,174 @@
+"""The preference-aligned sampling planner (chapter 4): constant-curvature arcs scored by geometry and terrain.
+
+Steps, each a function below:
+1. ``sample_arcs``: K arcs of curvature in [-k_max, k_max], N + 1 points each, in the base frame.
+2. ``arc_clearance``: distance from each arc point to the laser's obstacle points; an arc is cut where
+   the robot would touch one, and discarded when what is left is shorter than the minimum horizon.
+3. ``terrain_term``: J_terrain = discounted mean of the terrain cost C along the arc (gamma^i weights).
+4. ``geometric_term``: J_geom from progress towards the goal and clearance to obstacles.
+5. ``choose_arc``: J = alpha J_geom + (1 - alpha) J_terrain, lowest wins.
+6. ``time_optimal_command``: the 1-D time-optimal speed along the chosen arc (accelerate, cruise,
+   brake to stop at the goal) and omega = v * curvature.
+Units: metres, seconds, radians; costs in [0, 1].
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    n_arcs: int = 31
+    max_curvature_per_m: float = 0.6
+    horizon_m: float = 5.0  # arc length
+    min_horizon_m: float = 3.5  # arcs blocked sooner are discarded (unless all are)
+    n_points: int = 11  # N + 1 points along an arc, 0.5 m apart
+    gamma: float = 0.8
+    alpha: float = 0.1  # weight of J_geom; 1 = geometric-only
+    robot_radius_m: float = 0.6
+    clearance_soft_m: float = 1.2  # clearance below this is penalised
+    progress_weight: float = 1.0
+    clearance_weight: float = 0.3
+    unknown_cost: float = 0.5  # terrain cost assumed where nothing was seen
+    footprint_half_width_m: float = 0.35  # terrain is sampled under the wheels too, not only the centre
+    max_speed_mps: float = 0.9
+    max_accel_mps2: float = 0.6
+    max_omega_rad_s: float = 1.2
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class Plan:
+    curvatures: np.ndarray  # [K] 1/m
+    lengths: np.ndarray  # [K] free length (m)
+    points: np.ndarray  # [K, N+1, 2] base frame
+    terrain: np.ndarray  # [K] J_terrain
+    goal: np.ndarray  # [K] progress term
+    clearance: np.ndarray  # [K] clearance term (min distance, m)
+    total: np.ndarray  # [K] J (inf for discarded arcs)
+    chosen: int
+    v: float
+    omega: float
+
+    def as_json(self) -> dict:
+        return {"arcs": [{"curvature": float(k), "length": float(ln), "terrain_cost": float(t), "goal_cost": float(g),
+                          "clearance_m": float(c), "total": float(j) if np.isfinite(j) else None}
+                         for k, ln, t, g, c, j in zip(self.curvatures, self.lengths, self.terrain, self.goal,
+                                                      self.clearance, self.total)],
+                "chosen": int(self.chosen), "command": {"v": self.v, "omega": self.omega}}
+
+
+def sample_arcs(s: PlannerSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Curvatures ``[K]`` and points ``[K, N+1, 2]`` of arcs from the origin heading +x, s from 0 to the horizon."""
+    k = np.linspace(-s.max_curvature_per_m, s.max_curvature_per_m, s.n_arcs)
+    arc_s = np.linspace(0.0, s.horizon_m, s.n_points)
+    ks, ss = k[:, None], arc_s[None, :]
+    small = np.abs(ks) < 1e-9
+    safe_k = np.where(small, 1.0, ks)
+    x = np.where(small, ss, np.sin(safe_k * ss) / safe_k)
+    y = np.where(small, 0.0, (1 - np.cos(safe_k * ss)) / safe_k)
+    return k, np.stack([x, y], axis=-1)
+
+
+def arc_clearance(points: np.ndarray, obstacles: np.ndarray, s: PlannerSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per arc: free length (m), min clearance (m) over the free part, and the per-point distances."""
+    k, n = points.shape[:2]
+    if len(obstacles) == 0:
+        return np.full(k, s.horizon_m), np.full(k, np.inf), np.full((k, n), np.inf)
+    d = np.sqrt(((points[:, :, None, :] - obstacles[None, None]) ** 2).sum(-1)).min(-1)  # [K, N+1]
+    blocked = d < s.robot_radius_m
+    first = np.where(blocked.any(1), blocked.argmax(1), n)
+    step = s.horizon_m / (n - 1)
+    free = np.clip((first - 1) * step, 0.0, s.horizon_m)
+    mask = np.arange(n)[None, :] < first[:, None]
+    clearance = np.where(mask, d, np.inf).min(1)
+    return free, clearance, d
+
+
+def terrain_term(costs: np.ndarray, s: PlannerSettings, free_points: np.ndarray | None = None) -> np.ndarray:
+    """Discounted mean of per-point costs ``[K, N+1]`` (NaN = unseen, taken as ``unknown_cost``)."""
+    c = np.where(np.isfinite(costs), costs, s.unknown_cost)
+    w = s.gamma ** np.arange(costs.shape[1])[None, :] * np.ones_like(c)
+    if free_points is not None:
+        w = w * free_points
+    return (w * c).sum(1) / np.maximum(w.sum(1), 1e-9)
+
+
+def geometric_term(points: np.ndarray, free_m: np.ndarray, clearance_m: np.ndarray, goal_xy: np.ndarray,
+                   s: PlannerSettings) -> tuple[np.ndarray, np.ndarray]:
+    """J_geom in [0, 1] and the progress part: where the arc's free end leaves the robot relative to the goal."""
+    n = points.shape[1]
+    step = s.horizon_m / (n - 1)
+    end_idx = np.clip(np.round(free_m / step).astype(int), 0, n - 1)
+    ends = points[np.arange(len(points)), end_idx]
+    d0 = float(np.linalg.norm(goal_xy))
+    reach = min(s.horizon_m, d0)
+    d_end = np.linalg.norm(ends - goal_xy, axis=1)
+    progress = np.clip((d_end - (d0 - reach)) / (2 * s.horizon_m), 0.0, 1.0)
+    span = max(s.clearance_soft_m - s.robot_radius_m, 1e-6)
+    clear = np.clip(1.0 - (clearance_m - s.robot_radius_m) / span, 0.0, 1.0)
+    total = (s.progress_weight * progress + s.clearance_weight * clear) / (s.progress_weight + s.clearance_weight)
+    return total, progress
+
+
+def footprint_costs(points: np.ndarray, curvatures: np.ndarray, cost_at: Callable[[np.ndarray], np.ndarray],
+                    half_width_m: float) -> np.ndarray:
+    """Per arc point, the worst cost under the robot's centre and its two sides (NaN only where all are unseen)."""
+    seg = np.diff(points, axis=1)
+    heading = np.arctan2(seg[..., 1], seg[..., 0])
+    heading = np.concatenate([heading[:, :1], heading], axis=1)  # [K, N+1]
+    normal = np.stack([-np.sin(heading), np.cos(heading)], axis=-1)
+    samples = [points, points + half_width_m * normal, points - half_width_m * normal]
+    costs = np.stack([cost_at(p.reshape(-1, 2)).reshape(points.shape[:2]) for p in samples])
+    all_nan = np.all(~np.isfinite(costs), axis=0)
+    worst = np.max(np.where(np.isfinite(costs), costs, -np.inf), axis=0)
+    return np.where(all_nan, np.nan, worst)
+
+
+def time_optimal_command(curvature: float, distance_to_goal_m: float, s: PlannerSettings) -> tuple[float, float]:
+    """Speed (m/s) that can still stop at the goal with max deceleration, capped by max speed and turn rate."""
+    v = min(s.max_speed_mps, np.sqrt(2.0 * s.max_accel_mps2 * max(distance_to_goal_m, 0.0)))
+    if abs(curvature) > 1e-9:
+        v = min(v, s.max_omega_rad_s / abs(curvature))
+    return float(v), float(v * curvature)
+
+
+def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[[np.ndarray], np.ndarray] | None,
+               s: PlannerSettings = PlannerSettings()) -> Plan:
+    """Plan one step. goal_xy: goal in the base frame (m); obstacles_xy: laser points ``[M, 2]`` in the base frame;
+    cost_at: terrain cost of base-frame points ``[P, 2]`` (NaN unseen), None for geometric-only."""
+    goal_xy = np.asarray(goal_xy, dtype=float)
+    k, pts = sample_arcs(s)
+    free, clearance, _ = arc_clearance(pts, np.asarray(obstacles_xy, dtype=float).reshape(-1, 2), s)
+    j_geom, progress = geometric_term(pts, free, clearance, goal_xy, s)
+    step = s.horizon_m / (s.n_points - 1)
+    free_points = (np.arange(s.n_points)[None, :] * step <= free[:, None] + 1e-9).astype(float)
+    if cost_at is None or s.alpha >= 1.0:
+        j_terrain = np.zeros(len(k))
+        total = j_geom.copy()
+    else:
+        costs = footprint_costs(pts, k, cost_at, s.footprint_half_width_m)
+        j_terrain = terrain_term(costs, s, free_points)
+        total = s.alpha * j_geom + (1 - s.alpha) * j_terrain
+    need = min(s.min_horizon_m, float(np.linalg.norm(goal_xy)))
+    ok = free >= need - 1e-9
+    total = np.where(ok, total, np.inf)
+    if not ok.any():  # boxed in: turn in place towards the most open arc
+        best = int(np.argmax(free))
+        return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0,
+                    float(np.sign(k[best]) or 1.0) * s.max_omega_rad_s * 0.5)
+    best = int(np.argmin(total))
+    v, w = time_optimal_command(float(k[best]), float(np.linalg.norm(goal_xy)), s)
+    return Plan(k, free, pts, j_terrain, progress, clearance, total, best, v, w)
+
+
+def scan_to_points(ranges: np.ndarray, angles: np.ndarray, max_range_m: float = 8.0) -> np.ndarray:
+    """Laser ranges to base-frame obstacle points ``[M, 2]`` (finite ranges within max_range only)."""
+    ok = np.isfinite(ranges) & (ranges < max_range_m)
+    return np.column_stack([ranges[ok] * np.cos(angles[ok]), ranges[ok] * np.sin(angles[ok])])
