@@ -28,13 +28,13 @@ class PlannerSettings:
     min_horizon_m: float = 3.5  # arcs blocked sooner are discarded (unless all are)
     n_points: int = 11  # N + 1 points along an arc, 0.5 m apart
     gamma: float = 0.8
-    alpha: float = 0.1  # weight of J_geom; 1 = geometric-only
+    alpha: float = 0.07  # weight of J_geom; 1 = geometric-only
     robot_radius_m: float = 0.6
     clearance_soft_m: float = 1.2  # clearance below this is penalised
     progress_weight: float = 1.0
     clearance_weight: float = 0.3
     unknown_cost: float = 0.5  # terrain cost assumed where nothing was seen
-    footprint_half_width_m: float = 0.35  # terrain is sampled under the wheels too, not only the centre
+    footprint_half_width_m: float = 0.5  # terrain is sampled under the wheels too, not only the centre
     max_speed_mps: float = 0.9
     max_accel_mps2: float = 0.6
     max_omega_rad_s: float = 1.2

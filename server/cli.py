@@ -142,6 +142,11 @@ def _cmd_bench_navigation(args) -> int:
     return bench_main(args.out, args.world, args.trials, args.cache, args.epochs, args.methods, args.seed)
 
 
+def _cmd_bench_planning(args) -> int:
+    from bench.planning import main as bench_main
+    return bench_main(args.out, args.frames)
+
+
 def _cmd_demo(args) -> int:
     from server.demo import run_demo
     return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed, epochs=args.epochs)
@@ -260,6 +265,11 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--epochs", type=int, default=50, help="STERLING epochs (a cached model is reused)")
     bn.add_argument("--seed", type=int, default=0)
     bn.set_defaults(func=_cmd_bench_navigation)
+
+    bp = bench.add_parser("planning", help="one planning step from a 640x480 JPEG: p50, p99, FLOPs, CPU GFLOP/s")
+    bp.add_argument("--out", default="bench/results/planning.json")
+    bp.add_argument("--frames", type=int, default=40)
+    bp.set_defaults(func=_cmd_bench_planning)
 
     d = sub.add_parser("demo", help="the main job: record a collection run, build its dataset, train STERLING, cluster")
     d.add_argument("--out", default="runs/demo", help="folder for the bag, dataset and pictures")
