@@ -1,0 +1,88 @@
+"""The costmap contract, the planner's steps, and a closed-loop drive in the simulator."""
+
+import numpy as np
+import pytest
+
+from models.costmap import NAV2_UNKNOWN, CostMemory, CostmapProjector, CostmapSpec, terrain_cost_grid, to_base, to_nav2
+from models.planner import (PlannerSettings, arc_clearance, choose_arc, sample_arcs, terrain_term,
+                            time_optimal_command)
+from sim.navigate import navigate
+from sim.robot import HuskyRobot, husky_camera
+from sim.scene import Scene
+from sim.worlds import parse_world
+
+
+def test_costmap_contract_and_one_batched_call():
+    spec = CostmapSpec()
+    proj = CostmapProjector(husky_camera(), spec)
+    calls = []
+
+    def cost(patches):
+        calls.append(len(patches))
+        return patches.reshape(len(patches), -1).mean(1) / 255.0
+
+    img = np.zeros((480, 640, 3), np.uint8)
+    img[:, 320:] = 255  # right half of the image white
+    grid = terrain_cost_grid(proj, img, cost)
+    assert len(calls) == 1 and calls[0] == proj.visible.sum() > 30
+    nav = to_nav2(grid)
+    assert nav.dtype == np.uint8 and nav.shape == spec.shape
+    assert np.all(nav[~proj.visible] == NAV2_UNKNOWN) and np.all(nav[proj.visible] <= 252)
+    # Row 0 is minimum y (the robot's right): the white right half of the image is the low rows.
+    centres = spec.cell_centres()
+    right = proj.visible & (centres[..., 1] < -0.6)
+    left = proj.visible & (centres[..., 1] > 0.6)
+    assert np.nanmean(grid[right]) > 0.9 and np.nanmean(grid[left]) < 0.1
+    # Cells behind the camera's first view of the ground are unknown.
+    assert not proj.visible[:, 0].any()
+
+
+def test_cost_memory_keeps_what_was_seen_in_the_world_frame():
+    spec = CostmapSpec()
+    mem = CostMemory((0.0, 0.0))
+    grid = np.full(spec.shape, np.nan, np.float32)
+    grid[6, 4] = 0.7  # cell centre (x 2.25, y 0.25) in the base frame
+    mem.update((1.0, 2.0, np.pi / 2), grid, spec)
+    world = np.array([[1.0 - 0.25, 2.0 + 2.25]])
+    assert mem.query(to_base(world, (0.0, 0.0, 0.0)), (0.0, 0.0, 0.0))[0] == pytest.approx(0.7)
+    assert np.isnan(mem.query(np.array([[10.0, 10.0]]), (0.0, 0.0, 0.0))[0])
+
+
+def test_arcs_clearance_terrain_and_controller():
+    s = PlannerSettings()
+    k, pts = sample_arcs(s)
+    assert len(k) == 31 and pts.shape == (31, s.n_points, 2)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(pts, axis=1), axis=2).sum(1), s.horizon_m, rtol=1e-2)
+    free, clearance, _ = arc_clearance(pts, np.array([[2.0, 0.0]]), s)
+    assert free[15] < s.min_horizon_m and free[0] == s.horizon_m  # the straight arc is blocked, a hard turn is not
+    costs = np.zeros((31, s.n_points))
+    costs[:, 0] = 1.0
+    near = terrain_term(costs, s)
+    costs = np.zeros((31, s.n_points))
+    costs[:, -1] = 1.0
+    assert np.all(near > terrain_term(costs, s))  # gamma^i: the near field weighs more
+    v, w = time_optimal_command(0.5, 0.2, s)
+    assert v == pytest.approx(np.sqrt(2 * s.max_accel_mps2 * 0.2)) and w == pytest.approx(0.5 * v)
+
+
+def test_planner_prefers_cheap_terrain_over_the_straight_line():
+    s = PlannerSettings()
+    goal = np.array([6.0, 0.0])
+    costly_band = lambda p: np.where(np.abs(p[:, 1]) < 0.8, 1.0, 0.0)  # noqa: E731  straight ahead is costly
+    plan = choose_arc(goal, np.zeros((0, 2)), costly_band, s)
+    assert abs(plan.curvatures[plan.chosen]) > 0.1
+    geometric = choose_arc(goal, np.zeros((0, 2)), None, s)
+    assert abs(geometric.curvatures[geometric.chosen]) < 0.05 and geometric.v > 0
+    assert plan.as_json()["command"]["v"] == plan.v
+
+
+def test_closed_loop_reaches_the_goal_around_an_obstacle():
+    world = parse_world({"size_m": [10, 6], "ground": "cement",
+                         "obstacles": [{"kind": "box", "center": [5.0, 3.0], "size": [0.6, 1.6, 1.0]}],
+                         "start": {"center": [1.0, 3.0]}, "goal": {"center": [9.0, 3.0], "radius_m": 0.5}})
+    with Scene(world, seed=0, renderer="tiny", photos=False) as scene:
+        robot = HuskyRobot(scene, (1.0, 3.0), 0.0, np.random.default_rng(0))
+        result = navigate(scene, robot, (9.0, 3.0), 0.5, None, timeout_s=40)
+    assert result.reached
+    d = np.hypot(result.path[:, 0] - 5.0, result.path[:, 1] - 3.0)
+    assert d.min() > 0.8  # passed the box (half-length 0.8 m) without touching it
