@@ -142,12 +142,12 @@ class CostModels:
             lo, hi = self.rca_range
             return lambda p: np.clip((predict(self.rca, p) - lo) / max(hi - lo, 1e-6), 0, 1)
         if method == "supervised":
-            class_cost = np.array([ranks.get(t, worst + 1) for t in self.classes], dtype=float)
-            class_cost = np.clip(class_cost / max(worst, 1), 0, 1)
+            class_cost = np.array([ranks.get(t, worst) for t in self.classes], dtype=float) / max(worst, 1)
             return lambda p: predict(self.classifier, p, probabilities=True) @ class_cost
-        # STERLING: the scripted operator ranks clusters by majority tag; the utility is fitted from that ranking.
+        # STERLING: the scripted operator ranks clusters by majority tag (terrains this world lacks tie with its
+        # least preferred, as for the supervised oracle); the utility is fitted from that ranking.
         major = majority_tags(self.clusters.labels, self.tags)
-        cluster_rank = {c: ranks.get(t, worst + 1) for c, t in major.items()}
+        cluster_rank = {c: ranks.get(t, worst) for c, t in major.items()}
         groups = [[c for c in cluster_rank if cluster_rank[c] == r] for r in sorted(set(cluster_rank.values()))]
         util, _ = fit_utility(self.z, self.clusters.labels, groups, UtilityConfig(seed=self.seed))
         c = cost_from_utility(utility_of(util, self.z))
