@@ -25,7 +25,7 @@ PatchCost = Callable[[np.ndarray], np.ndarray]  # uint8 patches [M, 64, 64, 3] -
 
 @dataclass
 class NavigationResult:
-    path: np.ndarray  # [T, 3] true poses (x, y, yaw), one per physics tick of 1/plan_hz... sampled at 20 Hz
+    path: np.ndarray  # [T, 3] true poses (x, y, yaw) sampled at 20 Hz of sim time
     terrains: list[str]  # terrain under the robot at each path sample (evaluation only)
     reached: bool
     sim_seconds: float

@@ -1,0 +1,44 @@
+"""The navigation benchmark's judge: the reference path and the success rule of the thesis."""
+
+import numpy as np
+
+from bench.navigation import NAV_WORLDS, path_metrics, reference_path, terrain_ranks
+from sim.worlds import load_world
+
+
+def test_navigation_worlds_load_and_have_goals_and_preferences():
+    assert len(NAV_WORLDS) >= 5
+    for name in NAV_WORLDS:
+        w = load_world(name)
+        assert w.goal is not None and w.preference
+
+
+def test_reference_path_takes_the_worth_it_detour():
+    spec = load_world("marble_detour")
+    ref = reference_path(spec, spec.start.center)
+    assert all(spec.terrain_at(x, y) == "cement" for x, y in ref)
+    assert np.linalg.norm(ref[-1] - spec.goal.center) < 0.2
+    straight = np.hypot(*(np.array(spec.goal.center) - spec.start.center))
+    assert np.linalg.norm(np.diff(ref, axis=0), axis=1).sum() > straight + 1.0
+
+
+def test_equal_preferences_tie_in_the_reference_and_the_ranks():
+    spec = load_world("equal_bricks")
+    ranks = terrain_ranks(spec)
+    assert ranks["red_bricks"] == ranks["yellow_bricks"] < ranks["mulch"]
+    ref = reference_path(spec, spec.start.center)
+    assert "mulch" not in {spec.terrain_at(x, y) for x, y in ref}
+
+
+def test_success_means_reaching_the_goal_on_aligned_terrain_only():
+    spec = load_world("marble_detour")
+    ref = reference_path(spec, spec.start.center)
+    xs = np.linspace(spec.start.center[0], spec.goal.center[0], 200)
+    straight = np.column_stack([xs, np.full_like(xs, 5.0), np.zeros_like(xs)])
+    terrains = [spec.terrain_at(x, y) for x, y, _ in straight]
+    m = path_metrics(spec, straight, terrains, True, ref)
+    assert not m["success"] and 40 < m["aligned_pct"] < 70 and m["hausdorff_m"] > 2.0
+    on_ref = np.column_stack([ref, np.zeros(len(ref))])
+    m = path_metrics(spec, on_ref, [spec.terrain_at(x, y) for x, y in ref], True, ref)
+    assert m["success"] and m["aligned_pct"] == 100.0 and m["hausdorff_m"] < 1e-9
+    assert not path_metrics(spec, on_ref, [spec.terrain_at(x, y) for x, y in ref], False, ref)["success"]
