@@ -8,7 +8,8 @@ Steps, each a function below:
 4. ``geometric_term``: J_geom from progress towards the goal and clearance to obstacles.
 5. ``choose_arc``: J = alpha J_geom + (1 - alpha) J_terrain, lowest wins.
 6. ``time_optimal_command``: the 1-D time-optimal speed along the chosen arc (accelerate, cruise,
-   brake to stop at the goal) and omega = v * curvature.
+   brake to stop at the goal) and omega = v * curvature; close to a goal that lies far off the heading
+   the robot turns in place instead (no arc is tight enough, and it would orbit the goal).
 Units: metres, seconds, radians; costs in [0, 1].
 """
 
@@ -38,6 +39,8 @@ class PlannerSettings:
     max_speed_mps: float = 0.9
     max_accel_mps2: float = 0.6
     max_omega_rad_s: float = 1.2
+    final_approach_m: float = 2.0  # this close, a goal more than turn_in_place_rad off the heading is turned to
+    turn_in_place_rad: float = 1.0  # in place: the arcs' radius cannot reach it, and the robot would orbit
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -156,7 +159,12 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
         costs = footprint_costs(pts, k, cost_at, s.footprint_half_width_m)
         j_terrain = terrain_term(costs, s, free_points)
         total = s.alpha * j_geom + (1 - s.alpha) * j_terrain
-    need = min(s.min_horizon_m, float(np.linalg.norm(goal_xy)))
+    distance, bearing = float(np.linalg.norm(goal_xy)), float(np.arctan2(goal_xy[1], goal_xy[0]))
+    if distance < s.final_approach_m and abs(bearing) > s.turn_in_place_rad:
+        best = int(np.argmin(np.abs(k - np.sign(bearing) * s.max_curvature_per_m)))
+        return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0,
+                    float(np.sign(bearing)) * 0.6 * s.max_omega_rad_s)
+    need = min(s.min_horizon_m, distance)
     ok = free >= need - 1e-9
     total = np.where(ok, total, np.inf)
     if not ok.any():  # boxed in: turn in place towards the most open arc

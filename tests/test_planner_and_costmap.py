@@ -86,3 +86,11 @@ def test_closed_loop_reaches_the_goal_around_an_obstacle():
     assert result.reached
     d = np.hypot(result.path[:, 0] - 5.0, result.path[:, 1] - 3.0)
     assert d.min() > 0.8  # passed the box (half-length 0.8 m) without touching it
+
+
+def test_a_near_goal_beside_the_robot_is_turned_to_not_orbited():
+    s = PlannerSettings()
+    plan = choose_arc(np.array([0.2, 1.0]), np.zeros((0, 2)), None, s)
+    assert plan.v == 0.0 and plan.omega > 0
+    plan = choose_arc(np.array([0.2, -1.0]), np.zeros((0, 2)), None, s)
+    assert plan.v == 0.0 and plan.omega < 0
