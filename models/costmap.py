@@ -80,25 +80,20 @@ class CostmapProjector:
     def bird_eye(self, image: np.ndarray) -> np.ndarray:
         return cv2.warpPerspective(image, self.homography, self.bev_size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
 
-    def patches(self, image: np.ndarray, cells: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Patches ``[M, 64, 64, 3]`` of the visible cells (or of ``cells``, flat indices into the grid that are
-        visible) and the flat cell indices they belong to."""
+    def patches(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Patches ``[M, 64, 64, 3]`` of the visible cells and the flat cell indices they belong to."""
         bev = self.bird_eye(image)
         px = self.spec.patch_px
         windows = np.lib.stride_tricks.sliding_window_view(bev, (px, px), axis=(0, 1))  # [H', W', 3, px, px]
-        idx = np.arange(len(self.visible_index))
-        if cells is not None:
-            pos = {c: i for i, c in enumerate(self.visible_index)}
-            idx = np.array([pos[c] for c in cells if c in pos], dtype=int)
-        rc = self.window_rc[idx]
+        rc = self.window_rc
         batch = windows[rc[:, 0], rc[:, 1]].transpose(0, 2, 3, 1)
-        return np.ascontiguousarray(batch), self.visible_index[idx]
+        return np.ascontiguousarray(batch), self.visible_index
 
 
 def terrain_cost_grid(projector: CostmapProjector, image: np.ndarray,
-                      cost_of_patches: Callable[[np.ndarray], np.ndarray], cells: np.ndarray | None = None) -> np.ndarray:
+                      cost_of_patches: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
     """float32 ``[rows, cols]`` terrain cost in [0, 1] of the seen cells, NaN elsewhere (one batched call)."""
-    patches, flat = projector.patches(image, cells)
+    patches, flat = projector.patches(image)
     out = np.full(projector.spec.shape[0] * projector.spec.shape[1], np.nan, dtype=np.float32)
     if len(flat):
         out[flat] = np.clip(cost_of_patches(patches), 0.0, 1.0)
