@@ -16,9 +16,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import cv2
 
-from .geometry import CameraModel, bev_to_base, ground_homography
+from .geometry import CameraModel, bird_eye_view
 from .patches import visible_fractions
 
 NAV2_MAX_COST = 252
@@ -68,9 +67,6 @@ class CostmapProjector:
         self.x_range = (float(seen[:, 0].min() - half), float(seen[:, 0].max() + half))
         self.y_range = (float(seen[:, 1].min() - half), float(seen[:, 1].max() + half))
         self.px_per_m = px_per_m
-        self.bev_size = (int(round((self.y_range[1] - self.y_range[0]) * px_per_m)),
-                         int(round((self.x_range[1] - self.x_range[0]) * px_per_m)))  # (width, height)
-        self.homography = ground_homography(camera, np.eye(4)) @ bev_to_base(self.x_range, self.y_range, px_per_m)
         # Top-left pixel of each visible cell's window in the bird's-eye image.
         rows = np.round((self.x_range[1] - seen[:, 0] - half) * px_per_m).astype(int)
         cols = np.round((self.y_range[1] - seen[:, 1] - half) * px_per_m).astype(int)
@@ -78,7 +74,7 @@ class CostmapProjector:
         self.visible_index = np.flatnonzero(self.visible.ravel())
 
     def bird_eye(self, image: np.ndarray) -> np.ndarray:
-        return cv2.warpPerspective(image, self.homography, self.bev_size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        return bird_eye_view(image, self.camera, self.x_range, self.y_range, self.px_per_m)
 
     def patches(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Patches ``[M, 64, 64, 3]`` of the visible cells and the flat cell indices they belong to."""

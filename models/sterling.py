@@ -93,7 +93,7 @@ def training_loss(model: TerrainModel, v1: Tensor, v2: Tensor, ipt: Tensor, conf
         return {"loss": F.mse_loss(recon, v1.contiguous())}
     z1, z2 = model.visual(a1), model.visual(a2)
     p1, p2 = model.projector(z1), model.projector(z2)
-    p_i = model.projector(model.ipt(ipt)) if model.ipt is not None else p1.detach()
+    p_i = model.projector(model.ipt(ipt)) if model.ipt is not None else None
     return sterling_loss(p1, p2, p_i, config.sterling_weights())
 
 

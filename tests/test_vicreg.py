@@ -69,3 +69,7 @@ def test_sterling_objective_weights():
     released = sterling_loss(v1, v2, i, SterlingWeights(0.5, 0.5))
     assert released["loss"].item() == pytest.approx(0.5 * full["loss"].item())
     assert sterling_loss(v1, v2, i, SterlingWeights(1.0, 0.0))["loss"].item() == pytest.approx(full["vi"].item())
+    vi_only = sterling_loss(v1, v2, None, SterlingWeights(1.0, 0.0))  # VI-only needs no IPT embeddings
+    assert vi_only["loss"].item() == pytest.approx(full["vi"].item()) and vi_only["mm"].item() == 0.0
+    with pytest.raises(ValueError, match="IPT"):
+        sterling_loss(v1, v2, None)
