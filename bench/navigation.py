@@ -25,6 +25,7 @@ from scipy.spatial.distance import directed_hausdorff
 
 from bench.report import save
 from bench.representation import dataset_for, recordings
+from models.encoders import VISUAL_ARCH
 from models.clustering import majority_tags, select_k
 from models.planner import PlannerSettings
 from models.sterling import encode_patches
@@ -37,7 +38,7 @@ from sim.scene import Scene
 from sim.worlds import WorldSpec, load_world
 from store.datasets import open_dataset
 from workers.clustering import representative_views
-from workers.training import load_model
+from store.registry import load_model
 
 METHODS = ("geometric", "rca", "supervised", "sterling")
 NAV_WORLDS = ("trail_narrow", "marble_detour", "grass_bush", "equal_bricks", "sidewalk_straight", "sidewalk_lawn")
@@ -110,7 +111,7 @@ class CostModels:
     def __init__(self, cache: Path, epochs: int, seed: int = 0):
         train_bags = recordings("collection", [1, 2, 3, 4], 60.0, cache)
         self.ds = open_dataset(dataset_for(train_bags, "collection-train-4x60s", cache))
-        model_dir = cache / "models" / f"collection-sterling-e{epochs}-s{seed}-n{len(self.ds)}"
+        model_dir = cache / "models" / f"collection-sterling-{VISUAL_ARCH}-e{epochs}-s{seed}-n{len(self.ds)}"
         if not model_dir.exists():
             from models.sterling import TrainConfig
             from workers.training import train_model

@@ -22,6 +22,7 @@ import numpy as np
 from sklearn.preprocessing import StandardScaler
 
 from bench.report import save
+from models.encoders import VISUAL_ARCH
 from models.clustering import kmeans, majority_tags, matched_accuracy, nmi, select_k
 from models.sterling import TRAINED_METHODS, TrainConfig, encode_patches, pixel_features
 from models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
@@ -30,7 +31,8 @@ from sim.worlds import load_world
 from store.datasets import build_dataset, open_dataset
 from store.profiles import load_profile
 from workers.clustering import representative_views
-from workers.training import load_model, train_model
+from store.registry import load_model
+from workers.training import train_model
 
 METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 
@@ -104,7 +106,7 @@ def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[i
             z = scaler.transform(pixel_features(test_views))
             entry = evaluate(z, test_tags, seed) | {"train_seconds": time.perf_counter() - t0}
         else:
-            model_dir = cache_dir / "models" / f"{tag}-{method}-e{epochs}-s{seed}-n{len(train_ds)}"
+            model_dir = cache_dir / "models" / f"{tag}-{method}-{VISUAL_ARCH}-e{epochs}-s{seed}-n{len(train_ds)}"
             if not model_dir.exists():
                 train_model(train_ds.root, model_dir, TrainConfig(method=method, epochs=epochs, seed=seed))
             metrics = json.loads((model_dir / "metrics.json").read_text())

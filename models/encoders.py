@@ -1,10 +1,13 @@
 """STERLING's networks: the visual encoder, the IPT encoder, the shared projector, and a patch decoder
 for the reconstruction-autoencoder baseline.
 
-The visual encoder follows the released code's shape (convolution, BatchNorm and pooling stages down
-to 2 x 2, then a linear layer to a 64-d L2-normalised representation), with ReLU rather than Mish and
-a strided 5 x 5 first layer: on this CPU that is several times faster for the same size (DESIGN.md).
-Run it in ``channels_last`` memory format for speed (``prepare_patches`` does).
+The visual encoder follows the released code's shape and size (about 0.16 M parameters: convolution,
+BatchNorm and pooling stages down to 2 x 2, then a linear layer to a 64-d L2-normalised
+representation), with ReLU rather than Mish and a strided 5 x 5 first layer followed by pooling, so
+the convolution stages run at 16 x 16 and below: 1.6 GFLOP for the 86 patches of a costmap instead of
+6.1 GFLOP with the stages at 32 x 32, the difference between a 40 Hz planner and a 20 Hz one on this
+CPU (bench/results/planning.md). Run it in ``channels_last`` memory format (``prepare_patches`` does)
+and, for inference, with BatchNorm folded into the convolutions (``fold_batchnorm``).
 """
 
 from __future__ import annotations
@@ -30,14 +33,18 @@ def _stage(c_in: int, c_out: int) -> nn.Sequential:
                          nn.MaxPool2d(2))
 
 
+VISUAL_ARCH = "pool4-3stage"  # stored with weights: an artifact of another architecture is refused, not misread
+
+
 class VisualEncoder(nn.Module):
-    """64 x 64 RGB patch -> 64-d unit vector (about 0.2 M parameters)."""
+    """64 x 64 RGB patch -> 64-d unit vector (about 0.16 M parameters)."""
 
     def __init__(self, dim: int = REPRESENTATION_DIM, width: int = 16):
         super().__init__()
         w = width
-        self.stem = nn.Sequential(nn.Conv2d(3, w, 5, stride=2, padding=2, bias=False), nn.BatchNorm2d(w), nn.ReLU(inplace=True))
-        self.stages = nn.Sequential(_stage(w, 2 * w), _stage(2 * w, 4 * w), _stage(4 * w, 4 * w), _stage(4 * w, 4 * w))
+        self.stem = nn.Sequential(nn.Conv2d(3, w, 5, stride=2, padding=2, bias=False), nn.BatchNorm2d(w),
+                                  nn.ReLU(inplace=True), nn.MaxPool2d(2))
+        self.stages = nn.Sequential(_stage(w, 2 * w), _stage(2 * w, 4 * w), _stage(4 * w, 4 * w))
         self.head = nn.Linear(4 * w * 2 * 2, dim)
 
     def features(self, x: Tensor) -> Tensor:
@@ -45,6 +52,19 @@ class VisualEncoder(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         return F.normalize(self.head(self.features(x)), dim=1)
+
+
+def fold_batchnorm(module: nn.Module) -> nn.Module:
+    """Inference copy of ``module`` with every eval-mode BatchNorm2d that follows a Conv2d folded into it."""
+    import copy
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+    out = copy.deepcopy(module).eval()
+    for seq in [m for m in out.modules() if isinstance(m, nn.Sequential)]:
+        for i in range(len(seq) - 1):
+            if isinstance(seq[i], nn.Conv2d) and isinstance(seq[i + 1], nn.BatchNorm2d):
+                seq[i] = fuse_conv_bn_eval(seq[i], seq[i + 1])
+                seq[i + 1] = nn.Identity()
+    return out
 
 
 class IptEncoder(nn.Module):

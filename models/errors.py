@@ -27,3 +27,7 @@ class BagError(AlignavError):
 
 class DatasetError(AlignavError):
     """A dataset that cannot be built or read."""
+
+
+class ModelError(AlignavError):
+    """A model directory that cannot be created, resumed or read."""

@@ -11,6 +11,8 @@
     alignav utility MODEL --ranking '[[2], [0, 3], [1]]'
     alignav bench foundation --out FILE.json    rendering, recording and dataset-building speed
     alignav bench representation                k-means accuracy of STERLING and baselines
+    alignav serve [--host --port --data-dir]    the HTTP/WebSocket API with in-process job workers
+    alignav worker [--data-dir --queue-url]     job consumers only (for other machines, e.g. on Redis)
     alignav demo                                the main job (record, build, train, cluster, draw)
 
 Expected failures (bad files, bad specs) print one line ``error: ...`` and exit with status 2.
@@ -152,6 +154,25 @@ def _cmd_demo(args) -> int:
     return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed, epochs=args.epochs)
 
 
+def _cmd_serve(args) -> int:
+    from server.serve import serve
+    return serve(args.host, args.port, data_dir=args.data_dir, queue_url=args.queue_url, db_url=args.db_url,
+                 workers=args.workers)
+
+
+def _cmd_worker(args) -> int:
+    from server.serve import worker
+    return worker(args.threads, data_dir=args.data_dir, queue_url=args.queue_url, db_url=args.db_url)
+
+
+def _add_store_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data-dir", help="metadata DB, embedded queue and artifacts (env ALIGNAV_DATA_DIR; "
+                   "default runs/server)")
+    p.add_argument("--queue-url", help="redis://HOST:PORT/DB for several machines (env ALIGNAV_QUEUE_URL; "
+                   "default: SQLite in the data directory)")
+    p.add_argument("--db-url", help="SQLAlchemy URL of the metadata DB (env ALIGNAV_DB_URL; default SQLite)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="alignav", description="Preference-aligned robot navigation: simulate, record, "
                                 "build terrain datasets (and, as issues land, train, rank, plan and serve).",
@@ -270,6 +291,23 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--out", default="bench/results/planning.json")
     bp.add_argument("--frames", type=int, default=40)
     bp.set_defaults(func=_cmd_bench_planning)
+
+    sv = sub.add_parser("serve", help="the HTTP/WebSocket API (docs at /docs) with in-process job workers",
+                        description="Serve the API. Tokens come from ALIGNAV_TOKENS (role:token,...; roles robot, "
+                        "operator, admin); without it an admin token is made in DATA_DIR/admin.token.")
+    sv.add_argument("--host", default="127.0.0.1", help="bind address (default loopback only)")
+    sv.add_argument("--port", type=int, default=8000)
+    sv.add_argument("--workers", type=int, help="in-process job consumers (env ALIGNAV_WORKERS; default 1; "
+                    "0 leaves jobs to 'alignav worker' processes)")
+    _add_store_args(sv)
+    sv.set_defaults(func=_cmd_serve)
+
+    wk = sub.add_parser("worker", help="job consumers only: run on other machines against a shared queue and store",
+                        description="Consume jobs (build dataset, train, cluster, fit utility) from the queue. Point "
+                        "--data-dir at the artifact store the API uses, --db-url at its metadata DB.")
+    wk.add_argument("--threads", type=int, default=1, help="jobs run at once by this process")
+    _add_store_args(wk)
+    wk.set_defaults(func=_cmd_worker)
 
     d = sub.add_parser("demo", help="the main job: record a collection run, build its dataset, train STERLING, cluster")
     d.add_argument("--out", default="runs/demo", help="folder for the bag, dataset and pictures")

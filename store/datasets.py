@@ -23,6 +23,7 @@ import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from tqdm import tqdm
@@ -112,8 +113,11 @@ def _tag_at(streams: Streams, t: float) -> str:
 
 
 def build_dataset(bags: list[str | Path], profile: RobotProfile, out: str | Path, progress: bool = True,
-                  overwrite: bool = False) -> dict:
-    """Build the dataset at ``out`` from ``bags``; returns the manifest. Raises BagError/DatasetError/ProfileError."""
+                  overwrite: bool = False, on_progress: Callable[[float], None] | None = None) -> dict:
+    """Build the dataset at ``out`` from ``bags``; returns the manifest. Raises BagError/DatasetError/ProfileError.
+
+    ``on_progress(fraction)`` is called as frames are cut (a job reports it; it may raise to stop the build).
+    """
     out = Path(out)
     if not bags:
         raise DatasetError("no recordings given")
@@ -143,8 +147,10 @@ def build_dataset(bags: list[str | Path], profile: RobotProfile, out: str | Path
         views = np.lib.format.open_memmap(tmp / "views.npy", mode="w+", dtype=np.uint8,
                                           shape=(m, rules.patch_px, rules.patch_px, 3))
         base = 0
-        for p in plans:
-            _cut_bag(p, profile, views, offsets, base, progress)
+        for k, p in enumerate(plans):
+            report = None if on_progress is None else (
+                lambda f, k=k: on_progress(0.1 + 0.85 * (k + f) / len(plans)))
+            _cut_bag(p, profile, views, offsets, base, progress, report)
             base += len(p.sample_t)
         views.flush()
         del views
@@ -185,7 +191,7 @@ def build_dataset(bags: list[str | Path], profile: RobotProfile, out: str | Path
 
 
 def _cut_bag(plan: _BagPlan, profile: RobotProfile, views: np.ndarray, offsets: np.ndarray, first_sample: int,
-             progress: bool) -> None:
+             progress: bool, on_progress: Callable[[float], None] | None = None) -> None:
     """Decode each needed frame once and write every view it supplies."""
     rules = profile.views
     camera = profile.camera(plan.streams.K if profile.K is None else None)
@@ -204,6 +210,8 @@ def _cut_bag(plan: _BagPlan, profile: RobotProfile, views: np.ndarray, offsets: 
             row = offsets[first_sample + s] + slot
             views[row] = cut_view(img, camera, view_pose, tuple(plan.sample_pose[s]), rules)
         bar.update(1)
+        if on_progress is not None and bar.n % 20 == 0:
+            on_progress(bar.n / len(users))
     bar.close()
 
 

@@ -14,7 +14,8 @@ from models.encoders import VisualEncoder, count_parameters, prepare_patches
 from models.sterling import TrainConfig
 from store.datasets import open_dataset
 from workers.clustering import cluster, fit_ranking_utility
-from workers.training import load_model, train_model
+from store.registry import load_model
+from workers.training import train_model
 
 from .conftest import REPO, run_cli
 

@@ -26,7 +26,8 @@ from models.sterling import encode_patches
 from models.utility import UtilityConfig, cost_from_utility, fit_utility, rank_of, utility_of, validate_ranking
 from store.datasets import Dataset, open_dataset
 
-from .training import ModelError, load_model
+from models.errors import ModelError
+from store.registry import load_model
 
 
 def representative_views(ds: Dataset) -> np.ndarray:
@@ -110,7 +111,8 @@ def draw_embedding(z: np.ndarray, labels: np.ndarray, tags: np.ndarray | None, o
 
 
 def fit_ranking_utility(model_dir: str | Path, ranking, config: UtilityConfig = UtilityConfig(),
-                        overwrite: bool = False) -> dict:
+                        overwrite: bool = False, out: str | Path | None = None) -> dict:
+    """Fit the utility of ``ranking`` into ``out`` (default ``MODEL/utility``); returns its report."""
     model_dir = Path(model_dir)
     clusters = model_dir / "clusters"
     if not (clusters / "clusters.json").exists():
@@ -124,11 +126,17 @@ def fit_ranking_utility(model_dir: str | Path, ranking, config: UtilityConfig = 
     ranks = rank_of(groups)
     per_cluster = [{"id": c["id"], "rank": ranks[c["id"]], "mean_utility": float(u[labels == c["id"]].mean()),
                     "mean_cost": float(cost_from_utility(u[labels == c["id"]]).mean())} for c in summary["clusters"]]
-    out, tmp = model_dir / "utility", model_dir / ".utility.partial"
+    out = model_dir / "utility" if out is None else Path(out)
+    tmp = out.with_name(f".{out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     torch.save({"state": model.state_dict(), "config": config.to_dict()}, tmp / "utility.pt")
-    report = {"ranking": groups, "config": config.to_dict(), "final_loss": history[-1], "clusters": per_cluster}
+    mean_cost = {c["id"]: c["mean_cost"] for c in per_cluster}
+    # The planner wants costs in [0, 1]: the best-ranked clusters' mean cost maps to 0, the worst's to 1.
+    calibration = {"best_cost": float(np.mean([mean_cost[c] for c in groups[0]])),
+                   "worst_cost": float(np.mean([mean_cost[c] for c in groups[-1]]))}
+    report = {"ranking": groups, "config": config.to_dict(), "final_loss": history[-1], "clusters": per_cluster,
+              "calibration": calibration}
     (tmp / "utility.json").write_text(json.dumps(report, indent=1))
     _replace_dir(tmp, out, overwrite)
     return report

@@ -14,21 +14,18 @@ import os
 import shutil
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from models.encoders import count_parameters, ipt_modalities, prepare_patches
-from models.errors import AlignavError, DatasetError
+from models.encoders import VISUAL_ARCH, count_parameters, ipt_modalities, prepare_patches
+from models.errors import DatasetError, ModelError
 from models.sterling import TerrainModel, TrainConfig, training_loss, view_pairs
 from store.datasets import Dataset, open_dataset
 
 CHECKPOINT = "checkpoint.pt"
-
-
-class ModelError(AlignavError):
-    """A model directory that cannot be created, resumed or read."""
 
 
 def dataset_modalities(ds: Dataset) -> list[tuple[list[int], int]]:
@@ -43,8 +40,11 @@ def _atomic_save(obj, path: Path) -> None:
 
 
 def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, progress: bool = True,
-                samples: np.ndarray | None = None, stop_after_epochs: int | None = None) -> Path:
+                samples: np.ndarray | None = None, stop_after_epochs: int | None = None,
+                on_epoch: Callable[[int, int, float], None] | None = None) -> Path:
     """Train ``config.method`` on the dataset (optionally only on ``samples``); returns the artifact path.
+
+    ``on_epoch(done, total, loss)`` is called after each epoch (a job reports it; it may raise to stop).
 
     ``stop_after_epochs`` ends the run early (leaving the checkpoint), as a kill would: for tests.
     """
@@ -112,6 +112,8 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
         if stop_after_epochs is not None and epoch + 1 >= stop_after_epochs and not done:
             bar.close()
             return work
+        if on_epoch is not None:
+            on_epoch(epoch + 1, config.epochs, history[-1]["loss"])
     bar.close()
     _finish(model, ds, config, history, elapsed, len(idx), work)
     os.replace(work, out)
@@ -120,7 +122,8 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
 
 def _finish(model: TerrainModel, ds: Dataset, config: TrainConfig, history: list[dict], seconds: float,
             n_train: int, work: Path) -> None:
-    torch.save({"method": config.method, "modalities": dataset_modalities(ds), "state": model.state_dict()},
+    torch.save({"method": config.method, "modalities": dataset_modalities(ds), "visual_arch": VISUAL_ARCH,
+                "state": model.state_dict()},
                work / "weights.pt")
     metrics = {"history": history, "train_seconds": seconds, "final_loss": history[-1]["loss"],
                "visual_parameters": count_parameters(model.visual), "train_samples": n_train}
@@ -147,15 +150,3 @@ def draw_loss_curve(history: list[dict], out: Path, title: str) -> None:
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)
-
-
-def load_model(model_dir: str | Path) -> TerrainModel:
-    """The trained networks of a complete model artifact (eval mode)."""
-    path = Path(model_dir) / "weights.pt"
-    if not path.exists():
-        raise ModelError(f"{model_dir}: not a complete model artifact (no weights.pt)")
-    blob = torch.load(path, weights_only=False)
-    model = TerrainModel(blob["method"], blob["modalities"])
-    model.load_state_dict(blob["state"])
-    model.eval()
-    return model

@@ -1,0 +1,68 @@
+"""The deployed cost model and one planning step: camera frame -> costmap -> arcs -> command.
+
+A cost model is a trained visual encoder f_v plus the utility u fitted from an operator's ranking; the
+terrain cost of a patch is C(u(f_v(patch))), rescaled so the ranking's best clusters cost 0 and its worst
+cost 1 (the planner's terrain term works in [0, 1]). Server, simulator and benchmarks all plan with
+``plan_frame`` so they measure the same step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .costmap import CostmapProjector, CostmapSpec, terrain_cost_grid, to_nav2
+from .encoders import VisualEncoder, fold_batchnorm, prepare_patches
+from .planner import Plan, PlannerSettings, choose_arc
+from .utility import UtilityMLP, cost_from_utility
+
+
+@dataclass
+class TerrainCostModel:
+    visual: VisualEncoder
+    utility: UtilityMLP
+    best_cost: float  # mean C of the top-ranked clusters
+    worst_cost: float  # mean C of the bottom-ranked clusters
+
+    def __post_init__(self):
+        self.visual = fold_batchnorm(self.visual.eval()).to(memory_format=torch.channels_last)
+        self.utility.eval()
+
+    @torch.no_grad()
+    def patch_cost(self, patches: np.ndarray) -> np.ndarray:
+        """uint8 ``[N, 64, 64, 3]`` -> cost in [0, 1] per patch."""
+        if len(patches) == 0:
+            return np.zeros(0, np.float32)
+        c = cost_from_utility(self.utility(self.visual(prepare_patches(patches)))).numpy()
+        return np.clip((c - self.best_cost) / max(self.worst_cost - self.best_cost, 1e-6), 0.0, 1.0).astype(np.float32)
+
+
+def grid_lookup(grid: np.ndarray, spec: CostmapSpec):
+    """A ``cost_at(points_base)`` for the planner over one costmap grid (NaN outside it or where unseen)."""
+    rows, cols = spec.shape
+
+    def cost_at(pts: np.ndarray) -> np.ndarray:
+        j = np.floor((pts[:, 0] - spec.x_range_m[0]) / spec.resolution_m).astype(int)
+        i = np.floor((pts[:, 1] - spec.y_range_m[0]) / spec.resolution_m).astype(int)
+        ok = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
+        out = np.full(len(pts), np.nan, dtype=np.float32)
+        out[ok] = grid[i[ok], j[ok]]
+        return out
+    return cost_at
+
+
+def plan_frame(image: np.ndarray, goal_base_xy: np.ndarray, obstacles_xy: np.ndarray, model: TerrainCostModel,
+               projector: CostmapProjector, settings: PlannerSettings = PlannerSettings()) -> tuple[Plan, np.ndarray]:
+    """One planning step on an RGB frame; returns the plan and the float cost grid (NaN = unseen)."""
+    grid = terrain_cost_grid(projector, image, model.patch_cost)
+    return choose_arc(np.asarray(goal_base_xy, float), obstacles_xy, grid_lookup(grid, projector.spec), settings), grid
+
+
+def costmap_message(grid: np.ndarray, spec: CostmapSpec) -> dict:
+    """The DESIGN.md costmap contract's metadata and the Nav2 uint8 cells (row-major, row 0 at min y)."""
+    rows, cols = spec.shape
+    return {"frame": "base_link", "resolution_m": spec.resolution_m, "width": cols, "height": rows,
+            "origin": {"x": spec.x_range_m[0], "y": spec.y_range_m[0], "yaw": 0.0},
+            "cells": to_nav2(grid)}

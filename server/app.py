@@ -1,0 +1,51 @@
+"""The FastAPI application: settings -> service -> queue -> routers. ``create_app`` builds one; ``alignav
+serve`` runs it under uvicorn with in-process job consumers and the stale-job reaper."""
+
+from __future__ import annotations
+
+import threading
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from models.errors import AlignavError
+from store.service import Limits, Service
+from workers.queue import JobQueue, start_reaper
+
+from .errors import alignav_error_handler
+from .metrics import LatencyMiddleware, Metrics
+from .routers import costs, datasets, deployments, health, jobs, models, recordings
+from .settings import Settings
+
+API_DESCRIPTION = """Preference-aligned navigation as a service (STERLING, chapter 4 of Karnan's dissertation).
+
+Robots upload recordings and ask for costmaps and plans; operators rank terrain clusters and deploy;
+engineers train. Authenticate with `Authorization: Bearer TOKEN` (roles robot, operator, admin)."""
+
+
+def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
+    """The app for ``settings``; ``consumers`` in-process job threads (default: settings.workers)."""
+    limits = Limits(max_upload_bytes=settings.max_upload_bytes, stale_after_s=settings.stale_job_s,
+                    max_attempts=settings.max_job_attempts)
+    service = Service(settings.data_dir, settings.db_url or None, limits)
+    queue = JobQueue(service, settings.queue_url)
+    n_consumers = settings.workers if consumers is None else consumers
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        stop = threading.Event()
+        threads = queue.start_threads(n_consumers, stop)
+        reaper = start_reaper(service, stop)
+        yield
+        stop.set()
+        for t in threads + [reaper]:
+            t.join(timeout=2.0)  # a job still running is left to the reaper after exit
+
+    app = FastAPI(title="alignav", version="0.1.0", description=API_DESCRIPTION, lifespan=lifespan)
+    app.state.settings, app.state.service, app.state.queue = settings, service, queue
+    app.state.metrics = Metrics(service)
+    app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)
+    app.add_exception_handler(AlignavError, alignav_error_handler)
+    for r in (health, recordings, datasets, models, jobs, deployments, costs):
+        app.include_router(r.router)
+    return app

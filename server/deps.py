@@ -1,0 +1,70 @@
+"""Dependencies the routes declare: the service, the caller's role, size-limited request bodies."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from store.errors import TooLarge
+from store.service import Service
+
+from .auth import allow
+
+
+def get_service(request: Request) -> Service:
+    return request.app.state.service
+
+
+ServiceDep = Annotated[Service, Depends(get_service)]
+RobotRole = Annotated[str, Depends(allow("robot"))]
+OperatorRole = Annotated[str, Depends(allow("operator"))]
+AdminRole = Annotated[str, Depends(allow())]
+ReaderRole = Annotated[str, Depends(allow("robot", "operator"))]
+
+
+def _declared_length(request: Request) -> int | None:
+    try:
+        return int(request.headers["content-length"])
+    except (KeyError, ValueError):
+        return None
+
+
+def _too_large(limit: int) -> TooLarge:
+    return TooLarge(f"the body is over the limit of {limit} bytes ({limit / (1 << 20):.0f} MiB)")
+
+
+async def read_body_limited(request: Request, limit: int) -> bytes:
+    """The whole body, refusing (413) as soon as it is known to pass ``limit`` bytes."""
+    declared = _declared_length(request)
+    if declared is not None and declared > limit:
+        raise _too_large(limit)
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > limit:
+            raise _too_large(limit)
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+async def spool_body_limited(request: Request, limit: int, path: Path) -> tuple[int, str]:
+    """Stream the body to ``path`` (never all in memory); returns (bytes, sha256). 413 past ``limit``."""
+    declared = _declared_length(request)
+    if declared is not None and declared > limit:
+        raise _too_large(limit)
+    h, size = hashlib.sha256(), 0
+    try:
+        with open(path, "wb") as f:
+            async for chunk in request.stream():
+                size += len(chunk)
+                if size > limit:
+                    raise _too_large(limit)
+                h.update(chunk)
+                f.write(chunk)
+    except BaseException:
+        path.unlink(missing_ok=True)
+        raise
+    return size, h.hexdigest()

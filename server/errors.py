@@ -1,0 +1,30 @@
+"""How the service's typed errors become HTTP answers: one status per error type, the message as detail."""
+
+from __future__ import annotations
+
+from fastapi import Request
+from fastapi.responses import JSONResponse
+
+from models.errors import AlignavError, BagError, DatasetError, ModelError, ProfileError
+from models.utility import RankingError
+from store.errors import (BadInput, Conflict, InvalidRequest, NotFound, PreconditionFailed, PreconditionRequired,
+                          QueueUnavailable, TooLarge)
+
+STATUS: list[tuple[type, int]] = [
+    (NotFound, 404), (Conflict, 409), (PreconditionFailed, 412), (PreconditionRequired, 428), (TooLarge, 413),
+    (BadInput, 400), (BagError, 400), (InvalidRequest, 422), (RankingError, 422), (ProfileError, 422),
+    (QueueUnavailable, 503), (DatasetError, 409), (ModelError, 409),
+]
+
+
+def status_of(err: AlignavError) -> int:
+    for cls, code in STATUS:
+        if isinstance(err, cls):
+            return code
+    return 400
+
+
+async def alignav_error_handler(_: Request, err: AlignavError) -> JSONResponse:
+    code = status_of(err)
+    headers = {"Retry-After": "5"} if code == 503 else None
+    return JSONResponse({"detail": str(err), "error": err.__class__.__name__}, status_code=code, headers=headers)

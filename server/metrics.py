@@ -1,0 +1,68 @@
+"""Prometheus metrics: request latency per route, jobs by state and the deployed version (read at scrape)."""
+
+from __future__ import annotations
+
+import time
+
+from prometheus_client import CollectorRegistry, Histogram, generate_latest
+from prometheus_client.core import GaugeMetricFamily
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from store.errors import Conflict
+from store.service import Service
+
+LATENCY_BUCKETS = (0.005, 0.01, 0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.25, 0.5, 1, 2.5, 5, 10, 30)
+
+
+class _StateCollector:
+    def __init__(self, service: Service):
+        self.service = service
+
+    def collect(self):
+        jobs = GaugeMetricFamily("alignav_jobs", "jobs by state", labels=["state"])
+        for state, n in self.service.job_counts().items():
+            jobs.add_metric([state], n)
+        yield jobs
+        version = GaugeMetricFamily("alignav_deployed_model_version", "version of the deployed model (0: none)")
+        try:
+            dep = self.service.active_deployment()
+            version.add_metric([], self.service.get_model(dep.model_id).version)
+        except Conflict:
+            version.add_metric([], 0)
+        yield version
+
+
+class Metrics:
+    def __init__(self, service: Service):
+        self.registry = CollectorRegistry()
+        self.latency = Histogram("alignav_request_seconds", "HTTP request latency", ["method", "route", "status"],
+                                 buckets=LATENCY_BUCKETS, registry=self.registry)
+        self.registry.register(_StateCollector(service))
+
+    def render(self) -> bytes:
+        return generate_latest(self.registry)
+
+
+class LatencyMiddleware:
+    """Times every HTTP request under its route template (``/v1/models/{model_id}``), not its raw path."""
+
+    def __init__(self, app: ASGIApp, metrics: Metrics):
+        self.app, self.metrics = app, metrics
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        t0 = time.perf_counter()
+        status = {"code": 500}
+
+        async def send_wrapper(message):
+            if message["type"] == "http.response.start":
+                status["code"] = message["status"]
+            await send(message)
+        try:
+            await self.app(scope, receive, send_wrapper)
+        finally:
+            route = scope.get("route")
+            name = getattr(route, "path", "unmatched")
+            self.metrics.latency.labels(scope["method"], name, str(status["code"])).observe(time.perf_counter() - t0)

@@ -1,0 +1,37 @@
+"""Jobs: state, progress and message of each queued piece of work; cancellation."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter
+
+from store.db import Job
+
+from ..deps import ReaderRole, ServiceDep
+from ..schemas import JobOut
+
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+
+
+def job_out(j: Job) -> JobOut:
+    return JobOut(id=j.id, kind=j.kind, target_id=j.target_id, state=j.state, progress=j.progress, message=j.message,
+                  attempts=j.attempts, created_at=j.created_at, started_at=j.started_at, finished_at=j.finished_at)
+
+
+@router.get("", response_model=list[JobOut])
+def list_jobs(service: ServiceDep, _: ReaderRole,
+              state: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None) -> list[JobOut]:
+    return [job_out(j) for j in service.list_jobs(state)]
+
+
+@router.get("/{job_id}", response_model=JobOut, responses={404: {"description": "unknown ID"}})
+def get_job(job_id: str, service: ServiceDep, _: ReaderRole) -> JobOut:
+    return job_out(service.get_job(job_id))
+
+
+@router.post("/{job_id}/cancel", response_model=JobOut,
+             responses={404: {"description": "unknown ID"}, 409: {"description": "the job has already ended"}})
+def cancel_job(job_id: str, service: ServiceDep, _: ReaderRole) -> JobOut:
+    """A queued job is cancelled at once; a running one stops at its next progress report."""
+    return job_out(service.cancel_job(job_id))

@@ -1,0 +1,179 @@
+"""Request and response bodies of the HTTP API (apart from the storage rows they are built from)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Finite = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class RecordingOut(BaseModel):
+    id: str
+    name: str
+    format: Literal["ros1", "mcap"]
+    size_bytes: int
+    sha256: str
+    topics: dict[str, dict]
+    created_at: float
+
+
+class DatasetIn(BaseModel):
+    model_config = Finite
+    recording_ids: list[str] = Field(min_length=1, max_length=100)
+    profile: str = Field("husky-sim", max_length=100)
+
+
+class DatasetOut(BaseModel):
+    id: str
+    recording_ids: list[str]
+    profile: str
+    state: Literal["pending", "ready", "failed"]
+    counts: dict | None
+    job_id: str | None
+    created_at: float
+
+
+class Accepted(BaseModel):
+    id: str
+    job_id: str
+
+
+class JobRef(BaseModel):
+    job_id: str
+
+
+class TrainConfigIn(BaseModel):
+    """The training settings a client may set (the rest keep DESIGN.md's numbers)."""
+    model_config = Finite
+    epochs: int = Field(50, ge=1, le=1000)
+    batch_size: int = Field(128, ge=4, le=1024)
+    lr: float = Field(3e-4, gt=0, le=1)
+    weight_decay: float = Field(5e-5, ge=0, le=1)
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    w_vi: float = Field(1.0, ge=0, le=100)
+    w_mm: float = Field(1.0, ge=0, le=100)
+    checkpoint_every: int = Field(5, ge=1, le=1000)
+
+
+class ModelIn(BaseModel):
+    model_config = Finite
+    dataset_id: str = Field(max_length=64)
+    method: Literal["sterling", "vi_only", "mm_only", "autoencoder"] = "sterling"
+    config: TrainConfigIn = TrainConfigIn()
+
+
+class ClusterCost(BaseModel):
+    id: int
+    rank: int
+    mean_utility: float
+    mean_cost: float
+
+
+class UtilityOut(BaseModel):
+    revision: int
+    clusters: list[ClusterCost]
+    calibration: dict[str, float]
+
+
+class ModelOut(BaseModel):
+    id: str
+    version: int
+    dataset_id: str
+    parent_id: str | None
+    method: str
+    config: dict
+    state: Literal["pending", "ready", "failed"]
+    clusters: int | None = Field(description="number of terrain clusters (GET .../clusters lists them)")
+    revision: int = Field(description="ranking revision, also the ETag")
+    ranking: list[list[int]] | None
+    utility: UtilityOut | None
+    metrics: dict | None
+    job_id: str | None
+    lineage: dict
+    created_at: float
+
+
+class ClusterOut(BaseModel):
+    id: int
+    size: int
+    samples_url: str
+
+
+class RankingIn(BaseModel):
+    model_config = Finite
+    ranking: list[list[int]] = Field(min_length=1, max_length=256,
+                                     description="cluster IDs, best first; a group of several is a tie")
+
+
+class JobOut(BaseModel):
+    id: str
+    kind: str
+    target_id: str
+    state: Literal["queued", "running", "succeeded", "failed", "cancelled"]
+    progress: float
+    message: str
+    attempts: int
+    created_at: float
+    started_at: float | None
+    finished_at: float | None
+
+
+class DeploymentIn(BaseModel):
+    model_config = Finite
+    model_id: str = Field(max_length=64)
+
+
+class DeploymentOut(BaseModel):
+    seq: int
+    model_id: str
+    utility_revision: int
+    action: Literal["deploy", "rollback"]
+    previous_seq: int | None
+    created_at: float
+
+
+class Origin(BaseModel):
+    x: float
+    y: float
+    yaw: float
+
+
+class CostmapOut(BaseModel):
+    model_id: str
+    model_version: int
+    profile: str
+    frame: str = "base_link"
+    resolution_m: float
+    width: int
+    height: int
+    origin: Origin = Field(description="base-frame pose of the corner of cell (0, 0)")
+    encoding: Literal["uint8"] = "uint8"
+    cells: str = Field(description="base64 of width x height uint8, row-major, row 0 at minimum y; Nav2 values "
+                                   "0 free .. 252 costly, 255 unknown")
+    raw: str | None = Field(None, description="base64 float32 cost in [0, 1], NaN unknown (with ?raw=true)")
+
+
+class ArcOut(BaseModel):
+    curvature: float
+    length: float
+    terrain_cost: float
+    goal_cost: float
+    clearance_m: float
+    total: float | None
+
+
+class Command(BaseModel):
+    v: float
+    omega: float
+
+
+class PlanOut(BaseModel):
+    model_id: str
+    model_version: int
+    arcs: list[ArcOut]
+    chosen: int
+    command: Command
+    latency_ms: float
+    costmap: CostmapOut | None = None

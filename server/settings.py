@@ -1,0 +1,67 @@
+"""Server settings, from ``ALIGNAV_*`` environment variables (or the CLI), validated at start-up.
+
+    ALIGNAV_DATA_DIR        where the metadata DB, the queue (SQLite) and the artifacts live
+    ALIGNAV_DB_URL          SQLAlchemy URL of the metadata DB (default: SQLite in the data directory)
+    ALIGNAV_QUEUE_URL       job queue: empty (SQLite in the data directory) or redis://HOST:PORT/DB
+    ALIGNAV_TOKENS          comma-separated role:token pairs, roles robot, operator, admin
+    ALIGNAV_MAX_UPLOAD_MB   largest recording upload
+    ALIGNAV_WORKERS         in-process job consumers of ``alignav serve`` (0: only ``alignav worker``s)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+ROLES = ("robot", "operator", "admin")
+
+
+def parse_tokens(text: str) -> dict[str, str]:
+    """``"robot:abc,admin:xyz"`` -> {token: role}; raises ValueError naming the bad pair."""
+    tokens: dict[str, str] = {}
+    for pair in filter(None, (p.strip() for p in text.split(","))):
+        role, sep, token = pair.partition(":")
+        role, token = role.strip(), token.strip()
+        if not sep or role not in ROLES or len(token) < 8:
+            raise ValueError(f"ALIGNAV_TOKENS entry {pair.split(':')[0]!r}...: use role:token with a role of "
+                             f"{', '.join(ROLES)} and a token of at least 8 characters")
+        if token in tokens:
+            raise ValueError("ALIGNAV_TOKENS names one token twice")
+        tokens[token] = role
+    return tokens
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="ALIGNAV_", extra="ignore")
+
+    data_dir: Path = Path("runs/server")
+    db_url: str = ""
+    queue_url: str = ""
+    tokens: str = ""
+    max_upload_mb: float = Field(2048.0, gt=0, le=1 << 20)
+    workers: int = Field(1, ge=0, le=16)
+    stale_job_s: float = Field(15.0, ge=2, le=3600)
+    max_job_attempts: int = Field(2, ge=1, le=10)
+
+    @field_validator("tokens")
+    @classmethod
+    def _tokens_parse(cls, v: str) -> str:
+        parse_tokens(v)
+        return v
+
+    @field_validator("queue_url")
+    @classmethod
+    def _queue_scheme(cls, v: str) -> str:
+        if v and not v.startswith(("sqlite:///", "redis://", "rediss://", "unix://")):
+            raise ValueError("queue_url: use sqlite:///PATH or redis://HOST:PORT/DB, or leave it empty")
+        return v
+
+    @property
+    def token_roles(self) -> dict[str, str]:
+        return parse_tokens(self.tokens)
+
+    @property
+    def max_upload_bytes(self) -> int:
+        return int(self.max_upload_mb * (1 << 20))

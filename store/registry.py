@@ -1,0 +1,41 @@
+"""Reading model artifacts back: the trained networks, and the deployable cost model (encoder + utility)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from models.costmodel import TerrainCostModel
+from models.encoders import VISUAL_ARCH
+from models.errors import ModelError
+from models.sterling import TerrainModel
+from models.utility import UtilityMLP
+
+
+def load_model(model_dir: str | Path) -> TerrainModel:
+    """The trained networks of a complete model artifact (eval mode)."""
+    path = Path(model_dir) / "weights.pt"
+    if not path.exists():
+        raise ModelError(f"{model_dir}: not a complete model artifact (no weights.pt)")
+    blob = torch.load(path, weights_only=False)
+    if blob.get("visual_arch") != VISUAL_ARCH:
+        raise ModelError(f"{model_dir}: trained with visual encoder {blob.get('visual_arch', 'stride2-4stage')!r}, "
+                         f"this version runs {VISUAL_ARCH!r}: retrain it")
+    model = TerrainModel(blob["method"], blob["modalities"])
+    model.load_state_dict(blob["state"])
+    model.eval()
+    return model
+
+
+def load_cost_model(model_dir: str | Path, utility_dir: str | Path) -> TerrainCostModel:
+    """The deployable cost model: the model's visual encoder and a fitted utility with its calibration."""
+    utility_dir = Path(utility_dir)
+    if not (utility_dir / "utility.pt").exists():
+        raise ModelError(f"{utility_dir}: no fitted utility (utility.pt)")
+    blob = torch.load(utility_dir / "utility.pt", weights_only=False)
+    utility = UtilityMLP()
+    utility.load_state_dict(blob["state"])
+    cal = json.loads((utility_dir / "utility.json").read_text())["calibration"]
+    return TerrainCostModel(load_model(model_dir).visual, utility, cal["best_cost"], cal["worst_cost"])

@@ -1,0 +1,478 @@
+"""The service layer: what the HTTP routes and the job workers both call.
+
+It owns the metadata rows and the artifact paths, and the rules between them: a ranking must name the
+model's clusters and the revision it was based on; a deployment points at a model with a fitted
+utility and is switched by appending one row; a job is claimed by exactly one worker run, reports
+progress through a heartbeat, and is re-queued or failed by ``reap_stale_jobs`` when its worker dies.
+Jobs are enqueued through the ``enqueue`` callable it is given (the queue lives in ``workers/``).
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import shutil
+import socket
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import cv2
+import numpy as np
+from sqlalchemy import func, select, update
+from sqlalchemy.exc import IntegrityError
+
+from models.costmap import CostmapProjector, CostmapSpec, terrain_cost_grid
+from models.costmodel import TerrainCostModel, costmap_message, plan_frame
+from models.errors import AlignavError, BagError, ProfileError
+from models.planner import PlannerSettings
+from models.profile import RobotProfile
+from models.sterling import TRAINED_METHODS, TrainConfig
+from models.utility import RankingError, validate_ranking
+
+from .artifacts import ArtifactStore
+from .bags import topic_summary
+from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_sessions, new_id, now
+from .errors import (BadInput, Conflict, InvalidRequest, JobCancelled, JobLost, NotFound, PreconditionFailed,
+                     PreconditionRequired, QueueUnavailable, TooLarge)
+from .profiles import builtin_profiles, load_profile
+
+JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
+FINAL_STATES = ("succeeded", "failed", "cancelled")
+ROS1_MAGIC = b"#ROSBAG V2.0\n"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+RECORDING_FILES = {"ros1": "recording.bag", "mcap": "recording.mcap"}
+
+
+@dataclass(frozen=True)
+class Limits:
+    max_upload_bytes: int = 2 << 30  # a recording
+    max_frame_bytes: int = 8 << 20  # a camera frame for costmap, plan, stream: never more than 8 MiB
+    max_attempts: int = 2  # a job whose worker died is re-queued until it has been tried this often
+    stale_after_s: float = 15.0  # a running job without a heartbeat for this long has lost its worker
+
+
+def etag(revision: int) -> str:
+    return f'"r{revision}"'
+
+
+def sniff_bag_format(head: bytes) -> str:
+    if head.startswith(ROS1_MAGIC):
+        return "ros1"
+    if head.startswith(MCAP_MAGIC):
+        return "mcap"
+    raise BadInput("not a ROS 1 bag (#ROSBAG V2.0) nor an MCAP file (ROS 2 bags: upload the .mcap inside the bag folder)")
+
+
+def decode_frame(data: bytes, profile: RobotProfile) -> np.ndarray:
+    """An RGB image from JPEG or PNG bytes, of the size the profile's camera has, or BadInput."""
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if data else None
+    if img is None:
+        raise BadInput("the body is not a decodable JPEG or PNG image")
+    h, w = img.shape[:2]
+    if (w, h) != (profile.image_width, profile.image_height):
+        raise BadInput(f"the frame is {w}x{h}; profile {profile.name!r} has a {profile.image_width}x"
+                       f"{profile.image_height} camera")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+class Service:
+    def __init__(self, data_dir: str | Path, db_url: str | None = None, limits: Limits = Limits(),
+                 enqueue: Callable[[str], None] | None = None):
+        self.data_dir = Path(data_dir)
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.engine = make_engine(db_url or f"sqlite:///{self.data_dir / 'alignav.db'}")
+        self.sessions = make_sessions(self.engine)
+        self.artifacts = ArtifactStore(self.data_dir / "artifacts")
+        self.limits = limits
+        self.enqueue = enqueue
+        self._lock = threading.Lock()
+        self._cost_model: tuple[int, TerrainCostModel] | None = None
+        self._projectors: dict[str, CostmapProjector] = {}
+
+    # ------------------------------------------------------------------ helpers
+    def _get(self, s, cls, key: str, what: str):
+        row = s.get(cls, key)
+        if row is None:
+            raise NotFound(f"no {what} {key!r}")
+        return row
+
+    def _new_job(self, s, kind: str, target_id: str, params: dict | None = None) -> Job:
+        job = Job(id=new_id("job"), kind=kind, target_id=target_id, params=params or {}, state="queued",
+                  message="queued", progress=0.0, attempts=0, cancel_requested=False)
+        s.add(job)
+        return job
+
+    def _submit(self, job_id: str) -> None:
+        if self.enqueue is None:
+            return
+        try:
+            self.enqueue(job_id)
+        except Exception as err:  # redis down, disk full: the job exists but no worker will see it
+            with self.sessions.begin() as s:
+                s.execute(update(Job).where(Job.id == job_id).values(state="failed", finished_at=now(),
+                                                                      message=f"queue unavailable: {err}"))
+            raise QueueUnavailable(f"the job queue is unavailable ({err.__class__.__name__}); try again") from None
+
+    def profile(self, name: str) -> RobotProfile:
+        """A built-in profile by name (never a path: a request must not read server files)."""
+        if name not in builtin_profiles():
+            raise InvalidRequest(f"unknown profile {name!r}; known: {', '.join(builtin_profiles())}")
+        try:
+            return load_profile(name)
+        except ProfileError as err:
+            raise InvalidRequest(str(err)) from None
+
+    # ------------------------------------------------------------------ recordings
+    def add_recording(self, upload: Path, name: str, sha256: str) -> tuple[Recording, bool]:
+        """Validate an uploaded bag file and store it; returns (row, created). Same bytes -> the same row."""
+        try:
+            with self.sessions() as s:
+                existing = s.scalars(select(Recording).where(Recording.sha256 == sha256)).first()
+                if existing is not None:
+                    return existing, False
+            with open(upload, "rb") as f:
+                fmt = sniff_bag_format(f.read(16))
+            rec_id = new_id("rec")
+            with self.artifacts.writing("recordings", rec_id) as tmp:
+                target = tmp / RECORDING_FILES[fmt]
+                shutil.move(upload, target)
+                try:
+                    topics = topic_summary(target)
+                except BagError as err:
+                    raise BadInput(str(err).replace(str(target), name)) from None
+                if not topics or not any(t["count"] for t in topics.values()):
+                    raise BadInput(f"{name}: the recording holds no messages")
+            size = self.recording_path_of(rec_id, fmt).stat().st_size
+            row = Recording(id=rec_id, name=name[:255], format=fmt, size_bytes=size, sha256=sha256, topics=topics)
+            with self.sessions.begin() as s:
+                s.add(row)
+            return row, True
+        finally:
+            upload.unlink(missing_ok=True)
+
+    def recording_path_of(self, rec_id: str, fmt: str) -> Path:
+        return self.artifacts.path("recordings", rec_id) / RECORDING_FILES[fmt]
+
+    def list_recordings(self) -> list[Recording]:
+        with self.sessions() as s:
+            return list(s.scalars(select(Recording).order_by(Recording.created_at)))
+
+    def get_recording(self, rec_id: str) -> Recording:
+        with self.sessions() as s:
+            return self._get(s, Recording, rec_id, "recording")
+
+    # ------------------------------------------------------------------ datasets
+    def create_dataset(self, recording_ids: list[str], profile: str) -> tuple[Dataset, Job]:
+        self.profile(profile)
+        if not recording_ids:
+            raise InvalidRequest("recording_ids is empty")
+        with self.sessions.begin() as s:
+            for r in recording_ids:
+                self._get(s, Recording, r, "recording")
+            ds = Dataset(id=new_id("ds"), recording_ids=list(recording_ids), profile=profile, state="pending")
+            s.add(ds)
+            job = self._new_job(s, "build_dataset", ds.id)
+            ds.job_id = job.id
+        self._submit(job.id)
+        return ds, job
+
+    def get_dataset(self, ds_id: str) -> Dataset:
+        with self.sessions() as s:
+            return self._get(s, Dataset, ds_id, "dataset")
+
+    def list_datasets(self) -> list[Dataset]:
+        with self.sessions() as s:
+            return list(s.scalars(select(Dataset).order_by(Dataset.created_at)))
+
+    def recording_paths(self, ds: Dataset) -> list[Path]:
+        with self.sessions() as s:
+            return [self.recording_path_of(r.id, r.format)
+                    for r in (self._get(s, Recording, i, "recording") for i in ds.recording_ids)]
+
+    def dataset_built(self, ds_id: str, counts: dict) -> None:
+        with self.sessions.begin() as s:
+            s.execute(update(Dataset).where(Dataset.id == ds_id).values(state="ready", counts=counts))
+
+    # ------------------------------------------------------------------ models
+    def create_model(self, dataset_id: str, method: str, config: dict, parent_id: str | None = None) -> tuple[Model, Job]:
+        if method not in TRAINED_METHODS:
+            raise InvalidRequest(f"unknown method {method!r}; known: {', '.join(TRAINED_METHODS)}")
+        try:
+            cfg = TrainConfig.from_dict({**config, "method": method}).to_dict()
+        except (TypeError, ValueError, AlignavError) as err:
+            raise InvalidRequest(f"bad training config: {err}") from None
+        for attempt in range(3):  # versions are unique; two concurrent creations retry
+            try:
+                with self.sessions.begin() as s:
+                    ds = self._get(s, Dataset, dataset_id, "dataset")
+                    if ds.state != "ready":
+                        raise Conflict(f"dataset {dataset_id} is {ds.state}, not ready: wait for job {ds.job_id}")
+                    version = (s.scalar(select(func.max(Model.version))) or 0) + 1
+                    model = Model(id=new_id("mdl"), version=version, dataset_id=dataset_id, parent_id=parent_id,
+                                  method=method, config=cfg, state="pending", revision=0)
+                    s.add(model)
+                    job = self._new_job(s, "train_model", model.id)
+                    model.job_id = job.id
+                break
+            except IntegrityError:
+                if attempt == 2:
+                    raise
+        self._submit(job.id)
+        return model, job
+
+    def get_model(self, model_id: str) -> Model:
+        with self.sessions() as s:
+            return self._get(s, Model, model_id, "model")
+
+    def list_models(self) -> list[Model]:
+        with self.sessions() as s:
+            return list(s.scalars(select(Model).order_by(Model.version)))
+
+    def model_dir(self, model_id: str) -> Path:
+        return self.artifacts.path("models", model_id)
+
+    def utility_dir(self, model_id: str, revision: int) -> Path:
+        return self.artifacts.path("utilities", f"{model_id}/r{revision}")
+
+    def model_trained(self, model_id: str, clusters: list[dict], metrics: dict) -> None:
+        with self.sessions.begin() as s:
+            s.execute(update(Model).where(Model.id == model_id).values(state="ready", clusters=clusters, metrics=metrics))
+
+    def cluster_png(self, model_id: str, cluster_id: int) -> Path:
+        model = self.get_model(model_id)
+        for c in model.clusters or []:
+            if c["id"] == cluster_id:
+                return self.model_dir(model_id) / "clusters" / c["samples_png"]
+        raise NotFound(f"model {model_id} has no cluster {cluster_id}")
+
+    def put_ranking(self, model_id: str, ranking, if_match: str | None) -> tuple[Model, Job]:
+        if if_match is None:
+            raise PreconditionRequired("send If-Match with the model's ETag (its ranking revision)")
+        with self.sessions.begin() as s:
+            model = self._get(s, Model, model_id, "model")
+            if model.state != "ready":
+                raise Conflict(f"model {model_id} is {model.state}: it has no clusters to rank yet")
+            if if_match.strip() != "*" and if_match.strip() != etag(model.revision):
+                raise PreconditionFailed(f"stale revision {if_match.strip()}: the ranking is at {etag(model.revision)} "
+                                         "(someone else ranked meanwhile); reload it and rank again")
+            try:
+                groups = validate_ranking(ranking, [c["id"] for c in model.clusters])
+            except RankingError as err:
+                raise InvalidRequest(str(err)) from None
+            revision = model.revision + 1
+            # Conditional on the revision read above, so a concurrent writer cannot slip in between.
+            done = s.execute(update(Model).where(Model.id == model_id, Model.revision == model.revision)
+                             .values(ranking=groups, revision=revision))
+            if done.rowcount != 1:
+                raise PreconditionFailed("the ranking changed while this one was stored; reload and rank again")
+            job = self._new_job(s, "fit_utility", model_id, {"revision": revision, "ranking": groups})
+        self._submit(job.id)
+        return self.get_model(model_id), job
+
+    def utility_fitted(self, model_id: str, revision: int, report: dict) -> None:
+        with self.sessions.begin() as s:
+            model = self._get(s, Model, model_id, "model")
+            if model.utility_revision is None or revision > model.utility_revision:
+                model.utility_revision = revision
+                model.utility = {"revision": revision, "clusters": report["clusters"],
+                                 "calibration": report["calibration"]}
+
+    # ------------------------------------------------------------------ deployments
+    def deploy(self, model_id: str) -> Deployment:
+        with self.sessions.begin() as s:
+            model = self._get(s, Model, model_id, "model")
+            if model.utility_revision is None:
+                raise Conflict(f"model {model_id} has no fitted utility yet: rank its clusters first")
+            active = s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(1)).first()
+            row = Deployment(model_id=model_id, utility_revision=model.utility_revision, action="deploy",
+                             previous_seq=active.seq if active else None)
+            s.add(row)
+        return row
+
+    def active_deployment(self) -> Deployment:
+        with self.sessions() as s:
+            row = s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(1)).first()
+        if row is None:
+            raise Conflict("nothing is deployed yet: POST /v1/deployments {model_id} first")
+        return row
+
+    def rollback(self) -> Deployment:
+        with self.sessions.begin() as s:
+            active = s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(1)).first()
+            if active is None or active.previous_seq is None:
+                raise Conflict("there is no earlier deployment to roll back to")
+            target = s.get(Deployment, active.previous_seq)
+            row = Deployment(model_id=target.model_id, utility_revision=target.utility_revision, action="rollback",
+                             previous_seq=target.previous_seq)
+            s.add(row)
+        return row
+
+    def deployment_history(self, limit: int = 50) -> list[Deployment]:
+        with self.sessions() as s:
+            return list(s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(limit)))
+
+    def deployed_cost_model(self) -> tuple[Deployment, Model, TerrainCostModel]:
+        """The active deployment's cost model, loaded once per deployment (any replica sees a switch at once)."""
+        from .registry import load_cost_model  # torch model loading only where costs are asked for
+        dep = self.active_deployment()
+        with self._lock:
+            if self._cost_model is None or self._cost_model[0] != dep.seq:
+                model = load_cost_model(self.model_dir(dep.model_id), self.utility_dir(dep.model_id, dep.utility_revision))
+                self._cost_model = (dep.seq, model)
+            cost_model = self._cost_model[1]
+        return dep, self.get_model(dep.model_id), cost_model
+
+    def projector(self, profile_name: str) -> tuple[RobotProfile, CostmapProjector]:
+        profile = self.profile(profile_name)
+        with self._lock:
+            if profile_name not in self._projectors:
+                if profile.K is None:
+                    raise InvalidRequest(f"profile {profile_name!r} gives no camera.K; frames need fixed intrinsics")
+                self._projectors[profile_name] = CostmapProjector(profile.camera(), CostmapSpec())
+            return profile, self._projectors[profile_name]
+
+    # ------------------------------------------------------------------ cost queries
+    def costmap_for(self, frame: bytes, profile_name: str, raw: bool = False) -> dict:
+        """The deployed model's costmap of one JPEG/PNG frame (DESIGN.md contract, cells base64 uint8)."""
+        profile, projector = self.projector(profile_name)
+        dep, model, cost_model = self.deployed_cost_model()
+        grid = terrain_cost_grid(projector, decode_frame(frame, profile), cost_model.patch_cost)
+        return self._costmap_json(grid, projector.spec, model, profile_name, raw)
+
+    def plan_for(self, frame: bytes, profile_name: str, goal_xy: tuple[float, float],
+                 obstacles_xy: np.ndarray | None = None, with_costmap: bool = False) -> dict:
+        """One planning step on a frame: the arcs with their cost terms, the chosen one, the command (v, omega)."""
+        t0 = time.perf_counter()
+        profile, projector = self.projector(profile_name)
+        dep, model, cost_model = self.deployed_cost_model()
+        image = decode_frame(frame, profile)
+        obstacles = np.zeros((0, 2)) if obstacles_xy is None else obstacles_xy
+        plan, grid = plan_frame(image, np.asarray(goal_xy, float), obstacles, cost_model, projector, PlannerSettings())
+        out = {"model_id": model.id, "model_version": model.version, **plan.as_json()}
+        if with_costmap:
+            out["costmap"] = self._costmap_json(grid, projector.spec, model, profile_name, False)
+        out["latency_ms"] = (time.perf_counter() - t0) * 1000
+        return out
+
+    @staticmethod
+    def _costmap_json(grid: np.ndarray, spec: CostmapSpec, model: Model, profile_name: str, raw: bool) -> dict:
+        msg = costmap_message(grid, spec)
+        msg["cells"] = base64.b64encode(msg["cells"].tobytes()).decode()
+        msg["raw"] = base64.b64encode(grid.astype(np.float32).tobytes()).decode() if raw else None
+        return {"model_id": model.id, "model_version": model.version, "profile": profile_name, "encoding": "uint8", **msg}
+
+    # ------------------------------------------------------------------ jobs
+    def get_job(self, job_id: str) -> Job:
+        with self.sessions() as s:
+            return self._get(s, Job, job_id, "job")
+
+    def list_jobs(self, state: str | None = None, limit: int = 100) -> list[Job]:
+        with self.sessions() as s:
+            q = select(Job).order_by(Job.created_at.desc()).limit(limit)
+            if state is not None:
+                q = q.where(Job.state == state)
+            return list(s.scalars(q))
+
+    def cancel_job(self, job_id: str) -> Job:
+        with self.sessions.begin() as s:
+            job = self._get(s, Job, job_id, "job")
+            if job.state in FINAL_STATES:
+                raise Conflict(f"job {job_id} has already {job.state}")
+            if job.state == "queued":
+                job.state, job.message, job.finished_at = "cancelled", "cancelled before it started", now()
+                self._target_failed(s, job, "cancelled")
+            else:
+                job.cancel_requested, job.message = True, "cancelling"
+        return self.get_job(job_id)
+
+    def job_counts(self) -> dict[str, int]:
+        with self.sessions() as s:
+            rows = s.execute(select(Job.state, func.count()).group_by(Job.state)).all()
+        return {state: 0 for state in JOB_STATES} | {state: int(n) for state, n in rows}
+
+    def claim_job(self, job_id: str, worker: str | None = None) -> Job | None:
+        """Mark a queued job running for this run; None when it is not queued (cancelled, taken, unknown)."""
+        token = uuid.uuid4().hex
+        with self.sessions.begin() as s:
+            done = s.execute(update(Job).where(Job.id == job_id, Job.state == "queued").values(
+                state="running", run_token=token, attempts=Job.attempts + 1, heartbeat_at=now(), started_at=now(),
+                worker=worker or f"{socket.gethostname()}", message="started"))
+        if done.rowcount != 1:
+            return None
+        return self.get_job(job_id)
+
+    def heartbeat(self, job: Job, progress: float | None = None, message: str | None = None) -> None:
+        """Record liveness (and progress); raises JobLost if the claim was taken, JobCancelled if asked to stop."""
+        values: dict = {"heartbeat_at": now()}
+        if progress is not None:
+            values["progress"] = float(min(max(progress, 0.0), 1.0))
+        if message is not None:
+            values["message"] = message[:500]
+        with self.sessions.begin() as s:
+            done = s.execute(update(Job).where(Job.id == job.id, Job.run_token == job.run_token,
+                                               Job.state == "running").values(**values))
+            if done.rowcount != 1:
+                raise JobLost(f"job {job.id} is no longer held by this run")
+            cancel = s.scalar(select(Job.cancel_requested).where(Job.id == job.id))
+        if cancel:
+            raise JobCancelled(f"job {job.id} was cancelled")
+
+    def finish_job(self, job: Job, state: str, message: str) -> bool:
+        with self.sessions.begin() as s:
+            values = {"state": state, "message": message[:2000], "finished_at": now()}
+            if state == "succeeded":
+                values["progress"] = 1.0
+            done = s.execute(update(Job).where(Job.id == job.id, Job.run_token == job.run_token).values(**values))
+            if done.rowcount == 1 and state != "succeeded":
+                self._target_failed(s, job, state)
+        return done.rowcount == 1
+
+    def _target_failed(self, s, job: Job, state: str) -> None:
+        cls = {"build_dataset": Dataset, "train_model": Model}.get(job.kind)
+        if cls is not None:
+            s.execute(update(cls).where(cls.id == job.target_id, cls.state == "pending").values(state="failed"))
+
+    def reap_stale_jobs(self) -> list[str]:
+        """Running jobs whose heartbeat stopped: re-queue (returned, to enqueue again) or fail them."""
+        cutoff = now() - self.limits.stale_after_s
+        requeued = []
+        with self.sessions() as s:
+            stale = list(s.scalars(select(Job).where(Job.state == "running", Job.heartbeat_at < cutoff)))
+        for job in stale:
+            with self.sessions.begin() as s:
+                again = job.attempts < self.limits.max_attempts
+                values = ({"state": "queued", "run_token": None,
+                           "message": f"worker {job.worker} lost (no heartbeat for {self.limits.stale_after_s:.0f} s); "
+                                      f"re-queued for attempt {job.attempts + 1} of {self.limits.max_attempts}"}
+                          if again else
+                          {"state": "failed", "finished_at": now(),
+                           "message": f"worker {job.worker} lost (no heartbeat for {self.limits.stale_after_s:.0f} s) "
+                                      f"on attempt {job.attempts} of {self.limits.max_attempts}"})
+                done = s.execute(update(Job).where(Job.id == job.id, Job.run_token == job.run_token,
+                                                   Job.state == "running").values(**values))
+                if done.rowcount == 1 and not again:
+                    self._target_failed(s, job, "failed")
+            if done.rowcount == 1 and again:
+                requeued.append(job.id)
+        for job_id in requeued:
+            try:
+                self._submit(job_id)
+            except QueueUnavailable:
+                pass  # marked failed by _submit
+        return requeued
+
+    def check_upload_size(self, declared: int | None, limit: int) -> None:
+        if declared is not None and declared > limit:
+            raise TooLarge(f"the body is {declared} bytes; the limit is {limit} bytes")
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

@@ -1,0 +1,151 @@
+"""One function per job kind, and ``run_job`` that claims a job by ID, runs it and records how it ended.
+
+A run holds its job through a claim token and a heartbeat (a thread beats every few seconds, and every
+progress report beats too). When the worker dies the heartbeat stops and the service's reaper
+re-queues or fails the job; a run whose claim was taken stops at its next report. Outputs are built
+under the artifact store's ``work/`` and moved into place in one rename at the very end, so a killed
+run leaves no artifact and changes no row; a re-queued training run resumes from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import threading
+import traceback
+from typing import Callable
+
+from models.errors import AlignavError
+from models.sterling import TrainConfig
+from store.datasets import build_dataset
+from store.db import Job
+from store.errors import JobCancelled, JobLost
+from store.service import Service
+
+from .clustering import cluster, fit_ranking_utility
+from .training import train_model
+
+HEARTBEAT_S = 3.0
+
+
+def build_dataset_job(service: Service, job: Job, report: Callable[[float, str], None]) -> str:
+    ds = service.get_dataset(job.target_id)
+    work = service.artifacts.work_dir("datasets", ds.id)
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    report(0.05, "reading recordings")
+    manifest = build_dataset(service.recording_paths(ds), service.profile(ds.profile), work / "dataset",
+                             progress=False, on_progress=lambda f: report(f, "cutting views"))
+    service.artifacts.commit_dir(work / "dataset", "datasets", ds.id)
+    shutil.rmtree(work, ignore_errors=True)
+    service.dataset_built(ds.id, manifest["counts"])
+    c = manifest["counts"]
+    return f"{c['samples']} samples, {c['views']} views"
+
+
+def train_model_job(service: Service, job: Job, report: Callable[[float, str], None]) -> str:
+    model = service.get_model(job.target_id)
+    config = TrainConfig.from_dict(model.config)
+    dataset_dir = service.artifacts.path("datasets", model.dataset_id)
+    work = service.artifacts.work_dir("models", model.id)  # kept across attempts: checkpoints resume
+    trained = work / "model"
+    if not (trained / "weights.pt").exists():
+        work.mkdir(parents=True, exist_ok=True)
+        train_model(dataset_dir, trained, config, progress=False,
+                    on_epoch=lambda e, n, loss: report(0.9 * e / n, f"training: epoch {e}/{n}, loss {loss:.3f}"))
+    report(0.92, "clustering")
+    shutil.rmtree(trained / "clusters", ignore_errors=True)
+    summary = cluster(trained, dataset_dir)
+    metrics = json.loads((trained / "metrics.json").read_text())
+    service.artifacts.commit_dir(trained, "models", model.id)
+    shutil.rmtree(work, ignore_errors=True)
+    clusters = [{"id": c["id"], "size": c["size"], "samples_png": c["samples_png"]} for c in summary["clusters"]]
+    service.model_trained(model.id, clusters, {k: metrics[k] for k in ("final_loss", "train_seconds",
+                                                                         "visual_parameters", "train_samples")})
+    return f"trained {config.epochs} epochs; {summary['k']} clusters"
+
+
+def fit_utility_job(service: Service, job: Job, report: Callable[[float, str], None]) -> str:
+    revision, ranking = int(job.params["revision"]), job.params["ranking"]
+    out = service.utility_dir(job.target_id, revision)
+    if not out.exists():
+        work = service.artifacts.work_dir("utilities", f"{job.target_id}-r{revision}")
+        shutil.rmtree(work, ignore_errors=True)
+        work.mkdir(parents=True)
+        report(0.1, "fitting the utility")
+        fit_ranking_utility(service.model_dir(job.target_id), ranking, out=work / "utility")
+        service.artifacts.commit_dir(work / "utility", "utilities", f"{job.target_id}/r{revision}")
+        shutil.rmtree(work, ignore_errors=True)
+    report_json = json.loads((out / "utility.json").read_text())
+    service.utility_fitted(job.target_id, revision, report_json)
+    return f"utility fitted for ranking revision {revision}"
+
+
+JOB_KINDS: dict[str, Callable[[Service, Job, Callable[[float, str], None]], str]] = {
+    "build_dataset": build_dataset_job,
+    "train_model": train_model_job,
+    "fit_utility": fit_utility_job,
+}
+
+
+class _Heartbeat:
+    """Beats for a run in a thread; progress reports go through ``report`` (which also checks cancel)."""
+
+    def __init__(self, service: Service, job: Job):
+        self.service, self.job = service, job
+        self.stop = threading.Event()
+        self.lost = threading.Event()
+        self.thread = threading.Thread(target=self._beat, daemon=True, name=f"heartbeat-{job.id}")
+
+    def _beat(self) -> None:
+        while not self.stop.wait(HEARTBEAT_S):
+            try:
+                self.service.heartbeat(self.job)
+            except JobCancelled:
+                pass  # seen by the next report
+            except JobLost:
+                self.lost.set()
+                return
+            except Exception:
+                pass  # a locked DB for a moment: try again at the next beat
+
+    def report(self, progress: float, message: str) -> None:
+        if self.lost.is_set():
+            raise JobLost(f"job {self.job.id} is no longer held by this run")
+        self.service.heartbeat(self.job, progress, message)
+
+
+def run_job(service: Service, job_id: str, worker: str | None = None) -> str | None:
+    """Run one job to its end; returns its final state, or None if it was not there to claim."""
+    job = service.claim_job(job_id, worker)
+    if job is None:
+        return None
+    runner = JOB_KINDS.get(job.kind)
+    beat = _Heartbeat(service, job)
+    beat.thread.start()
+    try:
+        if runner is None:
+            raise AlignavError(f"unknown job kind {job.kind!r}")
+        message = runner(service, job, beat.report)
+        state = "succeeded"
+    except JobLost:
+        return None  # another run owns it now; record nothing
+    except JobCancelled:
+        state, message = "cancelled", "cancelled"
+        _discard_work(service, job)
+    except AlignavError as err:
+        state, message = "failed", str(err)
+        _discard_work(service, job)
+    except Exception as err:  # a bug: keep the trace in the job, do not take the worker down
+        state, message = "failed", f"internal error: {err.__class__.__name__}: {err}\n{traceback.format_exc(limit=5)}"
+        _discard_work(service, job)
+    finally:
+        beat.stop.set()
+    service.finish_job(job, state, message)
+    return state
+
+
+def _discard_work(service: Service, job: Job) -> None:
+    kind = {"build_dataset": "datasets", "train_model": "models"}.get(job.kind)
+    if kind is not None:
+        shutil.rmtree(service.artifacts.work_dir(kind, job.target_id), ignore_errors=True)
