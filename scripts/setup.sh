@@ -4,10 +4,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # System packages: photographic ground textures (GPL, installed, never copied into the repo) and
-# Mesa's EGL for the faster renderer. Both are optional at run time: alignav falls back to procedural
-# textures and TinyRenderer where they are missing.
+# Mesa's EGL for the faster renderer (both optional at run time: alignav falls back to procedural
+# textures and TinyRenderer), and redis-server for the multi-machine job queue and its test.
 need=()
-for pkg in extremetuxracer-data libegl1 libgl1-mesa-dri; do
+for pkg in extremetuxracer-data libegl1 libgl1-mesa-dri redis-server; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then

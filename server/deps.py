@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 from pathlib import Path
 from typing import Annotated
@@ -23,6 +24,11 @@ RobotRole = Annotated[str, Depends(allow("robot"))]
 OperatorRole = Annotated[str, Depends(allow("operator"))]
 AdminRole = Annotated[str, Depends(allow())]
 ReaderRole = Annotated[str, Depends(allow("robot", "operator"))]
+
+
+async def run_inference(app, fn, *args):
+    """Run a cost query on the app's inference thread."""
+    return await asyncio.get_running_loop().run_in_executor(app.state.inference, fn, *args)
 
 
 def _declared_length(request: Request) -> int | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from fastapi import Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from models.errors import AlignavError, BagError, DatasetError, ModelError, ProfileError
@@ -28,3 +29,9 @@ async def alignav_error_handler(_: Request, err: AlignavError) -> JSONResponse:
     code = status_of(err)
     headers = {"Retry-After": "5"} if code == 503 else None
     return JSONResponse({"detail": str(err), "error": err.__class__.__name__}, status_code=code, headers=headers)
+
+
+async def validation_error_handler(_: Request, err: RequestValidationError) -> JSONResponse:
+    """422 naming each bad field. The offending input is left out: it may be NaN, which JSON cannot carry."""
+    detail = [{"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")} for e in err.errors()]
+    return JSONResponse({"detail": detail}, status_code=422)

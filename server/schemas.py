@@ -115,6 +115,7 @@ class JobOut(BaseModel):
     progress: float
     message: str
     attempts: int
+    worker: str | None = Field(description="host:pid of the worker that ran it last")
     created_at: float
     started_at: float | None
     finished_at: float | None

@@ -9,13 +9,12 @@ from typing import Annotated
 
 import numpy as np
 from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
-from starlette.concurrency import run_in_threadpool
 
 from models.errors import AlignavError
 from models.planner import scan_to_points
 
 from ..auth import websocket_role
-from ..deps import RobotRole, ServiceDep, read_body_limited
+from ..deps import RobotRole, ServiceDep, read_body_limited, run_inference
 from ..errors import status_of
 from ..schemas import CostmapOut, PlanOut
 
@@ -36,7 +35,7 @@ async def costmap(request: Request, service: ServiceDep, _: RobotRole, profile: 
                   raw: bool = False) -> CostmapOut:
     """The terrain costmap of the ground in view (Nav2 values; 255 where the camera does not see)."""
     frame = await read_body_limited(request, service.limits.max_frame_bytes)
-    return await run_in_threadpool(service.costmap_for, frame, profile, raw)
+    return await run_inference(request.app, service.costmap_for, frame, profile, raw)
 
 
 @router.post("/v1/plan", response_model=PlanOut, openapi_extra=FRAME_BODY, responses=ERRORS)
@@ -44,7 +43,7 @@ async def plan(request: Request, service: ServiceDep, _: RobotRole, goal_x: Goal
                profile: Profile = "husky-sim", costmap: bool = False) -> PlanOut:
     """Score the sampled arcs on the frame's terrain costs and the goal; the chosen arc and command (v, omega)."""
     frame = await read_body_limited(request, service.limits.max_frame_bytes)
-    return await run_in_threadpool(service.plan_for, frame, profile, (goal_x, goal_y), None, costmap)
+    return await run_inference(request.app, service.plan_for, frame, profile, (goal_x, goal_y), None, costmap)
 
 
 def _finite(x) -> float:
@@ -124,7 +123,7 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
                                     "detail": "send {goal_x, goal_y, stamp} before the first frame"})
                 continue
             try:
-                result = await run_in_threadpool(service.plan_for, frame, profile, control["goal"],
+                result = await run_inference(ws.app, service.plan_for, frame, profile, control["goal"],
                                                  control["obstacles"], costmap)
                 await ws.send_json({"type": "plan", "seq": seq, "stamp": control["stamp"], "dropped": dropped,
                                     **result})

@@ -16,7 +16,7 @@ router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
 
 def job_out(j: Job) -> JobOut:
     return JobOut(id=j.id, kind=j.kind, target_id=j.target_id, state=j.state, progress=j.progress, message=j.message,
-                  attempts=j.attempts, created_at=j.created_at, started_at=j.started_at, finished_at=j.finished_at)
+                  attempts=j.attempts, worker=j.worker, created_at=j.created_at, started_at=j.started_at, finished_at=j.finished_at)
 
 
 @router.get("", response_model=list[JobOut])

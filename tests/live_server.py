@@ -1,0 +1,123 @@
+"""Real processes for HTTP-level tests: ``alignav serve`` under uvicorn, ``alignav worker``, ``redis-server``."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+REPO = Path(__file__).resolve().parents[1]
+TOKENS = {"admin": "admin-token-0001", "robot": "robot-token-0001", "operator": "operator-token-0001"}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def auth(role: str) -> dict:
+    return {"Authorization": f"Bearer {TOKENS[role]}"}
+
+
+def _env(extra: dict) -> dict:
+    env = dict(os.environ)
+    env["ALIGNAV_TOKENS"] = ",".join(f"{r}:{t}" for r, t in TOKENS.items())
+    env.update({k: str(v) for k, v in extra.items()})
+    return env
+
+
+class Process:
+    def __init__(self, args: list[str], env: dict, log: Path):
+        self.log = log
+        self._f = open(log, "wb")
+        self.proc = subprocess.Popen([sys.executable, "-m", "server.cli", *args], cwd=REPO, env=env,
+                                     stdout=self._f, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def output(self) -> str:
+        return self.log.read_text(errors="replace")
+
+    def kill(self, sig: int = signal.SIGTERM, timeout: float = 20) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._f.close()
+
+
+class Server(Process):
+    """``alignav serve`` on a free loopback port; ``client`` speaks to it."""
+
+    def __init__(self, data_dir: Path, workers: int = 1, **env):
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.data_dir = data_dir
+        super().__init__(["serve", "--port", str(self.port), "--data-dir", str(data_dir), "--workers", str(workers)],
+                         _env(env), data_dir.parent / f"{data_dir.name}-server.log")
+        self.client = httpx.Client(base_url=self.url, timeout=120)
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if self.client.get("/healthz").status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"server did not start:\n{self.output()}")
+            time.sleep(0.2)
+
+    def wait_job(self, job_id: str, timeout: float = 300, states=("succeeded", "failed", "cancelled")) -> dict:
+        deadline = time.monotonic() + timeout
+        while True:
+            job = self.client.get(f"/v1/jobs/{job_id}", headers=auth("admin")).json()
+            if job["state"] in states:
+                return job
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"job {job_id} still {job['state']}: {job['message']}")
+            time.sleep(0.3)
+
+    def stop(self) -> None:
+        self.client.close()
+        self.kill()
+
+
+class Worker(Process):
+    def __init__(self, data_dir: Path, log: Path, **env):
+        super().__init__(["worker", "--data-dir", str(data_dir)], _env(env), log)
+
+
+class Redis:
+    """A throwaway redis-server on a free port (no persistence)."""
+
+    def __init__(self, workdir: Path):
+        exe = shutil.which("redis-server")
+        if exe is None:
+            raise RuntimeError("redis-server is not installed (scripts/setup.sh installs it)")
+        self.port = free_port()
+        self.url = f"redis://127.0.0.1:{self.port}/0"
+        self.proc = subprocess.Popen([exe, "--port", str(self.port), "--bind", "127.0.0.1", "--save", "",
+                                      "--appendonly", "no", "--dir", str(workdir)],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 20
+        while True:
+            try:
+                with socket.create_connection(("127.0.0.1", self.port), timeout=1):
+                    break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise RuntimeError("redis-server did not start")
+                time.sleep(0.1)
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        self.proc.wait(10)
