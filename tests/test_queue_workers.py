@@ -1,0 +1,96 @@
+"""Jobs across processes: the API on a real redis-server queue, workers in other processes, one killed mid-training.
+
+The API runs no consumers here (``--workers 0``); every job is run by an ``alignav worker`` process that
+shares the data directory (metadata DB and artifact store) and the Redis queue, as a second machine would.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+
+from store.artifacts import ArtifactStore
+from tests.live_server import Redis, Server, Worker, auth
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    root = tmp_path_factory.mktemp("queue")
+    redis = Redis(root)
+    env = {"ALIGNAV_QUEUE_URL": redis.url, "ALIGNAV_STALE_JOB_S": 4}
+    server = Server(root / "data", workers=0, **env)
+    workers = []
+
+    def start_worker() -> Worker:
+        w = Worker(root / "data", root / f"worker-{len(workers)}.log", **env)
+        workers.append(w)
+        return w
+    yield server, start_worker
+    for w in workers:
+        w.kill()
+    server.stop()
+    redis.stop()
+
+
+@pytest.fixture(scope="module")
+def built(cluster, short_bag) -> dict:
+    """A dataset built by a worker process that starts only after the job was queued."""
+    server, start_worker = cluster
+    c = server.client
+    data = next(short_bag.glob("*.mcap")).read_bytes()
+    rec = c.post("/v1/recordings", content=data, headers=auth("robot") | {"content-type": "application/octet-stream"})
+    assert rec.status_code == 201, rec.text
+    r = c.post("/v1/datasets", json={"recording_ids": [rec.json()["id"]]}, headers=auth("admin"))
+    time.sleep(1.0)
+    queued = c.get(f"/v1/jobs/{r.json()['job_id']}", headers=auth("admin")).json()
+    worker = start_worker()
+    return {"queued": queued, "worker": worker, "dataset_id": r.json()["id"],
+            "job": server.wait_job(r.json()["job_id"], timeout=120)}
+
+
+def test_a_worker_in_another_process_runs_jobs_from_redis(built):
+    assert built["queued"]["state"] == "queued"  # nothing in the API process consumes
+    assert built["job"]["state"] == "succeeded", built["job"]
+    assert built["job"]["worker"].endswith(f":{built['worker'].proc.pid}")  # run by the other process
+
+
+def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_changed(cluster, built):
+    server, start_worker = cluster
+    c, h = server.client, auth("admin")
+    ds = built["dataset_id"]
+    # A deployed model first, so there is a deployment that must survive the kill.
+    r = c.post("/v1/models", json={"dataset_id": ds, "config": {"epochs": 2}}, headers=h)
+    assert server.wait_job(r.json()["job_id"])["state"] == "succeeded"
+    model_id = r.json()["id"]
+    etag = c.get(f"/v1/models/{model_id}", headers=h).headers["etag"]
+    ids = [cl["id"] for cl in c.get(f"/v1/models/{model_id}/clusters", headers=h).json()]
+    r = c.put(f"/v1/models/{model_id}/ranking", json={"ranking": [ids]}, headers=h | {"If-Match": etag})
+    assert server.wait_job(r.json()["job_id"])["state"] == "succeeded"
+    deployed = c.post("/v1/deployments", json={"model_id": model_id}, headers=h).json()
+
+    store = ArtifactStore(server.data_dir / "artifacts")
+    before = store.listing()
+    r = c.post("/v1/models", json={"dataset_id": ds, "config": {"epochs": 40, "checkpoint_every": 2}}, headers=h)
+    job_id, long_model = r.json()["job_id"], r.json()["id"]
+    deadline = time.monotonic() + 120
+    while c.get(f"/v1/jobs/{job_id}", headers=h).json()["progress"] < 0.9 * 4 / 40:  # past a checkpoint
+        assert time.monotonic() < deadline, "training never got going"
+        time.sleep(0.3)
+    built["worker"].kill(signal.SIGKILL)
+    killed_at = time.monotonic()
+    while (job := c.get(f"/v1/jobs/{job_id}", headers=h).json())["state"] == "running":
+        assert time.monotonic() - killed_at < 60, f"job still running 60 s after its worker was killed: {job}"
+        time.sleep(0.5)
+    assert job["state"] in ("queued", "failed") and "lost" in job["message"], job
+    assert c.get("/v1/deployments/active", headers=h).json() == deployed
+    assert store.listing() == before  # no half-written model, no changed artifact
+    assert c.get(f"/v1/models/{long_model}", headers=h).json()["state"] == "pending"
+
+    # A new worker picks the re-queued job up and finishes it from the last checkpoint.
+    start_worker()
+    job = server.wait_job(job_id, timeout=300)
+    assert job["state"] == "succeeded" and job["attempts"] == 2, job
+    assert c.get(f"/v1/models/{long_model}", headers=h).json()["state"] == "ready"
+    assert c.get("/v1/deployments/active", headers=h).json() == deployed
