@@ -149,6 +149,11 @@ def _cmd_bench_planning(args) -> int:
     return bench_main(args.out, args.frames)
 
 
+def _cmd_bench_serving(args) -> int:
+    from bench.serving import main as bench_main
+    return bench_main(args.out, seconds=args.seconds, clients=args.clients, rate_hz=args.rate, requests=args.requests)
+
+
 def _cmd_demo(args) -> int:
     from server.demo import run_demo
     return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed, epochs=args.epochs)
@@ -308,6 +313,15 @@ def build_parser() -> argparse.ArgumentParser:
     wk.add_argument("--threads", type=int, default=1, help="jobs run at once by this process")
     _add_store_args(wk)
     wk.set_defaults(func=_cmd_worker)
+
+    bsv = bench.add_parser("serving", help="/v1/plan latency (1 client; 4 clients at 10 Hz) and WebSocket plans/s "
+                           "against a real server")
+    bsv.add_argument("--out", default="bench/results/serving.json")
+    bsv.add_argument("--seconds", type=float, default=60.0, help="duration of the concurrent run")
+    bsv.add_argument("--clients", type=int, default=4)
+    bsv.add_argument("--rate", type=float, default=10.0, help="requests per second per client")
+    bsv.add_argument("--requests", type=int, default=300, help="sequential requests of the single client")
+    bsv.set_defaults(func=_cmd_bench_serving)
 
     d = sub.add_parser("demo", help="the main job: record a collection run, build its dataset, train STERLING, cluster")
     d.add_argument("--out", default="runs/demo", help="folder for the bag, dataset and pictures")

@@ -12,7 +12,7 @@ import time
 import pytest
 
 from store.artifacts import ArtifactStore
-from tests.live_server import Redis, Server, Worker, auth
+from bench.live import Redis, Server, Worker, auth
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
-from tests.live_server import REPO, Server, auth
+from bench.live import Server, auth, run_pipeline
 
 JPEG = {"content-type": "image/jpeg"}
 
@@ -47,34 +47,7 @@ def _mcap_file(bag_dir: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def pipeline(server, short_bag) -> dict:
-    c, out = server.client, {}
-    r = c.post("/v1/recordings?name=short.mcap", content=_mcap_file(short_bag).read_bytes(),
-               headers=auth("robot") | {"content-type": "application/octet-stream"})
-    assert r.status_code == 201, r.text
-    out["recording"] = r.json()
-    r = c.post("/v1/datasets", json={"recording_ids": [out["recording"]["id"]], "profile": "husky-sim"},
-               headers=auth("admin"))
-    assert r.status_code == 202, r.text
-    out["dataset_job"] = server.wait_job(r.json()["job_id"])
-    out["dataset"] = c.get(f"/v1/datasets/{r.json()['id']}", headers=auth("admin")).json()
-    r = c.post("/v1/models", json={"dataset_id": out["dataset"]["id"], "method": "sterling", "config": {"epochs": 3}},
-               headers=auth("admin"))
-    assert r.status_code == 202, r.text
-    out["model_job"] = server.wait_job(r.json()["job_id"])
-    model_id = r.json()["id"]
-    r = c.get(f"/v1/models/{model_id}", headers=auth("operator"))
-    out["etag_before"] = r.headers["etag"]
-    out["clusters"] = c.get(f"/v1/models/{model_id}/clusters", headers=auth("operator")).json()
-    out["ranking"] = [[cl["id"]] for cl in out["clusters"]]
-    r = c.put(f"/v1/models/{model_id}/ranking", json={"ranking": out["ranking"]},
-              headers=auth("operator") | {"If-Match": out["etag_before"]})
-    assert r.status_code == 202, r.text
-    out["utility_job"] = server.wait_job(r.json()["job_id"])
-    r = c.post("/v1/deployments", json={"model_id": model_id}, headers=auth("operator"))
-    assert r.status_code == 201, r.text
-    out["deployment"] = r.json()
-    out["model"] = c.get(f"/v1/models/{model_id}", headers=auth("operator")).json()
-    return out
+    return run_pipeline(server, _mcap_file(short_bag), epochs=3)
 
 
 def test_whole_flow_from_a_simulated_bag_to_a_plan(server, pipeline, frames):

@@ -1,4 +1,5 @@
-"""Real processes for HTTP-level tests: ``alignav serve`` under uvicorn, ``alignav worker``, ``redis-server``."""
+"""Real processes for HTTP-level tests and the serving benchmark: ``alignav serve`` under uvicorn on a free
+loopback port, ``alignav worker``, and a throwaway ``redis-server``."""
 
 from __future__ import annotations
 
@@ -121,3 +122,36 @@ class Redis:
     def stop(self) -> None:
         self.proc.terminate()
         self.proc.wait(10)
+
+
+def _expect(r: httpx.Response, status: int, what: str) -> dict:
+    if r.status_code != status:
+        raise RuntimeError(f"{what}: HTTP {r.status_code} (expected {status}): {r.text[:500]}")
+    return r.json()
+
+
+def run_pipeline(server: Server, bag_file: Path, epochs: int = 3) -> dict:
+    """Everything through the API, as its users do it: upload a bag (robot), build its dataset and train and
+    cluster a model (admin), rank the clusters in id order (operator) and deploy. Returns every answer."""
+    c, out = server.client, {}
+    out["recording"] = _expect(c.post(f"/v1/recordings?name={bag_file.name}", content=bag_file.read_bytes(),
+                                      headers=auth("robot") | {"content-type": "application/octet-stream"}),
+                               201, "upload")
+    r = _expect(c.post("/v1/datasets", json={"recording_ids": [out["recording"]["id"]], "profile": "husky-sim"},
+                       headers=auth("admin")), 202, "dataset")
+    out["dataset_job"] = server.wait_job(r["job_id"])
+    out["dataset"] = _expect(c.get(f"/v1/datasets/{r['id']}", headers=auth("admin")), 200, "dataset")
+    r = _expect(c.post("/v1/models", json={"dataset_id": r["id"], "method": "sterling", "config": {"epochs": epochs}},
+                       headers=auth("admin")), 202, "model")
+    out["model_job"] = server.wait_job(r["job_id"])
+    model_id = r["id"]
+    out["etag_before"] = c.get(f"/v1/models/{model_id}", headers=auth("operator")).headers["etag"]
+    out["clusters"] = _expect(c.get(f"/v1/models/{model_id}/clusters", headers=auth("operator")), 200, "clusters")
+    out["ranking"] = [[cl["id"]] for cl in out["clusters"]]
+    r = _expect(c.put(f"/v1/models/{model_id}/ranking", json={"ranking": out["ranking"]},
+                      headers=auth("operator") | {"If-Match": out["etag_before"]}), 202, "ranking")
+    out["utility_job"] = server.wait_job(r["job_id"])
+    out["deployment"] = _expect(c.post("/v1/deployments", json={"model_id": model_id}, headers=auth("operator")),
+                                201, "deploy")
+    out["model"] = _expect(c.get(f"/v1/models/{model_id}", headers=auth("operator")), 200, "model")
+    return out
