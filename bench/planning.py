@@ -2,8 +2,9 @@
 
     alignav bench planning --out bench/results/planning.json
 
-A step = JPEG decode, bird's-eye view and patch slicing, visual encoder and utility on every seen
-costmap cell in one batch, 31 arcs scored against the costs and a laser scan, and the command. Frames
+A step = JPEG decode, bird's-eye view and patch slicing, visual encoder (BatchNorm folded, as served)
+and utility on every seen costmap cell in one batch, 31 arcs scored against the costs and a laser scan,
+and the command: ``models.costmodel.plan_frame``, the function the server and the simulator call. Frames
 are real simulator JPEGs from a drive through ``trail_narrow``. Reports p50 and p99 over the frames,
 the step's floating-point operations (counted by torch's FlopCounterMode for the networks, plus the
 arc scoring), and the machine's measured 2048 x 2048 float32 matrix-product rate.
@@ -19,10 +20,11 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from bench.report import save
-from models.costmap import CostmapProjector, CostmapSpec, terrain_cost_grid
-from models.encoders import VisualEncoder, prepare_patches
-from models.planner import PlannerSettings, choose_arc, scan_to_points
-from models.utility import UtilityMLP, cost_from_utility
+from models.costmap import CostmapProjector, CostmapSpec
+from models.costmodel import TerrainCostModel, plan_frame
+from models.encoders import VISUAL_ARCH, VisualEncoder, count_parameters, prepare_patches
+from models.planner import PlannerSettings, scan_to_points
+from models.utility import UtilityMLP
 from sim.robot import HuskyRobot, laser_angles
 from sim.scene import Scene
 from sim.worlds import load_world
@@ -56,33 +58,19 @@ def sample_frames(n: int = 40) -> tuple[list[bytes], list[np.ndarray]]:
 
 def main(out: str, frames: int = 40) -> int:
     torch.set_num_threads(2)
-    visual = VisualEncoder().eval().to(memory_format=torch.channels_last)
-    utility = UtilityMLP().eval()
     from sim.robot import husky_camera
     camera = husky_camera()
+    # Untrained weights: the step's cost does not depend on what the networks learned.
+    model = TerrainCostModel(VisualEncoder(), UtilityMLP(), 0.0, 1.0)
     spec = CostmapSpec()
     projector = CostmapProjector(camera, spec)
     settings = PlannerSettings()
     angles = laser_angles()
     jpegs, scans = sample_frames(frames)
 
-    @torch.no_grad()
-    def patch_cost(p: np.ndarray) -> np.ndarray:
-        return cost_from_utility(utility(visual(prepare_patches(p)))).numpy()
-
     def step(jpeg: bytes, scan: np.ndarray):
         img = cv2.cvtColor(cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-        grid = terrain_cost_grid(projector, img, patch_cost)
-        rows, cols = spec.shape
-
-        def cost_at(pts: np.ndarray) -> np.ndarray:
-            j = np.floor((pts[:, 0] - spec.x_range_m[0]) / spec.resolution_m).astype(int)
-            i = np.floor((pts[:, 1] - spec.y_range_m[0]) / spec.resolution_m).astype(int)
-            ok = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
-            out = np.full(len(pts), np.nan, dtype=np.float32)
-            out[ok] = grid[i[ok], j[ok]]
-            return out
-        return choose_arc(np.array([6.0, 0.0]), scan_to_points(scan, angles), cost_at, settings)
+        return plan_frame(img, np.array([6.0, 0.0]), scan_to_points(scan, angles), model, projector, settings)
 
     for j, s in zip(jpegs[:3], scans[:3]):
         step(j, s)  # warm-up
@@ -93,13 +81,15 @@ def main(out: str, frames: int = 40) -> int:
         times.append((time.perf_counter() - t0) * 1000)
     patches = projector.patches(np.zeros((camera.height, camera.width, 3), np.uint8))[0]
     with FlopCounterMode(display=False) as counter, torch.no_grad():
-        utility(visual(prepare_patches(patches)))
+        model.utility(model.visual(prepare_patches(patches)))
     net_flops = counter.get_total_flops()
     k, n, m = settings.n_arcs, settings.n_points, len(angles)
     arc_flops = 3 * k * n * m * 3  # point-to-obstacle distances (sub, square, add) per arc point and beam
     result = {"p50_ms": float(np.median(times)), "p99_ms": float(np.percentile(times, 99)),
               "flops_per_step": int(net_flops + arc_flops), "network_flops": int(net_flops), "patches": int(len(patches)),
               "arcs": k, "frames": len(times), "cpu_gflops": matmul_gflops(),
+              "visual_encoder": {"arch": VISUAL_ARCH, "parameters": count_parameters(model.visual),
+                                 "batchnorm_folded": True},
               "costmap": {"resolution_m": spec.resolution_m, "x_range_m": spec.x_range_m, "y_range_m": spec.y_range_m}}
     result["limit_ms_at_matmul_rate"] = result["flops_per_step"] / (result["cpu_gflops"] * 1e9) * 1000
     return save(out, result, markdown)
@@ -109,6 +99,7 @@ def markdown(r: dict) -> str:
     return ("| figure | value |\n| --- | --- |\n"
             f"| planning step p50 / p99 | {r['p50_ms']:.1f} / {r['p99_ms']:.1f} ms ({r['frames']} JPEG frames, {r['arcs']} arcs, "
             f"{r['patches']} patches) |\n"
+            f"| visual encoder | {r['visual_encoder']['arch']}, {r['visual_encoder']['parameters'] / 1e3:.0f} k parameters |\n"
             f"| floating-point operations per step | {r['flops_per_step'] / 1e9:.2f} GFLOP |\n"
             f"| 2048x2048 matmul rate | {r['cpu_gflops']:.0f} GFLOP/s |\n"
             f"| step at the matmul rate | {r['limit_ms_at_matmul_rate']:.1f} ms |\n")

@@ -3,9 +3,7 @@ serve`` runs it under uvicorn with in-process job consumers and the stale-job re
 
 from __future__ import annotations
 
-import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
@@ -16,6 +14,7 @@ from store.service import Limits, Service
 from workers.queue import JobQueue, start_reaper
 
 from .errors import alignav_error_handler, validation_error_handler
+from .inference import InferencePool
 from .metrics import LatencyMiddleware, Metrics
 from .routers import costs, datasets, deployments, health, jobs, models, recordings
 from .settings import Settings
@@ -24,11 +23,6 @@ API_DESCRIPTION = """Preference-aligned navigation as a service (STERLING, chapt
 
 Robots upload recordings and ask for costmaps and plans; operators rank terrain clusters and deploy;
 engineers train. Authenticate with `Authorization: Bearer TOKEN` (roles robot, operator, admin)."""
-
-
-def _inference_thread_init() -> None:
-    import torch
-    torch.set_num_threads(max(1, os.cpu_count() or 1))
 
 
 def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
@@ -46,16 +40,14 @@ def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
         reaper = start_reaper(service, stop)
         yield
         stop.set()
-        app.state.inference.shutdown(wait=False, cancel_futures=True)
+        app.state.inference.shutdown()
         for t in threads + [reaper]:
             t.join(timeout=2.0)  # a job still running is left to the reaper after exit
 
     app = FastAPI(title="alignav", version="0.1.0", description=API_DESCRIPTION, lifespan=lifespan)
     app.state.settings, app.state.service, app.state.queue = settings, service, queue
     app.state.metrics = Metrics(service)
-    # Cost queries run on one thread: torch's intra-op pool then stays warm (a fresh OpenMP team per pool
-    # thread measured 25-50% slower), and on two cores concurrent requests queue instead of thrashing.
-    app.state.inference = ThreadPoolExecutor(1, thread_name_prefix="alignav-inference", initializer=_inference_thread_init)
+    app.state.inference = InferencePool(settings.inference_lanes or None)
     app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)
     app.add_exception_handler(AlignavError, alignav_error_handler)
     app.add_exception_handler(RequestValidationError, validation_error_handler)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import hashlib
 from pathlib import Path
 from typing import Annotated
@@ -27,8 +26,8 @@ ReaderRole = Annotated[str, Depends(allow("robot", "operator"))]
 
 
 async def run_inference(app, fn, *args):
-    """Run a cost query on the app's inference thread."""
-    return await asyncio.get_running_loop().run_in_executor(app.state.inference, fn, *args)
+    """Run a cost query on the app's inference threads."""
+    return await app.state.inference.run(fn, *args)
 
 
 def _declared_length(request: Request) -> int | None:

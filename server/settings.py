@@ -6,6 +6,7 @@
     ALIGNAV_TOKENS          comma-separated role:token pairs, roles robot, operator, admin
     ALIGNAV_MAX_UPLOAD_MB   largest recording upload
     ALIGNAV_WORKERS         in-process job consumers of ``alignav serve`` (0: only ``alignav worker``s)
+    ALIGNAV_INFERENCE_LANES threads answering costmap/plan/stream queries (default: one per core)
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ class Settings(BaseSettings):
     workers: int = Field(1, ge=0, le=16)
     stale_job_s: float = Field(15.0, ge=2, le=3600)
     max_job_attempts: int = Field(2, ge=1, le=10)
+    inference_lanes: int = Field(0, ge=0, le=64)  # threads answering cost queries; 0: one per core
 
     @field_validator("tokens")
     @classmethod

@@ -90,8 +90,9 @@ class Service:
         self.limits = limits
         self.enqueue = enqueue
         self._lock = threading.Lock()
-        self._cost_model: tuple[int, TerrainCostModel] | None = None
+        self._cost_model: tuple[int, Model, TerrainCostModel] | None = None
         self._projectors: dict[str, CostmapProjector] = {}
+        self._profiles: dict[str, RobotProfile] = {}
 
     # ------------------------------------------------------------------ helpers
     def _get(self, s, cls, key: str, what: str):
@@ -118,13 +119,18 @@ class Service:
             raise QueueUnavailable(f"the job queue is unavailable ({err.__class__.__name__}); try again") from None
 
     def profile(self, name: str) -> RobotProfile:
-        """A built-in profile by name (never a path: a request must not read server files)."""
+        """A built-in profile by name (never a path: a request must not read server files); parsed once."""
+        cached = self._profiles.get(name)
+        if cached is not None:
+            return cached
         if name not in builtin_profiles():
             raise InvalidRequest(f"unknown profile {name!r}; known: {', '.join(builtin_profiles())}")
         try:
-            return load_profile(name)
+            profile = load_profile(name)
         except ProfileError as err:
             raise InvalidRequest(str(err)) from None
+        self._profiles[name] = profile
+        return profile
 
     # ------------------------------------------------------------------ recordings
     def add_recording(self, upload: Path, name: str, sha256: str) -> tuple[Recording, bool]:
@@ -321,10 +327,11 @@ class Service:
         dep = self.active_deployment()
         with self._lock:
             if self._cost_model is None or self._cost_model[0] != dep.seq:
-                model = load_cost_model(self.model_dir(dep.model_id), self.utility_dir(dep.model_id, dep.utility_revision))
-                self._cost_model = (dep.seq, model)
-            cost_model = self._cost_model[1]
-        return dep, self.get_model(dep.model_id), cost_model
+                cost_model = load_cost_model(self.model_dir(dep.model_id),
+                                             self.utility_dir(dep.model_id, dep.utility_revision))
+                self._cost_model = (dep.seq, self.get_model(dep.model_id), cost_model)
+            _, model, cost_model = self._cost_model
+        return dep, model, cost_model
 
     def projector(self, profile_name: str) -> tuple[RobotProfile, CostmapProjector]:
         profile = self.profile(profile_name)
