@@ -299,3 +299,15 @@ def test_before_any_deployment_cost_queries_get_409_and_tokens_are_checked(tmp_p
     finally:
         srv.stop()
     assert "127.0.0.1" in srv.output()
+
+
+@pytest.mark.parametrize("env, word", [({"ALIGNAV_TOKENS": "boss:secret-token-1"}, "ALIGNAV_TOKENS"),
+                                       ({"ALIGNAV_TOKENS": "robot:short"}, "at least 8"),
+                                       ({"ALIGNAV_QUEUE_URL": "amqp://x"}, "queue_url"),
+                                       ({"ALIGNAV_MAX_UPLOAD_MB": "-1"}, "max_upload_mb")])
+def test_bad_settings_stop_the_server_at_start_up_with_one_line(tmp_path, env, word):
+    import os
+    r = subprocess.run([sys.executable, "-m", "server.cli", "serve", "--port", "9", "--data-dir", str(tmp_path)],
+                       cwd=Path(__file__).resolve().parents[1], env=os.environ | env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and r.stderr.startswith("error: invalid settings") and word in r.stderr, r.stderr
