@@ -25,6 +25,7 @@ from scipy.spatial.distance import directed_hausdorff
 
 from bench.report import save
 from bench.representation import dataset_for, recordings
+from models.costmodel import TerrainCostModel
 from models.encoders import VISUAL_ARCH
 from models.clustering import majority_tags, select_k
 from models.planner import PlannerSettings
@@ -118,21 +119,33 @@ class CostModels:
             train_model(self.ds.root, model_dir, TrainConfig(epochs=epochs, seed=seed))
         self.visual = load_model(model_dir).visual
         views = representative_views(self.ds)
+        self.calibration = views[np.sort(np.random.default_rng(seed).choice(len(views), 256, replace=False))]
         self.z = encode_patches(self.visual, views)
         self.clusters = select_k(self.z, k_max=12, seed=seed)
         self.tags = np.array(self.ds.tags)
         self.classes = sorted(set(self.tags))
-        self.classifier = train_patch_head(self.ds.views, self.ds.offsets,
-                                           np.array([self.classes.index(t) for t in self.tags]), classify=True,
-                                           epochs=15, seed=seed)
-        channels = self.ds.manifest["ipt"]["channels"]
-        az = channels.index("imu.az")
-        energy = vibration_energy(self.ds.ipt, az, self.ds.manifest["ipt"]["valid_bins"][az])
-        self.rca = train_patch_head(self.ds.views, self.ds.offsets, energy.astype(np.float32), classify=False,
-                                    epochs=15, seed=seed)
-        pred = predict(self.rca, views)
-        self.rca_range = (float(np.percentile(pred, 2)), float(np.percentile(pred, 98)))
         self.seed = seed
+        self._classifier = self._rca = None
+
+    def classifier(self):
+        """The fully supervised oracle's terrain classifier (trained on first use)."""
+        if self._classifier is None:
+            self._classifier = train_patch_head(self.ds.views, self.ds.offsets,
+                                                np.array([self.classes.index(t) for t in self.tags]), classify=True,
+                                                epochs=15, seed=self.seed)
+        return self._classifier
+
+    def rca(self):
+        """RCA-like regressor of vibration energy and its 2-98 % range (trained on first use)."""
+        if self._rca is None:
+            channels = self.ds.manifest["ipt"]["channels"]
+            az = channels.index("imu.az")
+            energy = vibration_energy(self.ds.ipt, az, self.ds.manifest["ipt"]["valid_bins"][az])
+            head = train_patch_head(self.ds.views, self.ds.offsets, energy.astype(np.float32), classify=False,
+                                    epochs=15, seed=self.seed)
+            pred = predict(head, representative_views(self.ds))
+            self._rca = (head, float(np.percentile(pred, 2)), float(np.percentile(pred, 98)))
+        return self._rca
 
     def cost_function(self, method: str, spec: WorldSpec):
         if method == "geometric":
@@ -140,11 +153,12 @@ class CostModels:
         ranks = terrain_ranks(spec)
         worst = max(ranks.values())
         if method == "rca":
-            lo, hi = self.rca_range
-            return lambda p: np.clip((predict(self.rca, p) - lo) / max(hi - lo, 1e-6), 0, 1)
+            head, lo, hi = self.rca()
+            return lambda p: np.clip((predict(head, p) - lo) / max(hi - lo, 1e-6), 0, 1)
         if method == "supervised":
             class_cost = np.array([ranks.get(t, worst) for t in self.classes], dtype=float) / max(worst, 1)
-            return lambda p: predict(self.classifier, p, probabilities=True) @ class_cost
+            classifier = self.classifier()
+            return lambda p: predict(classifier, p, probabilities=True) @ class_cost
         # STERLING: the scripted operator ranks clusters by majority tag (terrains this world lacks tie with its
         # least preferred, as for the supervised oracle); the utility is fitted from that ranking.
         major = majority_tags(self.clusters.labels, self.tags)
@@ -154,9 +168,8 @@ class CostModels:
         c = cost_from_utility(utility_of(util, self.z))
         best = float(np.mean(c[np.isin(self.clusters.labels, groups[0])]))
         worst_c = float(np.mean(c[np.isin(self.clusters.labels, groups[-1])]))
-        # Calibrated to the ranked clusters' range, so the planner sees 0 for the best and 1 for the worst.
-        return lambda p: np.clip((cost_from_utility(utility_of(util, encode_patches(self.visual, p))) - best)
-                                 / max(worst_c - best, 1e-6), 0, 1)
+        # The cost model the server deploys: int8 encoder, costs calibrated to the ranked clusters' range.
+        return TerrainCostModel(self.visual, util, best, worst_c, self.calibration).patch_cost
 
 
 def run_trial(spec: WorldSpec, method_cost, seed: int, settings: PlannerSettings, timeout_s: float) -> tuple:

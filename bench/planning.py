@@ -2,7 +2,7 @@
 
     alignav bench planning --out bench/results/planning.json
 
-A step = JPEG decode, bird's-eye view and patch slicing, visual encoder (BatchNorm folded, as served)
+A step = JPEG decode, bird's-eye view and patch slicing, visual encoder (int8, as served; float32 beside it)
 and utility on every seen costmap cell in one batch, 31 arcs scored against the costs and a laser scan,
 and the command: ``models.costmodel.plan_frame``, the function the server and the simulator call. Frames
 are real simulator JPEGs from a drive through ``trail_narrow``. Reports p50 and p99 over the frames,
@@ -60,36 +60,47 @@ def main(out: str, frames: int = 40) -> int:
     torch.set_num_threads(2)
     from sim.robot import husky_camera
     camera = husky_camera()
-    # Untrained weights: the step's cost does not depend on what the networks learned.
-    model = TerrainCostModel(VisualEncoder(), UtilityMLP(), 0.0, 1.0)
     spec = CostmapSpec()
     projector = CostmapProjector(camera, spec)
     settings = PlannerSettings()
     angles = laser_angles()
     jpegs, scans = sample_frames(frames)
+    images = [cv2.cvtColor(cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+              for j in jpegs[:3]]
+    calibration = np.concatenate([projector.patches(im)[0] for im in images])
+    # Untrained weights: the step's cost does not depend on what the networks learned.
+    torch.manual_seed(0)
+    visual, utility = VisualEncoder().eval(), UtilityMLP().eval()
+    models = {"int8": TerrainCostModel(visual, utility, 0.0, 1.0, calibration),
+              "float32": TerrainCostModel(visual, utility, 0.0, 1.0)}
 
-    def step(jpeg: bytes, scan: np.ndarray):
+    def step(jpeg: bytes, scan: np.ndarray, model: TerrainCostModel):
         img = cv2.cvtColor(cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
         return plan_frame(img, np.array([6.0, 0.0]), scan_to_points(scan, angles), model, projector, settings)
 
-    for j, s in zip(jpegs[:3], scans[:3]):
-        step(j, s)  # warm-up
-    times = []
-    for j, s in zip(jpegs, scans):
-        t0 = time.perf_counter()
-        step(j, s)
-        times.append((time.perf_counter() - t0) * 1000)
+    timings = {}
+    for name, model in models.items():
+        for j, s in zip(jpegs[:3], scans[:3]):
+            step(j, s, model)  # warm-up
+        times = []
+        for j, s in zip(jpegs, scans):
+            t0 = time.perf_counter()
+            step(j, s, model)
+            times.append((time.perf_counter() - t0) * 1000)
+        timings[name] = times
+    times = timings["int8"]
     patches = projector.patches(np.zeros((camera.height, camera.width, 3), np.uint8))[0]
     with FlopCounterMode(display=False) as counter, torch.no_grad():
-        model.utility(model.visual(prepare_patches(patches)))
+        utility(visual(prepare_patches(patches)))  # float32-equivalent operations (int8 runs the same ones)
     net_flops = counter.get_total_flops()
     k, n, m = settings.n_arcs, settings.n_points, len(angles)
     arc_flops = 3 * k * n * m * 3  # point-to-obstacle distances (sub, square, add) per arc point and beam
     result = {"p50_ms": float(np.median(times)), "p99_ms": float(np.percentile(times, 99)),
+              "float32_p50_ms": float(np.median(timings["float32"])),
+              "float32_p99_ms": float(np.percentile(timings["float32"], 99)),
               "flops_per_step": int(net_flops + arc_flops), "network_flops": int(net_flops), "patches": int(len(patches)),
               "arcs": k, "frames": len(times), "cpu_gflops": matmul_gflops(),
-              "visual_encoder": {"arch": VISUAL_ARCH, "parameters": count_parameters(model.visual),
-                                 "batchnorm_folded": True},
+              "visual_encoder": {"arch": VISUAL_ARCH, "parameters": count_parameters(visual), "served_as": "int8"},
               "costmap": {"resolution_m": spec.resolution_m, "x_range_m": spec.x_range_m, "y_range_m": spec.y_range_m}}
     result["limit_ms_at_matmul_rate"] = result["flops_per_step"] / (result["cpu_gflops"] * 1e9) * 1000
     return save(out, result, markdown)
@@ -99,7 +110,9 @@ def markdown(r: dict) -> str:
     return ("| figure | value |\n| --- | --- |\n"
             f"| planning step p50 / p99 | {r['p50_ms']:.1f} / {r['p99_ms']:.1f} ms ({r['frames']} JPEG frames, {r['arcs']} arcs, "
             f"{r['patches']} patches) |\n"
-            f"| visual encoder | {r['visual_encoder']['arch']}, {r['visual_encoder']['parameters'] / 1e3:.0f} k parameters |\n"
-            f"| floating-point operations per step | {r['flops_per_step'] / 1e9:.2f} GFLOP |\n"
+            f"| same step, encoder in float32 (BatchNorm folded) | {r['float32_p50_ms']:.1f} / {r['float32_p99_ms']:.1f} ms |\n"
+            f"| visual encoder | {r['visual_encoder']['arch']}, {r['visual_encoder']['parameters'] / 1e3:.0f} k parameters, "
+            f"served as int8 |\n"
+            f"| operations per step (float32-equivalent) | {r['flops_per_step'] / 1e9:.2f} GFLOP |\n"
             f"| 2048x2048 matmul rate | {r['cpu_gflops']:.0f} GFLOP/s |\n"
-            f"| step at the matmul rate | {r['limit_ms_at_matmul_rate']:.1f} ms |\n")
+            f"| step at the float32 matmul rate | {r['limit_ms_at_matmul_rate']:.1f} ms |\n")

@@ -128,12 +128,18 @@ class CostMemory:
         r, c, ok = self._index(world)
         self.grid[r[ok], c[ok]] = values[known][ok]
 
-    def query(self, points_base: np.ndarray, pose: tuple[float, float, float]) -> np.ndarray:
-        """Costs at base-frame points seen from ``pose`` (NaN where never seen)."""
+    def query(self, points_base: np.ndarray, pose: tuple[float, float, float], layer: np.ndarray | None = None
+              ) -> np.ndarray:
+        """Costs (or another layer of the same grid) at base-frame points seen from ``pose`` (NaN: never seen)."""
+        layer = self.grid if layer is None else layer
         r, c, ok = self._index(to_world(points_base, pose))
         out = np.full(len(points_base), np.nan, dtype=np.float32)
-        out[ok] = self.grid[r[ok], c[ok]]
+        out[ok] = layer[r[ok], c[ok]]
         return out
+
+    def cell_of(self, world_xy: tuple[float, float]) -> tuple[int, int]:
+        r, c, _ = self._index(np.asarray(world_xy, dtype=float).reshape(1, 2))
+        return int(r[0]), int(c[0])
 
 
 def to_world(points_base: np.ndarray, pose: tuple[float, float, float]) -> np.ndarray:

@@ -14,20 +14,27 @@ import numpy as np
 import torch
 
 from .costmap import CostmapProjector, CostmapSpec, terrain_cost_grid, to_nav2
-from .encoders import VisualEncoder, fold_batchnorm, prepare_patches
+from .encoders import VisualEncoder, fold_batchnorm, prepare_patches, quantize_int8
 from .planner import Plan, PlannerSettings, choose_arc
 from .utility import UtilityMLP, cost_from_utility
 
 
 @dataclass
 class TerrainCostModel:
+    """calibration: uint8 patches to calibrate the int8 encoder on; None serves it in float32 (BatchNorm folded)."""
+
     visual: VisualEncoder
     utility: UtilityMLP
     best_cost: float  # mean C of the top-ranked clusters
     worst_cost: float  # mean C of the bottom-ranked clusters
+    calibration: np.ndarray | None = None
 
     def __post_init__(self):
-        self.visual = fold_batchnorm(self.visual.eval()).to(memory_format=torch.channels_last)
+        if self.calibration is not None and len(self.calibration):
+            self.visual = quantize_int8(self.visual, self.calibration)
+        else:
+            self.visual = fold_batchnorm(self.visual.eval()).to(memory_format=torch.channels_last)
+        self.calibration = None  # not kept: only its effect is
         self.utility.eval()
 
     @torch.no_grad()

@@ -1,13 +1,14 @@
 """STERLING's networks: the visual encoder, the IPT encoder, the shared projector, and a patch decoder
 for the reconstruction-autoencoder baseline.
 
-The visual encoder follows the released code's shape and size (about 0.16 M parameters: convolution,
-BatchNorm and pooling stages down to 2 x 2, then a linear layer to a 64-d L2-normalised
-representation), with ReLU rather than Mish and a strided 5 x 5 first layer followed by pooling, so
-the convolution stages run at 16 x 16 and below: 1.6 GFLOP for the 86 patches of a costmap instead of
-6.1 GFLOP with the stages at 32 x 32, the difference between a 40 Hz planner and a 20 Hz one on this
-CPU (bench/results/planning.md). Run it in ``channels_last`` memory format (``prepare_patches`` does)
-and, for inference, with BatchNorm folded into the convolutions (``fold_batchnorm``).
+The visual encoder follows the released code's shape (convolution, BatchNorm and pooling stages down
+to 2 x 2, then a linear layer to a 64-d L2-normalised representation), with ReLU rather than Mish and
+a strided 5 x 5 first layer (0.24 M parameters). It trains in float32, ``channels_last``
+(``prepare_patches`` does that). It is served as int8 (``quantize_int8``: BatchNorm folded, weights
+per channel, activations calibrated on the model's own training patches): 4-5 ms for the 86 patches
+of a costmap instead of about 40 ms in float32 on this CPU, the difference between a 40 Hz planner and
+a 20 Hz one. A narrower network (stages at 16 x 16 and below) was as fast in float32 but lost the
+grass/bush distinction at one seed in two (bench/results/planning.md says more).
 """
 
 from __future__ import annotations
@@ -33,18 +34,18 @@ def _stage(c_in: int, c_out: int) -> nn.Sequential:
                          nn.MaxPool2d(2))
 
 
-VISUAL_ARCH = "pool4-3stage"  # stored with weights: an artifact of another architecture is refused, not misread
+VISUAL_ARCH = "stride2-4stage"  # stored with weights: an artifact of another architecture is refused, not misread
 
 
 class VisualEncoder(nn.Module):
-    """64 x 64 RGB patch -> 64-d unit vector (about 0.16 M parameters)."""
+    """64 x 64 RGB patch -> 64-d unit vector (about 0.24 M parameters)."""
 
     def __init__(self, dim: int = REPRESENTATION_DIM, width: int = 16):
         super().__init__()
         w = width
         self.stem = nn.Sequential(nn.Conv2d(3, w, 5, stride=2, padding=2, bias=False), nn.BatchNorm2d(w),
-                                  nn.ReLU(inplace=True), nn.MaxPool2d(2))
-        self.stages = nn.Sequential(_stage(w, 2 * w), _stage(2 * w, 4 * w), _stage(4 * w, 4 * w))
+                                  nn.ReLU(inplace=True))
+        self.stages = nn.Sequential(_stage(w, 2 * w), _stage(2 * w, 4 * w), _stage(4 * w, 4 * w), _stage(4 * w, 4 * w))
         self.head = nn.Linear(4 * w * 2 * 2, dim)
 
     def features(self, x: Tensor) -> Tensor:
@@ -65,6 +66,25 @@ def fold_batchnorm(module: nn.Module) -> nn.Module:
                 seq[i] = fuse_conv_bn_eval(seq[i], seq[i + 1])
                 seq[i + 1] = nn.Identity()
     return out
+
+
+def quantize_int8(visual: VisualEncoder, calibration: np.ndarray) -> nn.Module:
+    """An int8 inference copy of the encoder (FX graph mode, x86 back end): convolutions, BatchNorm and
+    ReLU fused, weights quantised per channel, activation ranges observed on ``calibration`` patches
+    (uint8 ``[N, 64, 64, 3]``, a few hundred of the model's own training views). Same inputs and outputs."""
+    import copy
+    import warnings
+    from torch.ao.quantization import get_default_qconfig_mapping
+    from torch.ao.quantization.quantize_fx import convert_fx, prepare_fx
+    float_model = copy.deepcopy(visual).eval()
+    x = prepare_patches(calibration[:8])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # FX's notices about its own API
+        prepared = prepare_fx(float_model, get_default_qconfig_mapping("x86"), (x,))
+        with torch.no_grad():
+            for i in range(0, len(calibration), 64):
+                prepared(prepare_patches(calibration[i:i + 64]))
+        return convert_fx(prepared)
 
 
 class IptEncoder(nn.Module):

@@ -5,7 +5,11 @@ Steps, each a function below:
 2. ``arc_clearance``: distance from each arc point to the laser's obstacle points; an arc is cut where
    the robot would touch one, and discarded when what is left is shorter than the minimum horizon.
 3. ``terrain_term``: J_terrain = discounted mean of the terrain cost C along the arc (gamma^i weights).
-4. ``geometric_term``: J_geom from progress towards the goal and clearance to obstacles.
+4. ``geometric_term``: J_geom from progress towards the goal and clearance to obstacles. Progress is
+   measured by the straight-line distance to the goal, or, where the caller has a map of the terrain
+   seen so far, by a terrain-weighted cost-to-go (``cost_to_go``, Dijkstra from the goal), so that
+   among arcs of equal terrain cost the robot takes the side of an unwanted area that is cheaper to
+   go round instead of following its edge away from the goal.
 5. ``choose_arc``: J = alpha J_geom + (1 - alpha) J_terrain, lowest wins.
 6. ``time_optimal_command``: the 1-D time-optimal speed along the chosen arc (accelerate, cruise,
    brake to stop at the goal) and omega = v * curvature; close to a goal that lies far off the heading
@@ -41,6 +45,7 @@ class PlannerSettings:
     max_omega_rad_s: float = 1.2
     final_approach_m: float = 2.0  # this close, a goal more than turn_in_place_rad off the heading is turned to
     turn_in_place_rad: float = 1.0  # in place: the arcs' radius cannot reach it, and the robot would orbit
+    cost_to_go_weight: float = 4.0  # a step over the costliest terrain counts as 1 + this many metres per metre
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -103,16 +108,47 @@ def terrain_term(costs: np.ndarray, s: PlannerSettings, free_points: np.ndarray 
     return (w * c).sum(1) / np.maximum(w.sum(1), 1e-9)
 
 
+def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int], resolution_m: float, unknown_cost: float,
+               terrain_weight: float) -> np.ndarray:
+    """Distance (m) from every cell of a cost grid to the goal cell, each step weighted by
+    1 + terrain_weight * (mean cost of the two cells); NaN (unseen) cells cost ``unknown_cost``. 8-connected."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+    rows, cols = cost.shape
+    c = np.where(np.isfinite(cost), cost, unknown_cost).astype(np.float64)
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    src, dst, w = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        r0, r1 = max(0, -dr), rows - max(0, dr)
+        c0, c1 = max(0, -dc), cols - max(0, dc)
+        a, b = idx[r0:r1, c0:c1], idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+        step = resolution_m * np.hypot(dr, dc) * (1 + terrain_weight * 0.5 * (c[r0:r1, c0:c1] + c[r0 + dr:r1 + dr, c0 + dc:c1 + dc]))
+        src += [a.ravel(), b.ravel()]
+        dst += [b.ravel(), a.ravel()]
+        w += [step.ravel(), step.ravel()]
+    graph = coo_matrix((np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(rows * cols,) * 2).tocsr()
+    gr, gc = int(np.clip(goal_rc[0], 0, rows - 1)), int(np.clip(goal_rc[1], 0, cols - 1))
+    return dijkstra(graph, indices=int(idx[gr, gc])).reshape(rows, cols)
+
+
 def geometric_term(points: np.ndarray, free_m: np.ndarray, clearance_m: np.ndarray, goal_xy: np.ndarray,
-                   s: PlannerSettings) -> tuple[np.ndarray, np.ndarray]:
-    """J_geom in [0, 1] and the progress part: where the arc's free end leaves the robot relative to the goal."""
+                   s: PlannerSettings, distance_at: Callable[[np.ndarray], np.ndarray] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """J_geom in [0, 1] and the progress part: where the arc's free end leaves the robot relative to the goal.
+
+    distance_at: distance to the goal (m) of base-frame points (a cost-to-go); None: the straight line."""
     n = points.shape[1]
     step = s.horizon_m / (n - 1)
     end_idx = np.clip(np.round(free_m / step).astype(int), 0, n - 1)
     ends = points[np.arange(len(points)), end_idx]
-    d0 = float(np.linalg.norm(goal_xy))
+    if distance_at is None:
+        d0 = float(np.linalg.norm(goal_xy))
+        d_end = np.linalg.norm(ends - goal_xy, axis=1)
+    else:
+        d = distance_at(np.vstack([np.zeros((1, 2)), ends]))
+        d0, d_end = float(d[0]), d[1:]
+        d_end = np.where(np.isfinite(d_end), d_end, d0 + s.horizon_m)
     reach = min(s.horizon_m, d0)
-    d_end = np.linalg.norm(ends - goal_xy, axis=1)
     progress = np.clip((d_end - (d0 - reach)) / (2 * s.horizon_m), 0.0, 1.0)
     span = max(s.clearance_soft_m - s.robot_radius_m, 1e-6)
     clear = np.clip(1.0 - (clearance_m - s.robot_radius_m) / span, 0.0, 1.0)
@@ -143,13 +179,15 @@ def time_optimal_command(curvature: float, distance_to_goal_m: float, s: Planner
 
 
 def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[[np.ndarray], np.ndarray] | None,
-               s: PlannerSettings = PlannerSettings()) -> Plan:
+               s: PlannerSettings = PlannerSettings(),
+               distance_at: Callable[[np.ndarray], np.ndarray] | None = None) -> Plan:
     """Plan one step. goal_xy: goal in the base frame (m); obstacles_xy: laser points ``[M, 2]`` in the base frame;
-    cost_at: terrain cost of base-frame points ``[P, 2]`` (NaN unseen), None for geometric-only."""
+    cost_at: terrain cost of base-frame points ``[P, 2]`` (NaN unseen), None for geometric-only;
+    distance_at: cost-to-go (m) of base-frame points for the progress term, None for the straight line."""
     goal_xy = np.asarray(goal_xy, dtype=float)
     k, pts = sample_arcs(s)
     free, clearance, _ = arc_clearance(pts, np.asarray(obstacles_xy, dtype=float).reshape(-1, 2), s)
-    j_geom, progress = geometric_term(pts, free, clearance, goal_xy, s)
+    j_geom, progress = geometric_term(pts, free, clearance, goal_xy, s, distance_at)
     step = s.horizon_m / (s.n_points - 1)
     free_points = (np.arange(s.n_points)[None, :] * step <= free[:, None] + 1e-9).astype(float)
     if cost_at is None or s.alpha >= 1.0:

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from models.costmap import CostMemory, CostmapProjector, CostmapSpec, terrain_cost_grid, to_base
-from models.planner import PlannerSettings, choose_arc, scan_to_points
+from models.planner import PlannerSettings, choose_arc, cost_to_go, scan_to_points
 
 from .robot import HuskyRobot, laser_angles
 from .scene import Scene
@@ -31,6 +31,23 @@ class NavigationResult:
     sim_seconds: float
     wall_seconds: float
     plan_ms: list[float] = field(default_factory=list)
+
+
+def _cost_to_go_field(memory: CostMemory, goal: np.ndarray, pose: tuple, settings: PlannerSettings,
+                      margin_cells: int = 12) -> np.ndarray:
+    """Cost-to-go over the part of the memory that matters (what was seen, the robot and the goal, plus a
+    margin); elsewhere infinite. Keeps Dijkstra to a few thousand cells instead of the whole 80 m grid."""
+    rows, cols = np.nonzero(np.isfinite(memory.grid))
+    gr, gc = memory.cell_of(goal)
+    rr, rc = memory.cell_of(pose[:2])
+    r0 = max(0, min(rows.min(initial=gr), gr, rr) - margin_cells)
+    r1 = min(memory.grid.shape[0], max(rows.max(initial=gr), gr, rr) + margin_cells + 1)
+    c0 = max(0, min(cols.min(initial=gc), gc, rc) - margin_cells)
+    c1 = min(memory.grid.shape[1], max(cols.max(initial=gc), gc, rc) + margin_cells + 1)
+    field = np.full(memory.grid.shape, np.inf)
+    field[r0:r1, c0:c1] = cost_to_go(memory.grid[r0:r1, c0:c1], (gr - r0, gc - c0), memory.res,
+                                     settings.unknown_cost, settings.cost_to_go_weight)
+    return field
 
 
 def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal_radius_m: float,
@@ -58,12 +75,15 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
                 reached = True
                 break
             t0 = time.perf_counter()
-            cost_at = None
+            cost_at = distance_at = None
             if projector is not None:
                 grid = terrain_cost_grid(projector, robot.render(), patch_cost)
                 memory.update(pose, grid, spec)
                 cost_at = lambda pts, pose=pose: memory.query(pts, pose)  # noqa: E731
-            plan = choose_arc(goal_base, scan_to_points(robot.scan(), angles), cost_at, settings)
+                if settings.cost_to_go_weight > 0:
+                    ctg = _cost_to_go_field(memory, goal, pose, settings)
+                    distance_at = lambda pts, pose=pose, ctg=ctg: memory.query(pts, pose, ctg)  # noqa: E731
+            plan = choose_arc(goal_base, scan_to_points(robot.scan(), angles), cost_at, settings, distance_at)
             plan_ms.append((time.perf_counter() - t0) * 1000)
             robot.command(plan.v, plan.omega)
             if on_plan is not None:

@@ -200,6 +200,21 @@ class Scene:
             orn = pybullet.getQuaternionFromEuler([0, 0, np.radians(o.yaw_deg)])
             self.obstacle_ids.append(pybullet.createMultiBody(0, col, vis, [o.center[0], o.center[1], z], orn,
                                                               physicsClientId=self.client))
+        if self.spec.fence:
+            self._build_fence()
+
+    def _build_fence(self, height_m: float = 0.6, thickness_m: float = 0.1) -> None:
+        """Walls just outside the world's border: the laser sees them, so no planner drives off the map."""
+        sx, sy = self.spec.size_m
+        t = thickness_m
+        for cx, cy, hx, hy in ((sx / 2, -t / 2, sx / 2 + t, t / 2), (sx / 2, sy + t / 2, sx / 2 + t, t / 2),
+                               (-t / 2, sy / 2, t / 2, sy / 2 + t), (sx + t / 2, sy / 2, t / 2, sy / 2 + t)):
+            half = [hx, hy, height_m / 2]
+            col = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half, physicsClientId=self.client)
+            vis = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.6, 0.62, 1],
+                                             physicsClientId=self.client)
+            self.obstacle_ids.append(pybullet.createMultiBody(0, col, vis, [cx, cy, height_m / 2],
+                                                              physicsClientId=self.client))
 
     # -- queries ------------------------------------------------------------------------------
     def _cell(self, x: float, y: float) -> int:

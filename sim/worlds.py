@@ -17,6 +17,7 @@ A world file is YAML (or JSON, which YAML reads too)::
     goal: {center: [11, 3.75], radius_m: 0.5}
     route: [[1, 3.75], [11, 3.75]]    # optional waypoints for the waypoint driver
     preference: [[cement], [grass]]   # evaluation only: the operator's order, best first, groups tie
+    fence: true                       # a 0.6 m wall just outside the border, as round a test field
 
 Built-in worlds live beside this module (``sim/worlds/*.yaml``); a path to a file anywhere works
 wherever a built-in name does.
@@ -37,7 +38,7 @@ from .terrains import LIBRARY
 
 BUILTIN_DIR = Path(__file__).parent / "worlds"
 LIGHTING = ("day", "night")
-_TOP_KEYS = {"name", "description", "size_m", "ground", "lighting", "regions", "obstacles", "start", "goal", "route",
+_TOP_KEYS = {"name", "description", "size_m", "ground", "lighting", "regions", "obstacles", "start", "goal", "route", "fence",
              "preference"}
 
 
@@ -82,6 +83,7 @@ class WorldSpec:
     route: tuple[tuple[float, float], ...] = ()
     preference: tuple[tuple[str, ...], ...] = ()
     source: str = ""
+    fence: bool = False
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def terrains(self) -> list[str]:
@@ -220,8 +222,11 @@ def parse_world(data, default_name: str = "world", source: str = "") -> WorldSpe
     preference = tuple(tuple(known(t, "preference") for t in (g if isinstance(g, list) else [g]))
                        for g in data.get("preference") or [])
 
+    fence = data.get("fence", False)
+    if not isinstance(fence, bool):
+        raise WorldSpecError(f"{where}: fence is true or false, got {fence!r}")
     spec = WorldSpec(str(data.get("name", default_name)), str(data.get("description", "")), (sx, sy), ground, lighting,
-                     tuple(regions), tuple(obstacles), start, goal, route, preference, source)
+                     tuple(regions), tuple(obstacles), start, goal, route, preference, source, fence)
     _check_overlaps(spec, where)
     return spec
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from models.costmodel import TerrainCostModel
@@ -20,7 +21,7 @@ def load_model(model_dir: str | Path) -> TerrainModel:
     if not path.exists():
         raise ModelError(f"{model_dir}: not a complete model artifact (no weights.pt)")
     blob = torch.load(path, weights_only=False)
-    if blob.get("visual_arch") != VISUAL_ARCH:
+    if blob.get("visual_arch", "stride2-4stage") != VISUAL_ARCH:  # artifacts before the field was added
         raise ModelError(f"{model_dir}: trained with visual encoder {blob.get('visual_arch', 'stride2-4stage')!r}, "
                          f"this version runs {VISUAL_ARCH!r}: retrain it")
     model = TerrainModel(blob["method"], blob["modalities"])
@@ -38,4 +39,6 @@ def load_cost_model(model_dir: str | Path, utility_dir: str | Path) -> TerrainCo
     utility = UtilityMLP()
     utility.load_state_dict(blob["state"])
     cal = json.loads((utility_dir / "utility.json").read_text())["calibration"]
-    return TerrainCostModel(load_model(model_dir).visual, utility, cal["best_cost"], cal["worst_cost"])
+    patches = Path(model_dir) / "calibration_views.npy"
+    return TerrainCostModel(load_model(model_dir).visual, utility, cal["best_cost"], cal["worst_cost"],
+                            np.load(patches) if patches.exists() else None)

@@ -10,11 +10,11 @@ import time
 import numpy as np
 import torch
 
-from models.encoders import VisualEncoder, count_parameters, prepare_patches
+from models.encoders import VisualEncoder, count_parameters, prepare_patches, quantize_int8
 from models.sterling import TrainConfig
 from store.datasets import open_dataset
-from workers.clustering import cluster, fit_ranking_utility
 from store.registry import load_model
+from workers.clustering import cluster, fit_ranking_utility
 from workers.training import train_model
 
 from .conftest import REPO, run_cli
@@ -46,7 +46,8 @@ def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_data
     r = run_cli("train", "sterling", str(short_dataset), "--out", str(killed), *SMALL)
     assert r.returncode == 0, r.stderr
     assert not (tmp_path / "killed.partial").exists()
-    assert {p.name for p in killed.iterdir()} == {"weights.pt", "config.json", "metrics.json", "lineage.json", "loss.png"}
+    assert {p.name for p in killed.iterdir()} == {"weights.pt", "config.json", "metrics.json", "lineage.json", "loss.png",
+                                                 "calibration_views.npy"}
     assert len(json.loads((killed / "metrics.json").read_text())["history"]) == 6
 
     straight = tmp_path / "straight"
@@ -77,3 +78,18 @@ def test_cluster_and_utility_write_their_outputs(tmp_path, short_dataset):
     # The refused ranking changed nothing.
     assert json.loads((model / "utility" / "utility.json").read_text()) == report
     fit_ranking_utility(model, [ids], overwrite=True)  # all tied is a valid ranking
+
+
+def test_the_served_int8_encoder_matches_float32_on_patches_it_was_not_calibrated_on(tmp_path, short_dataset):
+    model_dir = train_model(short_dataset, tmp_path / "m", TrainConfig(epochs=2, batch_size=32), progress=False)
+    calibration = np.load(model_dir / "calibration_views.npy")
+    assert calibration.dtype == np.uint8 and calibration.shape[1:] == (64, 64, 3) and len(calibration) >= 50
+    ds = open_dataset(short_dataset)
+    visual = load_model(model_dir).visual
+    half = len(ds) // 2
+    int8 = quantize_int8(visual, ds.views[ds.offsets[:half]])
+    held_out = ds.views[ds.offsets[half:len(ds)]]
+    with torch.no_grad():
+        zf, zq = visual(prepare_patches(held_out)).numpy(), int8(prepare_patches(held_out)).numpy()
+    cosine = (zf * zq).sum(1)
+    assert np.median(cosine) > 0.99 and cosine.min() > 0.95, (np.median(cosine), cosine.min())

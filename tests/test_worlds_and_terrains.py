@@ -98,3 +98,18 @@ def test_the_two_hard_cases_are_expressed():
     # Pebble pavement and cement: different to the eye, alike to the wheels.
     assert abs(pebble.friction - cement.friction) < 0.1 and pebble.roughness_m < 2 * cement.roughness_m
     assert pebble.drag_n_per_mps < 2 * cement.drag_n_per_mps
+
+
+def test_a_fenced_world_walls_its_border_so_the_laser_sees_it():
+    from sim.robot import HuskyRobot
+    from sim.scene import Scene
+    data = {"size_m": [6, 4], "ground": "grass", "goal": {"center": [5, 2]}}
+    for fence, expect_walls in ((True, True), (False, False)):
+        spec = parse_world({**data, "fence": fence})
+        with Scene(spec, seed=0, renderer="tiny") as scene:
+            ranges = HuskyRobot(scene, (3.0, 2.0), 0.0, np.random.default_rng(0)).scan()
+        assert np.isfinite(ranges).all() == expect_walls
+        if expect_walls:
+            assert ranges.max() < np.hypot(3.1, 2.1) + 0.1 and ranges.min() > 1.8
+    with pytest.raises(WorldSpecError, match="fence is true or false"):
+        parse_world({**data, "fence": "yes"})

@@ -2,7 +2,8 @@
 
 Artifact (immutable once complete): ``weights.pt`` (state dicts), ``config.json``, ``metrics.json``
 (loss curve, seconds, parameter count), ``lineage.json`` (dataset path, its manifest's source bags and
-counts), ``loss.png``. Training runs in ``MODEL.partial/`` with a checkpoint every few epochs (model,
+counts), ``loss.png``, ``calibration_views.npy`` (256 training views that calibrate the int8 encoder
+the server runs). Training runs in ``MODEL.partial/`` with a checkpoint every few epochs (model,
 optimiser and random-generator state); a run killed part-way resumes from its last checkpoint when
 started again with the same arguments, and the folder is renamed to ``MODEL`` only when complete.
 """
@@ -26,6 +27,7 @@ from models.sterling import TerrainModel, TrainConfig, training_loss, view_pairs
 from store.datasets import Dataset, open_dataset
 
 CHECKPOINT = "checkpoint.pt"
+CALIBRATION_VIEWS = 256
 
 
 def dataset_modalities(ds: Dataset) -> list[tuple[list[int], int]]:
@@ -132,6 +134,9 @@ def _finish(model: TerrainModel, ds: Dataset, config: TrainConfig, history: list
                "dataset_counts": ds.manifest["counts"], "method": config.method}
     (work / "lineage.json").write_text(json.dumps(lineage, indent=1))
     draw_loss_curve(history, work / "loss.png", config.method)
+    # A few hundred of its own training views, to calibrate the int8 encoder the server runs.
+    pick = np.random.default_rng(config.seed).choice(len(ds), min(CALIBRATION_VIEWS, len(ds)), replace=False)
+    np.save(work / "calibration_views.npy", ds.views[ds.offsets[np.sort(pick)]])
     (work / CHECKPOINT).unlink(missing_ok=True)
 
 

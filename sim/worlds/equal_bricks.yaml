@@ -5,6 +5,7 @@ description: red and yellow brick areas that tie in preference, a mulch bed on t
 size_m: [14, 8]
 ground: red_bricks
 lighting: day
+fence: true
 regions:
   - {terrain: yellow_bricks, rect: [0, 4.0, 14, 8.0]}
   - {terrain: mulch, rect: [5.0, 1.6, 9.0, 4.0]}

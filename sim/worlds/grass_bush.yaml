@@ -5,6 +5,7 @@ description: a bush patch on the straight line, grass around it; operator prefer
 size_m: [14, 8]
 ground: grass
 lighting: day
+fence: true
 regions:
   - {terrain: bush, rect: [4.0, 2.5, 10.0, 6.0]}
   - {terrain: cement, rect: [0, 3.5, 2.0, 5.0]}

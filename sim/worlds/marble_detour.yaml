@@ -5,6 +5,7 @@ description: a block of marble rocks on the straight line; cement lanes around i
 size_m: [14, 10]
 ground: cement
 lighting: day
+fence: true
 regions:
   - {terrain: marble_rocks, rect: [4.5, 2.5, 9.5, 8.0]}
 obstacles: []

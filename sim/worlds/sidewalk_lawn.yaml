@@ -5,6 +5,7 @@ description: L-shaped cement sidewalk around a lawn; operator prefers cement ove
 size_m: [14, 9]
 ground: grass
 lighting: day
+fence: true
 regions:
   - {terrain: cement, rect: [0, 0.8, 12.6, 2.4]}
   - {terrain: cement, rect: [11.0, 2.4, 12.6, 9]}

@@ -5,6 +5,7 @@ description: straight cement sidewalk from start to goal through a lawn
 size_m: [14, 8]
 ground: grass
 lighting: day
+fence: true
 regions:
   - {terrain: cement, rect: [0, 3.0, 14, 5.0]}
 obstacles:

@@ -5,6 +5,7 @@ description: narrow S-shaped cement trail through a lawn; operator prefers cemen
 size_m: [14, 9]
 ground: grass
 lighting: day
+fence: true
 regions:
   - {terrain: cement, rect: [0, 1.2, 6.0, 3.0]}
   - {terrain: cement, rect: [4.2, 3.0, 6.0, 5.2]}
