@@ -180,8 +180,9 @@ def test_rankings_must_name_every_cluster_once_and_the_current_revision(server, 
     dep = c.post("/v1/deployments", json={"model_id": model_id}, headers=h).json()
     assert dep["utility_revision"] == 2 and dep["previous_seq"] == pipeline["deployment"]["seq"]
     second = _costmap(c, frames[3])
-    seen = first != 255
-    assert np.abs(first[seen].astype(int) - second[seen].astype(int)).mean() > 5
+    assert not np.array_equal(first, second)
+    costs = {cl["id"]: cl["mean_cost"] for cl in c.get(f"/v1/models/{model_id}", headers=h).json()["utility"]["clusters"]}
+    assert costs[ids[-1]] < costs[ids[0]]  # the reversed order is the one deployed now
     back = c.post("/v1/deployments/rollback", headers=h)
     assert back.status_code == 201 and back.json()["utility_revision"] == 1
     assert c.get("/v1/deployments/active", headers=h).json()["utility_revision"] == 1
