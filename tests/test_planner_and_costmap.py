@@ -94,3 +94,27 @@ def test_a_near_goal_beside_the_robot_is_turned_to_not_orbited():
     assert plan.v == 0.0 and plan.omega > 0
     plan = choose_arc(np.array([0.2, -1.0]), np.zeros((0, 2)), None, s)
     assert plan.v == 0.0 and plan.omega < 0
+
+
+def test_cost_to_go_goes_round_costly_ground_and_steers_the_progress_term():
+    from models.planner import cost_to_go
+    res = 0.5
+    grid = np.zeros((20, 20), np.float32)  # rows along y, columns along x, 0.5 m cells
+    grid[4:20, 8:12] = 1.0  # a costly wall of terrain with a free gap at rows 0..3 (low y)
+    field = cost_to_go(grid, (10, 18), res, unknown_cost=0.5, terrain_weight=4.0)
+    assert field[10, 18] == 0 and np.isfinite(field).all()
+    row = grid[10, 2:19]
+    through = float(np.sum(res * (1 + 4.0 * 0.5 * (row[:-1] + row[1:]))))  # straight along row 10, over the band
+    assert field[10, 2] < through  # round through the gap is cheaper
+    assert field[2, 10] < field[12, 10]  # in the gap it is cheaper than on the band
+    # The progress term follows the field: with it the planner heads for the gap side (right turn here is -y).
+    s = PlannerSettings(alpha=1.0)
+
+    def distance_at(pts: np.ndarray) -> np.ndarray:  # robot at cell (10, 2) facing +x, base = world offset
+        c = np.clip(np.floor(pts[:, 0] / res).astype(int) + 2, 0, 19)
+        r = np.clip(np.floor(pts[:, 1] / res).astype(int) + 10, 0, 19)
+        return field[r, c]
+    plan = choose_arc(np.array([8.0, 0.0]), np.zeros((0, 2)), None, s, distance_at)
+    assert plan.curvatures[plan.chosen] < 0  # towards low y, where the gap is
+    straight_plan = choose_arc(np.array([8.0, 0.0]), np.zeros((0, 2)), None, s)  # no field: the straight line
+    assert straight_plan.curvatures[straight_plan.chosen] == 0
