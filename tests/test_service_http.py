@@ -14,9 +14,11 @@ import shutil
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
+import httpx
 import numpy as np
 import pytest
 from websockets.sync.client import connect
@@ -189,6 +191,25 @@ def test_rankings_must_name_every_cluster_once_and_the_current_revision(server, 
     assert np.array_equal(_costmap(c, frames[3]), first)
     history = c.get("/v1/deployments", headers=h).json()
     assert [d["action"] for d in history[:3]] == ["rollback", "deploy", "deploy"]
+
+
+def test_two_operators_ranking_at_once_from_the_same_revision_cannot_both_win(server, pipeline):
+    model_id = pipeline["model"]["id"]
+    etag = server.client.get(f"/v1/models/{model_id}", headers=auth("operator")).headers["etag"]
+    ids = [cl["id"] for cl in pipeline["clusters"]]
+    rankings = [[[i] for i in ids], [ids]]  # one orders them, the other ties them all
+
+    def put(ranking):
+        with httpx.Client(base_url=server.url, timeout=60) as c:
+            return c.put(f"/v1/models/{model_id}/ranking", json={"ranking": ranking},
+                         headers=auth("operator") | {"If-Match": etag})
+    with ThreadPoolExecutor(2) as pool:
+        answers = list(pool.map(put, rankings))
+    assert sorted(r.status_code for r in answers) == [202, 412], [r.text for r in answers]
+    winner = rankings[[r.status_code for r in answers].index(202)]
+    model = server.client.get(f"/v1/models/{model_id}", headers=auth("operator")).json()
+    assert model["ranking"] == winner
+    assert server.wait_job(answers[[r.status_code for r in answers].index(202)].json()["job_id"])["state"] == "succeeded"
 
 
 def _costmap(c, frame: bytes) -> np.ndarray:
