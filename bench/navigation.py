@@ -130,9 +130,10 @@ class CostModels:
     def classifier(self):
         """The fully supervised oracle's terrain classifier (trained on first use)."""
         if self._classifier is None:
+            # 30 epochs at 3e-4: 0.947 held-out accuracy on the 2 held-out collection runs (15 at 1e-3: 0.863).
             self._classifier = train_patch_head(self.ds.views, self.ds.offsets,
                                                 np.array([self.classes.index(t) for t in self.tags]), classify=True,
-                                                epochs=15, seed=self.seed)
+                                                epochs=30, lr=3e-4, seed=self.seed)
         return self._classifier
 
     def rca(self):
