@@ -8,7 +8,7 @@ cost 1 (the planner's terrain term works in [0, 1]). Server, simulator and bench
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import InitVar, dataclass
 
 import numpy as np
 import torch
@@ -27,14 +27,13 @@ class TerrainCostModel:
     utility: UtilityMLP
     best_cost: float  # mean C of the top-ranked clusters
     worst_cost: float  # mean C of the bottom-ranked clusters
-    calibration: np.ndarray | None = None
+    calibration: InitVar[np.ndarray | None] = None
 
-    def __post_init__(self):
-        if self.calibration is not None and len(self.calibration):
-            self.visual = quantize_int8(self.visual, self.calibration)
+    def __post_init__(self, calibration: np.ndarray | None):
+        if calibration is not None and len(calibration):
+            self.visual = quantize_int8(self.visual, calibration)
         else:
             self.visual = fold_batchnorm(self.visual.eval()).to(memory_format=torch.channels_last)
-        self.calibration = None  # not kept: only its effect is
         self.utility.eval()
 
     @torch.no_grad()

@@ -8,7 +8,7 @@ a strided 5 x 5 first layer (0.24 M parameters). It trains in float32, ``channel
 per channel, activations calibrated on the model's own training patches): 4-5 ms for the 86 patches
 of a costmap instead of about 40 ms in float32 on this CPU, the difference between a 40 Hz planner and
 a 20 Hz one. A narrower network (stages at 16 x 16 and below) was as fast in float32 but lost the
-grass/bush distinction at one seed in two (bench/results/planning.md says more).
+grass/bush distinction at one seed in two (held-out k-means accuracy 0.768 at seed 0, 0.907 at seed 1).
 """
 
 from __future__ import annotations

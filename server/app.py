@@ -25,11 +25,16 @@ Robots upload recordings and ask for costmaps and plans; operators rank terrain 
 engineers train. Authenticate with `Authorization: Bearer TOKEN` (roles robot, operator, admin)."""
 
 
-def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
-    """The app for ``settings``; ``consumers`` in-process job threads (default: settings.workers)."""
+def make_service(settings: Settings) -> Service:
+    """The service layer on the settings' data directory, metadata DB and limits (API and workers alike)."""
     limits = Limits(max_upload_bytes=settings.max_upload_bytes, stale_after_s=settings.stale_job_s,
                     max_attempts=settings.max_job_attempts)
-    service = Service(settings.data_dir, settings.db_url or None, limits)
+    return Service(settings.data_dir, settings.db_url or None, limits)
+
+
+def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
+    """The app for ``settings``; ``consumers`` in-process job threads (default: settings.workers)."""
+    service = make_service(settings)
     queue = JobQueue(service, settings.queue_url)
     n_consumers = settings.workers if consumers is None else consumers
 

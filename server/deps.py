@@ -30,46 +30,41 @@ async def run_inference(app, fn, *args):
     return await app.state.inference.run(fn, *args)
 
 
-def _declared_length(request: Request) -> int | None:
-    try:
-        return int(request.headers["content-length"])
-    except (KeyError, ValueError):
-        return None
-
-
 def _too_large(limit: int) -> TooLarge:
     return TooLarge(f"the body is over the limit of {limit} bytes ({limit / (1 << 20):.0f} MiB)")
 
 
-async def read_body_limited(request: Request, limit: int) -> bytes:
-    """The whole body, refusing (413) as soon as it is known to pass ``limit`` bytes."""
-    declared = _declared_length(request)
+async def _chunks_within(request: Request, limit: int):
+    """The body's chunks, refusing (413) as soon as it is known to pass ``limit`` bytes: at once from the
+    declared Content-Length, else while it streams in."""
+    try:
+        declared = int(request.headers["content-length"])
+    except (KeyError, ValueError):
+        declared = None
     if declared is not None and declared > limit:
         raise _too_large(limit)
-    chunks, size = [], 0
+    size = 0
     async for chunk in request.stream():
         size += len(chunk)
         if size > limit:
             raise _too_large(limit)
-        chunks.append(chunk)
-    return b"".join(chunks)
+        yield chunk
 
 
-async def spool_body_limited(request: Request, limit: int, path: Path) -> tuple[int, str]:
-    """Stream the body to ``path`` (never all in memory); returns (bytes, sha256). 413 past ``limit``."""
-    declared = _declared_length(request)
-    if declared is not None and declared > limit:
-        raise _too_large(limit)
-    h, size = hashlib.sha256(), 0
+async def read_body_limited(request: Request, limit: int) -> bytes:
+    """The whole body in memory (a camera frame), at most ``limit`` bytes."""
+    return b"".join([chunk async for chunk in _chunks_within(request, limit)])
+
+
+async def spool_body_limited(request: Request, limit: int, path: Path) -> str:
+    """Stream the body to ``path`` (never all in memory), at most ``limit`` bytes; returns its sha256."""
+    h = hashlib.sha256()
     try:
         with open(path, "wb") as f:
-            async for chunk in request.stream():
-                size += len(chunk)
-                if size > limit:
-                    raise _too_large(limit)
+            async for chunk in _chunks_within(request, limit):
                 h.update(chunk)
                 f.write(chunk)
     except BaseException:
         path.unlink(missing_ok=True)
         raise
-    return size, h.hexdigest()
+    return h.hexdigest()

@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 class InferencePool:
     """``lanes`` single-thread executors; a query goes to the first idle lane (so a lone robot always meets
-    the same warm thread, measured 4-5 ms faster than alternating), else to the least loaded one."""
+    the same warm thread, measured 3-5 ms faster than alternating), else to the least loaded one."""
 
     def __init__(self, lanes: int | None = None, cores: int | None = None):
         self.cores = cores or os.cpu_count() or 1

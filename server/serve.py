@@ -54,12 +54,11 @@ def serve(host: str, port: int, **overrides) -> int:
 
 
 def worker(threads: int, **overrides) -> int:
-    from store.service import Limits, Service
     from workers.queue import JobQueue, start_reaper
+
+    from .app import make_service
     settings = load_settings(**overrides)
-    limits = Limits(max_upload_bytes=settings.max_upload_bytes, stale_after_s=settings.stale_job_s,
-                    max_attempts=settings.max_job_attempts)
-    service = Service(settings.data_dir, settings.db_url or None, limits)
+    service = make_service(settings)
     queue = JobQueue(service, settings.queue_url)
     start_reaper(service, threading.Event())
     print(f"alignav worker {queue.worker_name}: {threads} thread(s), queue {settings.queue_url or 'sqlite (embedded)'}, "

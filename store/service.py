@@ -10,7 +10,6 @@ Jobs are enqueued through the ``enqueue`` callable it is given (the queue lives 
 from __future__ import annotations
 
 import base64
-import hashlib
 import shutil
 import socket
 import threading
@@ -37,7 +36,7 @@ from .artifacts import ArtifactStore
 from .bags import topic_summary
 from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_sessions, new_id, now
 from .errors import (BadInput, Conflict, InvalidRequest, JobCancelled, JobLost, NotFound, PreconditionFailed,
-                     PreconditionRequired, QueueUnavailable, TooLarge)
+                     PreconditionRequired, QueueUnavailable)
 from .profiles import builtin_profiles, load_profile
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
@@ -134,7 +133,8 @@ class Service:
 
     # ------------------------------------------------------------------ recordings
     def add_recording(self, upload: Path, name: str, sha256: str) -> tuple[Recording, bool]:
-        """Validate an uploaded bag file and store it; returns (row, created). Same bytes -> the same row."""
+        """Validate an uploaded bag file and store it; returns (row, created). Same bytes -> the same row.
+        ``upload`` is consumed: moved into the store or deleted."""
         try:
             with self.sessions() as s:
                 existing = s.scalars(select(Recording).where(Recording.sha256 == sha256)).first()
@@ -152,7 +152,7 @@ class Service:
                     raise BadInput(str(err).replace(str(target), name)) from None
                 if not topics or not any(t["count"] for t in topics.values()):
                     raise BadInput(f"{name}: the recording holds no messages")
-            size = self.recording_path_of(rec_id, fmt).stat().st_size
+                size = target.stat().st_size
             row = Recording(id=rec_id, name=name[:255], format=fmt, size_bytes=size, sha256=sha256, topics=topics)
             with self.sessions.begin() as s:
                 s.add(row)
@@ -391,7 +391,7 @@ class Service:
                 raise Conflict(f"job {job_id} has already {job.state}")
             if job.state == "queued":
                 job.state, job.message, job.finished_at = "cancelled", "cancelled before it started", now()
-                self._target_failed(s, job, "cancelled")
+                self._target_failed(s, job)
             else:
                 job.cancel_requested, job.message = True, "cancelling"
         return self.get_job(job_id)
@@ -435,10 +435,10 @@ class Service:
                 values["progress"] = 1.0
             done = s.execute(update(Job).where(Job.id == job.id, Job.run_token == job.run_token).values(**values))
             if done.rowcount == 1 and state != "succeeded":
-                self._target_failed(s, job, state)
+                self._target_failed(s, job)
         return done.rowcount == 1
 
-    def _target_failed(self, s, job: Job, state: str) -> None:
+    def _target_failed(self, s, job: Job) -> None:
         cls = {"build_dataset": Dataset, "train_model": Model}.get(job.kind)
         if cls is not None:
             s.execute(update(cls).where(cls.id == job.target_id, cls.state == "pending").values(state="failed"))
@@ -462,7 +462,7 @@ class Service:
                 done = s.execute(update(Job).where(Job.id == job.id, Job.run_token == job.run_token,
                                                    Job.state == "running").values(**values))
                 if done.rowcount == 1 and not again:
-                    self._target_failed(s, job, "failed")
+                    self._target_failed(s, job)
             if done.rowcount == 1 and again:
                 requeued.append(job.id)
         for job_id in requeued:
@@ -472,14 +472,3 @@ class Service:
                 pass  # marked failed by _submit
         return requeued
 
-    def check_upload_size(self, declared: int | None, limit: int) -> None:
-        if declared is not None and declared > limit:
-            raise TooLarge(f"the body is {declared} bytes; the limit is {limit} bytes")
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()

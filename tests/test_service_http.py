@@ -21,6 +21,7 @@ import cv2
 import httpx
 import numpy as np
 import pytest
+from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from bench.live import Server, auth, run_pipeline
@@ -243,9 +244,15 @@ def test_the_websocket_plans_the_newest_frame_and_counts_the_dropped(server, pip
             answered, dropped = answered + 1, dropped + msg["dropped"]
         assert answered + dropped == burst and dropped > 0 and answered >= 1
     bad = server.url.replace("http", "ws") + f"/v1/stream?token={auth('operator')['Authorization'][7:]}"
-    with pytest.raises(Exception):
-        with connect(bad) as ws:
-            ws.recv(5)
+    assert _handshake_refused(bad) == 403  # an operator token may not stream
+
+
+def _handshake_refused(url: str) -> int:
+    """The HTTP status with which the server refused the WebSocket handshake (fails if it was accepted)."""
+    with pytest.raises(InvalidStatus) as refused:
+        with connect(url, open_timeout=20):
+            pass
+    return refused.value.response.status_code
 
 
 def test_a_running_training_job_can_be_cancelled_and_leaves_nothing(server, pipeline):
@@ -315,9 +322,7 @@ def test_before_any_deployment_cost_queries_get_409_and_tokens_are_checked(tmp_p
         assert c.put("/v1/models/m/ranking", json={"ranking": [[0]]}, headers=auth("robot")).status_code == 403
         assert c.post("/v1/models", json={"dataset_id": "d"}, headers=auth("operator")).status_code == 403
         assert c.post("/v1/plan?goal_x=1&goal_y=0", content=frames[0], headers=auth("operator") | JPEG).status_code == 403
-        with pytest.raises(Exception):
-            with connect(srv.url.replace("http", "ws") + "/v1/stream") as ws:
-                ws.recv(5)
+        assert _handshake_refused(srv.url.replace("http", "ws") + "/v1/stream") == 403  # no token
     finally:
         srv.stop()
     assert "127.0.0.1" in srv.output()

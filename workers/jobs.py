@@ -68,16 +68,17 @@ def train_model_job(service: Service, job: Job, report: Callable[[float, str], N
 def fit_utility_job(service: Service, job: Job, report: Callable[[float, str], None]) -> str:
     revision, ranking = int(job.params["revision"]), job.params["ranking"]
     out = service.utility_dir(job.target_id, revision)
-    if not out.exists():
+    if out.exists():  # fitted by an earlier attempt that died before it was recorded
+        fitted = json.loads((out / "utility.json").read_text())
+    else:
         work = service.artifacts.work_dir("utilities", f"{job.target_id}-r{revision}")
         shutil.rmtree(work, ignore_errors=True)
         work.mkdir(parents=True)
         report(0.1, "fitting the utility")
-        fit_ranking_utility(service.model_dir(job.target_id), ranking, out=work / "utility")
+        fitted = fit_ranking_utility(service.model_dir(job.target_id), ranking, out=work / "utility")
         service.artifacts.commit_dir(work / "utility", "utilities", f"{job.target_id}/r{revision}")
         shutil.rmtree(work, ignore_errors=True)
-    report_json = json.loads((out / "utility.json").read_text())
-    service.utility_fitted(job.target_id, revision, report_json)
+    service.utility_fitted(job.target_id, revision, fitted)
     return f"utility fitted for ranking revision {revision}"
 
 

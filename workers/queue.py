@@ -52,9 +52,6 @@ class JobQueue:
     def enqueue(self, job_id: str) -> None:
         self._task(job_id)
 
-    def pending(self) -> int:
-        return self.huey.pending_count()
-
     def start_threads(self, workers: int, stop: threading.Event) -> list[threading.Thread]:
         """In-process consumers (``alignav serve``): threads that dequeue and run jobs until ``stop``."""
         threads = [threading.Thread(target=self._consume, args=(stop,), daemon=True, name=f"alignav-worker-{i}")

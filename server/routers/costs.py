@@ -63,8 +63,7 @@ def _parse_control(text: str) -> dict:
     if scan is not None:
         ranges = np.asarray(scan["ranges"], dtype=float)
         angles = _finite(scan["angle_min"]) + _finite(scan["angle_increment"]) * np.arange(len(ranges))
-        out["obstacles"] = scan_to_points(np.where(np.isfinite(ranges), ranges, np.inf), angles,
-                                          _finite(scan.get("range_max", 8.0)))
+        out["obstacles"] = scan_to_points(ranges, angles, _finite(scan.get("range_max", 8.0)))  # drops NaN/inf
     return out
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import shutil
+import hashlib
 
 from fastapi import APIRouter, Request, Response, status
 from starlette.concurrency import run_in_threadpool
@@ -10,7 +10,6 @@ from starlette.requests import Request as StarletteRequest
 
 from store.db import Recording
 from store.errors import BadInput
-from store.service import sha256_file
 
 from ..deps import ReaderRole, RobotRole, ServiceDep, spool_body_limited
 from ..schemas import RecordingOut
@@ -28,8 +27,8 @@ def recording_out(r: Recording) -> RecordingOut:
                         topics=r.topics, created_at=r.created_at)
 
 
-async def _replay_form_file(request: Request, raw_path, out_path) -> str:
-    """Parse a spooled multipart body; move its first file to ``out_path``; return the file's name."""
+async def _replay_form_file(request: Request, raw_path, out_path) -> tuple[str, str]:
+    """Parse a spooled multipart body; copy its first file to ``out_path``; return its name and sha256."""
     def chunks():
         with open(raw_path, "rb") as f:
             while chunk := f.read(1 << 20):
@@ -44,9 +43,12 @@ async def _replay_form_file(request: Request, raw_path, out_path) -> str:
         upload = next((v for v in form.values() if hasattr(v, "filename")), None)
         if upload is None:
             raise BadInput("the multipart body has no file field")
+        h = hashlib.sha256()
         with open(out_path, "wb") as f:
-            shutil.copyfileobj(upload.file, f, 1 << 20)
-        return upload.filename or "recording"
+            while chunk := upload.file.read(1 << 20):
+                h.update(chunk)
+                f.write(chunk)
+        return upload.filename or "recording", h.hexdigest()
     finally:
         await form.close()
 
@@ -65,12 +67,11 @@ async def upload_recording(request: Request, response: Response, service: Servic
             raw = service.artifacts.temp_file(".multipart")
             try:
                 await spool_body_limited(request, limit, raw)
-                filename = await _replay_form_file(request, raw, tmp)
+                filename, digest = await _replay_form_file(request, raw, tmp)
             finally:
                 raw.unlink(missing_ok=True)
-            digest = sha256_file(tmp)
         else:
-            _, digest = await spool_body_limited(request, limit, tmp)
+            digest = await spool_body_limited(request, limit, tmp)
             filename = "recording"
         row, created = await run_in_threadpool(service.add_recording, tmp, name or filename, digest)
     finally:
