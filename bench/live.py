@@ -155,3 +155,26 @@ def run_pipeline(server: Server, bag_file: Path, epochs: int = 3) -> dict:
                                 201, "deploy")
     out["model"] = _expect(c.get(f"/v1/models/{model_id}", headers=auth("operator")), 200, "model")
     return out
+
+
+class UI(Process):
+    """``alignav ui`` on a free loopback port, a client of ``server`` with an operator token."""
+
+    def __init__(self, server: Server, log: Path, robots: tuple[str, ...] = (), token_role: str = "operator"):
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        args = ["ui", "--server", server.url, "--token", TOKENS[token_role], "--robot-token", TOKENS["robot"],
+                "--port", str(self.port)]
+        for world in robots:
+            args += ["--robot", world]
+        super().__init__(args, _env({}), log)
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(self.url, timeout=2).status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"UI did not start:\n{self.output()}")
+            time.sleep(0.2)

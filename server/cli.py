@@ -159,6 +159,12 @@ def _cmd_demo(args) -> int:
     return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed, epochs=args.epochs)
 
 
+def _cmd_ui(args) -> int:
+    from webui.app import run
+    return run(args.server, args.token, args.robot_token, args.host, args.port, args.robot, args.renderer,
+               args.physics_hz)
+
+
 def _cmd_serve(args) -> int:
     from server.serve import serve
     return serve(args.host, args.port, data_dir=args.data_dir, queue_url=args.queue_url, db_url=args.db_url,
@@ -306,6 +312,22 @@ def build_parser() -> argparse.ArgumentParser:
                     "0 leaves jobs to 'alignav worker' processes)")
     _add_store_args(sv)
     sv.set_defaults(func=_cmd_serve)
+
+    ui = sub.add_parser("ui", help="the operator UI (viser, in a browser): rank clusters, deploy, watch robots drive",
+                        description="The operator UI, a client of an alignav server's HTTP/WebSocket API: rank a "
+                        "model's terrain clusters (one click per cluster), follow the utility fit, preview costmaps, "
+                        "deploy, and start simulated robots that stream to /v1/stream, drawn on their live costmaps.")
+    ui.add_argument("--server", required=True, help="the alignav API, e.g. http://127.0.0.1:8000")
+    ui.add_argument("--token", required=True, help="an operator (or admin) token of that server")
+    ui.add_argument("--robot-token", help="token the simulated robots stream with (robot role; default --token)")
+    ui.add_argument("--host", default="127.0.0.1", help="address the UI listens on (default loopback only)")
+    ui.add_argument("--port", type=int, default=8080, help="UI port (default 8080)")
+    ui.add_argument("--robot", action="append", default=[], metavar="WORLD",
+                    help="start a simulated robot in WORLD at launch (repeat for more; see 'alignav sim worlds')")
+    ui.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"), help="simulator renderer")
+    ui.add_argument("--physics-hz", type=float, default=400.0,
+                    help="simulated robots' physics rate (default 400, as the benchmarks; 200 halves its CPU time)")
+    ui.set_defaults(func=_cmd_ui)
 
     wk = sub.add_parser("worker", help="job consumers only: run on other machines against a shared queue and store",
                         description="Consume jobs (build dataset, train, cluster, fit utility) from the queue. Point "

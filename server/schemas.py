@@ -99,6 +99,8 @@ class ClusterOut(BaseModel):
     id: int
     size: int
     samples_url: str
+    tags: dict[str, int] | None = Field(None, description="ground-truth terrain tags of the members, where the "
+                                        "recordings carried them (simulator runs): for evaluation, not for ranking")
 
 
 class RankingIn(BaseModel):

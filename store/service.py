@@ -90,6 +90,7 @@ class Service:
         self.enqueue = enqueue
         self._lock = threading.Lock()
         self._cost_model: tuple[int, Model, TerrainCostModel] | None = None
+        self._previews: dict[tuple[str, int], TerrainCostModel] = {}  # a few models' cost models, for previews
         self._projectors: dict[str, CostmapProjector] = {}
         self._profiles: dict[str, RobotProfile] = {}
 
@@ -333,6 +334,21 @@ class Service:
             _, model, cost_model = self._cost_model
         return dep, model, cost_model
 
+    def model_cost_model(self, model_id: str) -> tuple[Model, TerrainCostModel]:
+        """Any model's cost model under its newest fitted utility, deployed or not (the operator's preview)."""
+        from .registry import load_cost_model
+        model = self.get_model(model_id)
+        if model.utility_revision is None:
+            raise Conflict(f"model {model_id} has no fitted utility yet: rank its clusters first")
+        key = (model_id, model.utility_revision)
+        with self._lock:
+            if key not in self._previews:
+                if len(self._previews) >= 4:
+                    self._previews.pop(next(iter(self._previews)))
+                self._previews[key] = load_cost_model(self.model_dir(model_id),
+                                                      self.utility_dir(model_id, model.utility_revision))
+            return model, self._previews[key]
+
     def projector(self, profile_name: str) -> tuple[RobotProfile, CostmapProjector]:
         profile = self.profile(profile_name)
         with self._lock:
@@ -343,10 +359,14 @@ class Service:
             return profile, self._projectors[profile_name]
 
     # ------------------------------------------------------------------ cost queries
-    def costmap_for(self, frame: bytes, profile_name: str, raw: bool = False) -> dict:
-        """The deployed model's costmap of one JPEG/PNG frame (DESIGN.md contract, cells base64 uint8)."""
+    def costmap_for(self, frame: bytes, profile_name: str, raw: bool = False, model_id: str | None = None) -> dict:
+        """The costmap of one JPEG/PNG frame (DESIGN.md contract, cells base64 uint8) under the deployed model,
+        or under ``model_id``'s newest utility."""
         profile, projector = self.projector(profile_name)
-        dep, model, cost_model = self.deployed_cost_model()
+        if model_id is None:
+            _, model, cost_model = self.deployed_cost_model()
+        else:
+            model, cost_model = self.model_cost_model(model_id)
         grid = terrain_cost_grid(projector, decode_frame(frame, profile), cost_model.patch_cost)
         return self._costmap_json(grid, projector.spec, model, profile_name, raw)
 

@@ -14,7 +14,7 @@ from models.errors import AlignavError
 from models.planner import scan_to_points
 
 from ..auth import websocket_role
-from ..deps import RobotRole, ServiceDep, read_body_limited, run_inference
+from ..deps import ReaderRole, RobotRole, ServiceDep, read_body_limited, run_inference
 from ..errors import status_of
 from ..schemas import CostmapOut, PlanOut
 
@@ -36,6 +36,15 @@ async def costmap(request: Request, service: ServiceDep, _: RobotRole, profile: 
     """The terrain costmap of the ground in view (Nav2 values; 255 where the camera does not see)."""
     frame = await read_body_limited(request, service.limits.max_frame_bytes)
     return await run_inference(request.app, service.costmap_for, frame, profile, raw)
+
+
+@router.post("/v1/models/{model_id}/costmap", response_model=CostmapOut, openapi_extra=FRAME_BODY,
+             responses=ERRORS | {404: {"description": "unknown model"}, 409: {"description": "no fitted utility"}})
+async def model_costmap(model_id: str, request: Request, service: ServiceDep, _: ReaderRole,
+                        profile: Profile = "husky-sim") -> CostmapOut:
+    """A preview: the costmap of a frame under this model's newest ranking, whether or not it is deployed."""
+    frame = await read_body_limited(request, service.limits.max_frame_bytes)
+    return await run_inference(request.app, service.costmap_for, frame, profile, False, model_id)
 
 
 @router.post("/v1/plan", response_model=PlanOut, openapi_extra=FRAME_BODY, responses=ERRORS)

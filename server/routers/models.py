@@ -53,7 +53,8 @@ def list_clusters(model_id: str, service: ServiceDep, _: ReaderRole) -> list[Clu
     m = service.get_model(model_id)
     if m.clusters is None:
         raise Conflict(f"model {model_id} is {m.state}: no clusters yet")
-    return [ClusterOut(id=c["id"], size=c["size"], samples_url=f"/v1/models/{model_id}/clusters/{c['id']}/samples.png")
+    return [ClusterOut(id=c["id"], size=c["size"], samples_url=f"/v1/models/{model_id}/clusters/{c['id']}/samples.png",
+                       tags=c.get("tags"))
             for c in m.clusters]
 
 

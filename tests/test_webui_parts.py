@@ -1,0 +1,85 @@
+"""The UI's pure parts: the ranking draft (clicks -> the API's ranking), and the geometry and colours the
+3-D view draws (arcs, costmap planes)."""
+
+from __future__ import annotations
+
+import base64
+
+import numpy as np
+import pytest
+
+from models.planner import PlannerSettings, sample_arcs
+from webui.draw import arc_points, arcs_segments, costmap_cells, costmap_image
+from webui.ranking import RankingDraft
+
+
+def test_one_click_per_cluster_ranks_eight_clusters_with_ties():
+    draft = RankingDraft(list(range(8)))
+    clicks = {3: 1, 0: 2, 5: 2, 1: 4, 2: 5, 4: 6, 6: 7, 7: 8}
+    for cluster, rank in clicks.items():
+        draft.set_rank(cluster, rank)
+    assert len(clicks) == 8  # 8 clicks, then one submit: within the issue's 16
+    assert draft.to_ranking() == [[3], [0, 5], [1], [2], [4], [6], [7]]
+    assert draft.describe() == "3 > 0 = 5 > 1 > 2 > 4 > 6 > 7"
+
+
+def test_undo_reverts_clicks_in_reverse_order_and_knows_when_to_stop():
+    draft = RankingDraft([0, 1, 2], ranking=[[2], [0], [1]])
+    assert draft.ranks == {0: 2, 1: 3, 2: 1} and not draft.can_undo
+    draft.set_rank(0, 1)
+    draft.set_rank(0, 3)
+    draft.set_rank(1, 1)
+    assert draft.to_ranking() == [[1, 2], [0]]
+    assert draft.undo() == 1 and draft.undo() == 0
+    assert draft.ranks[0] == 1
+    assert draft.undo() == 0 and draft.ranks == {0: 2, 1: 3, 2: 1}
+    assert draft.undo() is None
+
+
+def test_an_incomplete_or_invalid_draft_says_what_is_wrong():
+    draft = RankingDraft([4, 7, 9])
+    draft.set_rank(7, 1)
+    with pytest.raises(ValueError, match="4, 9 have none"):
+        draft.to_ranking()
+    assert draft.describe() == "7 · unranked: 4, 9"
+    with pytest.raises(KeyError, match="no cluster 5"):
+        draft.set_rank(5, 1)
+    with pytest.raises(ValueError, match="rank must be 1..3"):
+        draft.set_rank(4, 4)
+    draft.set_rank(7, 1)  # the same rank again is not a change: nothing to undo for it
+    assert draft.undo() == 7 and draft.undo() is None
+
+
+def test_arc_points_match_the_planners_arcs():
+    s = PlannerSettings()
+    curvatures, points = sample_arcs(s)
+    for k, pts in zip(curvatures, points):
+        ours = arc_points(float(k), s.horizon_m, n=s.n_points)
+        assert np.allclose(ours, pts, atol=1e-6)
+
+
+def test_arcs_are_coloured_cheap_green_to_costly_red_with_discarded_grey():
+    arcs = [{"curvature": -0.3, "length": 5.0, "total": 1.0}, {"curvature": 0.0, "length": 5.0, "total": 0.2},
+            {"curvature": 0.3, "length": 2.0, "total": None}]
+    segs, cols, chosen = arcs_segments(arcs, chosen=1)
+    per_arc = len(segs) // 3
+    assert segs.shape == (3 * per_arc, 2, 3) and cols.shape == segs.shape
+    costly, cheap, discarded = cols[0, 0], cols[per_arc, 0], cols[2 * per_arc, 0]
+    assert costly[0] > costly[1] and cheap[1] > cheap[0] and tuple(discarded) == (110, 110, 110)
+    assert np.allclose(chosen[:, :, :2], segs[per_arc:2 * per_arc, :, :2])
+    assert np.abs(segs[2 * per_arc:, :, :2]).max() <= 2.0 + 1e-6  # drawn only as far as it is free
+
+
+def test_costmap_plane_puts_min_y_at_the_bottom_and_unseen_cells_transparent():
+    cells = np.full((12, 12), 255, np.uint8)
+    cells[0, :] = 0  # the row at min y (the robot's right): free
+    cells[11, :] = 252  # the row at max y: costliest
+    msg = {"cells": base64.b64encode(cells.tobytes()).decode(), "width": 12, "height": 12, "resolution_m": 0.5,
+           "origin": {"x": 0.0, "y": -3.0, "yaw": 0.0}}
+    assert np.array_equal(costmap_cells(msg), cells)
+    img = costmap_image(msg, px_per_cell=2)
+    assert img.shape == (24, 24, 4)
+    top, bottom, middle = img[0, 0], img[-1, 0], img[12, 0]
+    assert top[0] > 200 and top[1] < 30  # image top = max y = red
+    assert bottom[1] > 200 and bottom[0] < 30  # image bottom = min y = green
+    assert middle[3] == 0  # unseen

@@ -1,0 +1,93 @@
+"""The UI's client of the alignav HTTP API: nothing but requests any other client could make.
+
+Errors come back as ``ApiError`` with the HTTP status and the server's ``detail``, so the UI can say what
+went wrong (a stale ranking is a 412, a missing deployment a 409) instead of failing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import httpx
+
+
+class ApiError(Exception):
+    def __init__(self, status: int, detail: str):
+        super().__init__(f"HTTP {status}: {detail}")
+        self.status = status
+        self.detail = detail
+
+
+@dataclass(frozen=True)
+class ModelSnapshot:
+    """A model as the operator sees it: its clusters and the revision a new ranking must name."""
+    model: dict
+    clusters: list[dict]
+    etag: str
+
+
+class ApiClient:
+    def __init__(self, base_url: str, token: str, timeout_s: float = 30.0):
+        self.base_url = base_url.rstrip("/")
+        self.token = token
+        self._http = httpx.Client(base_url=self.base_url, timeout=timeout_s,
+                                  headers={"Authorization": f"Bearer {token}"})
+
+    def close(self) -> None:
+        self._http.close()
+
+    def _call(self, method: str, path: str, **kw) -> httpx.Response:
+        try:
+            r = self._http.request(method, path, **kw)
+        except httpx.HTTPError as err:
+            raise ApiError(0, f"cannot reach {self.base_url}: {err}") from err
+        if r.status_code >= 400:
+            try:
+                detail = r.json().get("detail", r.text)
+            except ValueError:
+                detail = r.text
+            raise ApiError(r.status_code, str(detail))
+        return r
+
+    def health(self) -> dict:
+        return self._call("GET", "/healthz").json()
+
+    def models(self) -> list[dict]:
+        return self._call("GET", "/v1/models").json()
+
+    def snapshot(self, model_id: str) -> ModelSnapshot:
+        r = self._call("GET", f"/v1/models/{model_id}")
+        clusters = self._call("GET", f"/v1/models/{model_id}/clusters").json()
+        return ModelSnapshot(r.json(), clusters, r.headers["etag"])
+
+    def cluster_png(self, samples_url: str) -> bytes:
+        return self._call("GET", samples_url).content
+
+    def put_ranking(self, model_id: str, ranking: list[list[int]], etag: str) -> tuple[str, str]:
+        """(job_id, new etag). 412 when someone ranked the model since ``etag``."""
+        r = self._call("PUT", f"/v1/models/{model_id}/ranking", json={"ranking": ranking},
+                       headers={"If-Match": etag})
+        return r.json()["job_id"], r.headers["etag"]
+
+    def job(self, job_id: str) -> dict:
+        return self._call("GET", f"/v1/jobs/{job_id}").json()
+
+    def preview_costmap(self, model_id: str, jpeg: bytes, profile: str = "husky-sim") -> dict:
+        return self._call("POST", f"/v1/models/{model_id}/costmap?profile={profile}", content=jpeg,
+                          headers={"content-type": "image/jpeg"}).json()
+
+    def deploy(self, model_id: str) -> dict:
+        return self._call("POST", "/v1/deployments", json={"model_id": model_id}).json()
+
+    def active_deployment(self) -> dict | None:
+        try:
+            return self._call("GET", "/v1/deployments/active").json()
+        except ApiError as err:
+            if err.status == 409:
+                return None
+            raise
+
+    def stream_url(self, profile: str = "husky-sim", costmap: bool = True, token: str | None = None) -> str:
+        ws = "wss" if self.base_url.startswith("https") else "ws"
+        host = self.base_url.split("://", 1)[1]
+        return f"{ws}://{host}/v1/stream?profile={profile}&costmap={str(costmap).lower()}&token={token or self.token}"

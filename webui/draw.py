@@ -1,0 +1,151 @@
+"""What the 3-D view shows, one ``draw_*`` function per thing: the terrain ground, a robot, its path, its
+costmap as a textured plane in its base frame, the candidate arcs coloured by cost, the goal.
+
+Poses are world-frame (x, y in m, yaw in rad); ``offset`` shifts a world so several fit side by side.
+Costmaps follow the DESIGN.md contract (row 0 at min y, Nav2 values, 255 unseen).
+"""
+
+from __future__ import annotations
+
+import base64
+
+import cv2
+import numpy as np
+import viser
+
+from sim.robot import CHASSIS_SIZE_M, CHASSIS_Z_M
+
+GROUND_MAX_PX = 1400  # the ground image's long side sent to the browser
+COST_LUT = np.zeros((256, 4), dtype=np.uint8)
+
+
+def _build_lut() -> None:
+    c = np.linspace(0.0, 1.0, 253)
+    # green (free) -> yellow -> red (costliest terrain), opaque enough to see, thin enough to see the ground
+    COST_LUT[:253, 0] = np.clip(2 * c, 0, 1) * 255
+    COST_LUT[:253, 1] = np.clip(2 * (1 - c), 0, 1) * 220
+    COST_LUT[:253, 2] = 40
+    COST_LUT[:253, 3] = 200
+    COST_LUT[253:255] = (120, 0, 160, 230)  # inscribed / lethal
+    COST_LUT[255] = (0, 0, 0, 0)  # unseen: transparent
+
+
+_build_lut()
+
+
+def yaw_wxyz(yaw: float) -> tuple[float, float, float, float]:
+    return (float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2)))
+
+
+def cost_colour(values: np.ndarray) -> np.ndarray:
+    """Nav2 uint8 cells -> RGBA uint8."""
+    return COST_LUT[np.asarray(values, dtype=np.uint8)]
+
+
+def costmap_cells(costmap: dict) -> np.ndarray:
+    """The contract's cells as a [rows, cols] uint8 array, row 0 at min y."""
+    cells = np.frombuffer(base64.b64decode(costmap["cells"]), dtype=np.uint8)
+    return cells.reshape(costmap["height"], costmap["width"])
+
+
+def costmap_image(costmap: dict, px_per_cell: int = 8) -> np.ndarray:
+    """RGBA image of a costmap with image row 0 at max y (the plane's top edge)."""
+    rgba = cost_colour(np.flipud(costmap_cells(costmap)))
+    return cv2.resize(rgba, None, fx=px_per_cell, fy=px_per_cell, interpolation=cv2.INTER_NEAREST)
+
+
+def arc_points(curvature_per_m: float, length_m: float, n: int = 12) -> np.ndarray:
+    """Points [n, 2] of a constant-curvature arc from the base origin heading +x (base frame, m)."""
+    s = np.linspace(0.0, max(length_m, 1e-3), n)
+    if abs(curvature_per_m) < 1e-6:
+        return np.column_stack([s, np.zeros_like(s)])
+    k = curvature_per_m
+    return np.column_stack([np.sin(k * s) / k, (1 - np.cos(k * s)) / k])
+
+
+def draw_ground(server: viser.ViserServer, name: str, texture: np.ndarray, size_m: tuple[float, float],
+                offset: tuple[float, float] = (0.0, 0.0)) -> viser.ImageHandle:
+    """The world's ground texture (row 0 at min y) as an image plane on z = 0."""
+    h, w = texture.shape[:2]
+    scale = min(1.0, GROUND_MAX_PX / max(h, w))
+    img = cv2.resize(texture, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else texture
+    sx, sy = size_m
+    return server.scene.add_image(name, np.flipud(img), sx, sy, format="jpeg", jpeg_quality=85,
+                                  position=(offset[0] + sx / 2, offset[1] + sy / 2, -0.01), receive_shadow=False,
+                                  cast_shadow=False)
+
+
+def draw_robot(server: viser.ViserServer, name: str, colour: tuple[int, int, int]) -> viser.FrameHandle:
+    """The robot: a frame at base_footprint (moved with ``place``) holding its chassis and a label."""
+    frame = server.scene.add_frame(name, show_axes=True, axes_length=0.6, axes_radius=0.02)
+    server.scene.add_box(f"{name}/chassis", colour, CHASSIS_SIZE_M, position=(0.0, 0.0, CHASSIS_Z_M))
+    server.scene.add_label(f"{name}/label", name.rsplit("/", 1)[-1], position=(0.0, 0.0, 0.8))
+    return frame
+
+
+def place(frame: viser.FrameHandle, pose: tuple[float, float, float], offset: tuple[float, float]) -> None:
+    x, y, yaw = pose
+    frame.position = (x + offset[0], y + offset[1], 0.0)
+    frame.wxyz = yaw_wxyz(yaw)
+
+
+def draw_costmap(server: viser.ViserServer, name: str, costmap: dict,
+                 handle: viser.ImageHandle | None = None) -> viser.ImageHandle:
+    """The costmap as a textured plane in the robot's base frame (``name`` under the robot's frame)."""
+    img = costmap_image(costmap)
+    res = costmap["resolution_m"]
+    w_m, h_m = costmap["width"] * res, costmap["height"] * res
+    if handle is not None:
+        handle.image = img
+        return handle
+    centre = (costmap["origin"]["x"] + w_m / 2, costmap["origin"]["y"] + h_m / 2, 0.02)
+    return server.scene.add_image(name, img, w_m, h_m, format="png", position=centre, receive_shadow=False,
+                                  cast_shadow=False)
+
+
+def arcs_segments(arcs: list[dict], chosen: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Line segments [S, 2, 3] and colours [S, 2, 3] of every candidate arc (green cheap -> red costly,
+    grey discarded), and the chosen arc's segments."""
+    totals = np.array([a["total"] if a["total"] is not None else np.nan for a in arcs], dtype=float)
+    finite = totals[np.isfinite(totals)]
+    lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
+    segs, cols = [], []
+    chosen_segs = np.zeros((0, 2, 3))
+    for i, a in enumerate(arcs):
+        pts = arc_points(a["curvature"], a["length"])
+        p3 = np.column_stack([pts, np.full(len(pts), 0.06)])
+        s = np.stack([p3[:-1], p3[1:]], axis=1)
+        if np.isfinite(totals[i]):
+            t = 0.0 if hi <= lo else (totals[i] - lo) / (hi - lo)
+            colour = (255 * min(1.0, 2 * t), 220 * min(1.0, 2 * (1 - t)), 40)
+        else:
+            colour = (110, 110, 110)
+        segs.append(s)
+        cols.append(np.broadcast_to(np.array(colour, dtype=np.uint8), s.shape).copy())
+        if i == chosen:
+            chosen_segs = s + np.array([0, 0, 0.02])
+    return np.concatenate(segs), np.concatenate(cols), chosen_segs
+
+
+def draw_arcs(server: viser.ViserServer, name: str, arcs: list[dict], chosen: int) -> None:
+    """Candidate arcs under ``name`` (in the robot's base frame) and the chosen one, thicker, in blue."""
+    segs, cols, chosen_segs = arcs_segments(arcs, chosen)
+    server.scene.add_line_segments(f"{name}/candidates", segs.astype(np.float32), cols, thickness=0.025)
+    if len(chosen_segs):
+        server.scene.add_line_segments(f"{name}/chosen", chosen_segs.astype(np.float32), (40, 90, 255),
+                                       thickness=0.07)
+
+
+def draw_path(server: viser.ViserServer, name: str, path_xy: np.ndarray, offset: tuple[float, float],
+              colour: tuple[int, int, int]) -> None:
+    """The path driven so far, world frame."""
+    if len(path_xy) < 2:
+        return
+    p3 = np.column_stack([np.asarray(path_xy) + offset, np.full(len(path_xy), 0.04)]).astype(np.float32)
+    server.scene.add_line_segments(name, np.stack([p3[:-1], p3[1:]], axis=1), colour, thickness=0.05)
+
+
+def draw_goal(server: viser.ViserServer, name: str, goal_xy: tuple[float, float],
+              offset: tuple[float, float]) -> None:
+    server.scene.add_icosphere(name, radius=0.3, color=(230, 40, 200),
+                               position=(goal_xy[0] + offset[0], goal_xy[1] + offset[1], 0.3))
