@@ -160,14 +160,15 @@ def run_pipeline(server: Server, bag_file: Path, epochs: int = 3) -> dict:
 class UI(Process):
     """``alignav ui`` on a free loopback port, a client of ``server`` with an operator token."""
 
-    def __init__(self, server: Server, log: Path, robots: tuple[str, ...] = (), token_role: str = "operator"):
+    def __init__(self, server: Server, log: Path, robots: tuple[str, ...] = (), token_role: str = "operator",
+                 extra_args: tuple[str, ...] = ()):
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         args = ["ui", "--server", server.url, "--token", TOKENS[token_role], "--robot-token", TOKENS["robot"],
                 "--port", str(self.port)]
         for world in robots:
             args += ["--robot", world]
-        super().__init__(args, _env({}), log)
+        super().__init__([*args, *extra_args], _env({}), log)
         deadline = time.monotonic() + 60
         while True:
             try:

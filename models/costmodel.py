@@ -16,7 +16,7 @@ import torch
 from .costmap import CostmapProjector, CostmapSpec, terrain_cost_grid, to_nav2
 from .encoders import VisualEncoder, fold_batchnorm, prepare_patches, quantize_int8
 from .planner import Plan, PlannerSettings, choose_arc
-from .utility import UtilityMLP, cost_from_utility
+from .utility import UtilityMLP, calibrated_cost
 
 
 @dataclass
@@ -41,8 +41,8 @@ class TerrainCostModel:
         """uint8 ``[N, 64, 64, 3]`` -> cost in [0, 1] per patch."""
         if len(patches) == 0:
             return np.zeros(0, np.float32)
-        c = cost_from_utility(self.utility(self.visual(prepare_patches(patches)))).numpy()
-        return np.clip((c - self.best_cost) / max(self.worst_cost - self.best_cost, 1e-6), 0.0, 1.0).astype(np.float32)
+        u = self.utility(self.visual(prepare_patches(patches))).numpy()
+        return calibrated_cost(u, self.best_cost, self.worst_cost)
 
 
 def grid_lookup(grid: np.ndarray, spec: CostmapSpec):

@@ -80,6 +80,22 @@ def cost_from_utility(u: Tensor | np.ndarray):
     return torch.exp(-u) if isinstance(u, Tensor) else np.exp(-u)
 
 
+def calibrated_cost(u: np.ndarray, best_cost: float, worst_cost: float) -> np.ndarray:
+    """The planner's terrain cost in [0, 1]: (C - C_best) / (C_worst - C_best) with C = exp(-u), computed as
+    (exp(u_best - u) - 1) / (exp(u_best - u_worst) - 1) with u_best = -ln C_best: the same function, but
+    without cancellation when the utilities are large (C_best = 6e-11 and C_worst = 1.5e-10 are a real fit).
+    A ranking with everything tied (C_worst = C_best) costs 0 everywhere."""
+    if not (best_cost > 0 and worst_cost > 0):
+        raise ValueError(f"calibration costs must be positive, got best {best_cost}, worst {worst_cost}")
+    u_best, u_worst = -np.log(best_cost), -np.log(worst_cost)
+    span = np.expm1(u_best - u_worst)
+    u = np.asarray(u, dtype=np.float64)
+    if not span > 1e-6:
+        return np.zeros(u.shape, np.float32)
+    with np.errstate(over="ignore"):
+        return np.clip(np.expm1(u_best - u) / span, 0.0, 1.0).astype(np.float32)
+
+
 @dataclass(frozen=True)
 class UtilityConfig:
     loss: str = "margin"

@@ -154,9 +154,17 @@ def _cmd_bench_serving(args) -> int:
     return bench_main(args.out, seconds=args.seconds, clients=args.clients, rate_hz=args.rate, requests=args.requests)
 
 
+def _cmd_bench_live_view(args) -> int:
+    from bench.live_view import main as bench_main
+    return bench_main(args.out, robots=args.robots, seconds=args.seconds,
+                      physics_rates=tuple(args.physics_hz or (200.0, 400.0)))
+
+
 def _cmd_demo(args) -> int:
     from server.demo import run_demo
-    return run_demo(Path(args.out), duration_s=args.duration, seed=args.seed, epochs=args.epochs)
+    return run_demo(Path(args.data_dir), port=args.port, ui_port=args.ui_port, world=args.world, robots=args.robots,
+                    duration_s=args.duration, epochs=args.epochs, seed=args.seed, fresh=args.fresh,
+                    exit_after_s=args.exit_after)
 
 
 def _cmd_ui(args) -> int:
@@ -345,11 +353,28 @@ def build_parser() -> argparse.ArgumentParser:
     bsv.add_argument("--requests", type=int, default=300, help="sequential requests of the single client")
     bsv.set_defaults(func=_cmd_bench_serving)
 
-    d = sub.add_parser("demo", help="the main job: record a collection run, build its dataset, train STERLING, cluster")
-    d.add_argument("--out", default="runs/demo", help="folder for the bag, dataset and pictures")
-    d.add_argument("--duration", type=float, default=60.0, help="sim seconds to record")
+    blv = bench.add_parser("live-view", help="costmap updates per second per robot in a real browser, N robots")
+    blv.add_argument("--out", default="bench/results/live_view.json")
+    blv.add_argument("--robots", type=int, default=2)
+    blv.add_argument("--seconds", type=float, default=30.0, help="measured window per configuration")
+    blv.add_argument("--physics-hz", type=float, action="append", help="robots' physics rate (repeat; default 200 and 400)")
+    blv.set_defaults(func=_cmd_bench_live_view)
+
+    d = sub.add_parser("demo", help="the main job: API server + workers, operator UI and a simulated robot",
+                       description="Start the API server (with job workers), make a first model through it on the "
+                       "first run (record a simulated collection run, build its dataset, train STERLING, cluster, "
+                       "a scripted first ranking, deploy), then the operator UI with a simulated robot driving by "
+                       "/v1/stream. Prints the URLs; Ctrl-C stops everything. Later runs reuse the model.")
+    d.add_argument("--data-dir", default="runs/demo", help="everything the demo keeps (default runs/demo)")
+    d.add_argument("--port", type=int, default=8000, help="API port (default 8000)")
+    d.add_argument("--ui-port", type=int, default=8080, help="operator UI port (default 8080)")
+    d.add_argument("--world", default="marble_detour", help="where the simulated robots drive (default marble_detour)")
+    d.add_argument("--robots", type=int, default=1, help="simulated robots to start (default 1)")
+    d.add_argument("--duration", type=float, default=60.0, help="sim seconds of the first recording (default 60)")
     d.add_argument("--seed", type=int, default=1)
-    d.add_argument("--epochs", type=int, default=15, help="STERLING training epochs for the demo's small model")
+    d.add_argument("--epochs", type=int, default=15, help="STERLING epochs of the first model (default 15)")
+    d.add_argument("--fresh", action="store_true", help="start over: delete the data directory first")
+    d.add_argument("--exit-after", type=float, metavar="S", help="stop after S seconds (for tests)")
     d.set_defaults(func=_cmd_demo)
     return p
 

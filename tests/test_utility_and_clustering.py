@@ -57,3 +57,17 @@ def test_select_k_and_matched_accuracy():
 def test_cli_rejects_a_ranking_that_is_not_json(tmp_path):
     r = run_cli("utility", str(tmp_path), "--ranking", "[[2], [0")
     assert r.returncode == 2 and "not JSON" in r.stderr
+
+
+def test_calibrated_cost_is_the_rescaled_cost_and_survives_large_utilities():
+    from models.utility import calibrated_cost
+    u = np.array([0.5, 1.0, 2.0, 3.0, 5.0])
+    best, worst = np.exp(-3.0), np.exp(-1.0)  # best-ranked terrain has the higher utility
+    reference = np.clip((np.exp(-u) - best) / (worst - best), 0, 1)
+    assert np.allclose(calibrated_cost(u, best, worst), reference, atol=1e-6)
+    # The same utilities shifted by 20 (as a short training can leave them): costs near 1e-10, same answer.
+    # A fixed floor on C_worst - C_best (as once here) made this all zeros.
+    assert np.allclose(calibrated_cost(u + 20.0, best * np.exp(-20.0), worst * np.exp(-20.0)), reference, atol=1e-5)
+    assert np.all(calibrated_cost(u, best, best) == 0)  # everything tied: nothing is costly
+    with pytest.raises(ValueError, match="positive"):
+        calibrated_cost(u, 0.0, worst)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from models.planner import PlannerSettings, sample_arcs
-from webui.draw import arc_points, arcs_segments, costmap_cells, costmap_image
+from webui.draw import arc_points, arcs_segments, costmap_cells, costmap_image, ground_under_costmap
 from webui.ranking import RankingDraft
 
 
@@ -83,3 +83,22 @@ def test_costmap_plane_puts_min_y_at_the_bottom_and_unseen_cells_transparent():
     assert top[0] > 200 and top[1] < 30  # image top = max y = red
     assert bottom[1] > 200 and bottom[0] < 30  # image bottom = min y = green
     assert middle[3] == 0  # unseen
+
+
+def test_the_ground_under_a_costmap_is_the_ground_the_robot_stands_on():
+    # A 10 m x 10 m world at 10 px/m: red where x < 5 m, blue beyond; green stripe where y > 8 m.
+    tex = np.zeros((100, 100, 3), np.uint8)
+    tex[:, :50] = (255, 0, 0)
+    tex[:, 50:] = (0, 0, 255)
+    tex[80:, :] = (0, 255, 0)  # rows are y (row 0 at min y)
+    msg = {"width": 12, "height": 12, "resolution_m": 0.5, "origin": {"x": 0.0, "y": -3.0, "yaw": 0.0}}
+    px = 4  # 8 image px per m
+
+    def at(img, bx, by):  # the image pixel of a base-frame point (row 0 at max y)
+        return tuple(img[int((3.0 - by) * 8), int(bx * 8)])
+
+    ahead = ground_under_costmap(msg, (3.0, 5.0, 0.0), tex, 10, px)  # facing +x from x = 3 m
+    assert at(ahead, 1.0, 0.0) == (255, 0, 0) and at(ahead, 4.0, 0.0) == (0, 0, 255)
+    left = ground_under_costmap(msg, (3.0, 5.0, np.pi / 2), tex, 10, px)  # facing +y: ahead is +y
+    assert at(left, 1.0, 0.0) == (255, 0, 0) and at(left, 4.5, 0.0) == (0, 255, 0)
+    assert at(left, 1.0, -2.5) == (0, 0, 255)  # its right is +x

@@ -52,6 +52,17 @@ class ApiClient:
     def health(self) -> dict:
         return self._call("GET", "/healthz").json()
 
+    def upload_recording(self, name: str, data: bytes) -> dict:
+        return self._call("POST", "/v1/recordings", params={"name": name}, content=data,
+                          headers={"content-type": "application/octet-stream"}).json()
+
+    def create_dataset(self, recording_ids: list[str], profile: str = "husky-sim") -> dict:
+        return self._call("POST", "/v1/datasets", json={"recording_ids": recording_ids, "profile": profile}).json()
+
+    def create_model(self, dataset_id: str, config: dict, method: str = "sterling") -> dict:
+        return self._call("POST", "/v1/models", json={"dataset_id": dataset_id, "method": method,
+                                                      "config": config}).json()
+
     def models(self) -> list[dict]:
         return self._call("GET", "/v1/models").json()
 

@@ -37,6 +37,8 @@ from .ranking import RankingDraft
 
 ROBOT_COLOURS = [(250, 190, 30), (40, 200, 240), (240, 90, 60), (150, 230, 90)]
 WORLD_GAP_M = 3.0
+GROUND_PX_PER_M = 48  # the ground texture the view shows (the simulator's own is 128 px/m)
+PREVIEW_WORLD = "collection"  # every terrain of the built-in worlds
 
 
 @dataclass
@@ -76,6 +78,7 @@ class OperatorUI:
         self.reports = self._mp.Queue()
         self.robots: dict[str, LiveRobot] = {}
         self.world_offsets: dict[str, tuple[float, float]] = {}
+        self.world_textures: dict[str, np.ndarray] = {}
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._goal_pick = False
@@ -117,7 +120,8 @@ class OperatorUI:
             gui.add_button("Reload from server", icon=viser.Icon.DOWNLOAD,
                            hint="the stored ranking and revision (after someone else ranked)"
                            ).on_click(lambda _: self.open_model(self.model_menu.value))
-        with gui.add_folder("Result"):
+        self.result_folder = gui.add_folder("Result")
+        with self.result_folder:
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.result_md = gui.add_markdown("")
             self.preview_images: list = []
@@ -236,22 +240,18 @@ class OperatorUI:
             self.say(f"**Utility job {job['state']}:** {job.get('message')}")
             return
         model = self.api.snapshot(model_id).model
-        rows = ["| cluster | rank | mean cost |", "|---|---|---|"]
-        for c in sorted(model["utility"]["clusters"], key=lambda c: c["mean_cost"]):
-            rows.append(f"| {c['id']} | {c['rank']} | {c['mean_cost']:.2f} |")
-        self.result_md.content = (f"**Utility fitted** (revision {model['utility']['revision']}): cost per cluster, "
-                                  "0 = preferred, 1 = avoided.\n\n" + "\n".join(rows))
+        self.result_md.content = utility_table(model["utility"])
         self.show_previews(model_id)
         self.deploy_button.disabled = False
 
-    def show_previews(self, model_id: str, world: str = "marble_detour") -> None:
+    def show_previews(self, model_id: str, world: str = PREVIEW_WORLD) -> None:
         """Costmaps of a few sample frames of a world under the model's new ranking (not yet deployed)."""
         for handle in self.preview_images:
             handle.remove()
         self.preview_images = []
         try:
             frames = self._sample_frames(world)
-            with self.server.gui.add_folder("Costmaps of sample frames") as folder:
+            with self.result_folder, self.server.gui.add_folder("Costmaps of sample frames") as folder:
                 self.preview_images.append(folder)
                 for jpeg in frames:
                     costmap = self.api.preview_costmap(model_id, jpeg)
@@ -259,19 +259,20 @@ class OperatorUI:
         except ApiError as err:
             self.say(f"**No costmap preview:** {err.detail}")
 
-    def _sample_frames(self, world_name: str, n: int = 3) -> list[bytes]:
+    def _sample_frames(self, world_name: str, n: int = 4) -> list[bytes]:
+        """Camera frames from a few fixed poses in a world (seeded), rendered once per UI."""
         if world_name not in self._preview_frames:
             from sim.robot import HuskyRobot
             from sim.scene import Scene
             world = load_world(world_name)
+            rng = np.random.default_rng(0)
             frames = []
             with Scene(world, seed=0, renderer=self.renderer) as scene:
-                gx, gy = world.goal.center
                 for i in range(n):
-                    sx, sy = world.start.center
-                    x, y = sx + (gx - sx) * i / (n + 1), sy + (gy - sy) * i / (n + 1)
-                    robot = HuskyRobot(scene, (x, y), float(np.arctan2(gy - y, gx - x)), np.random.default_rng(i))
+                    x, y = (rng.uniform(2.0, s - 2.0) for s in world.size_m)
+                    robot = HuskyRobot(scene, (x, y), float(rng.uniform(-np.pi, np.pi)), np.random.default_rng(i))
                     frames.append(cv2.imencode(".jpg", robot.render()[:, :, ::-1])[1].tobytes())
+                    pybullet_remove(scene, robot)
             self._preview_frames[world_name] = frames
         return self._preview_frames[world_name]
 
@@ -306,7 +307,8 @@ class OperatorUI:
             self.world_offsets[world_name] = (x, 0.0)
             from sim.scene import draw_ground_texture
             world = load_world(world_name)
-            texture = draw_ground_texture(world, np.random.default_rng(0), px_per_m=48)
+            texture = draw_ground_texture(world, np.random.default_rng(0), px_per_m=GROUND_PX_PER_M)
+            self.world_textures[world_name] = texture
             draw.draw_ground(self.server, f"/worlds/{world_name}/ground", texture, world.size_m, (x, 0.0))
             self.server.scene.add_label(f"/worlds/{world_name}/label", world_name, position=(x, -0.5, 0.1))
             if len(self.world_offsets) == 1:
@@ -417,8 +419,11 @@ class OperatorUI:
             if msg.get("costmap"):
                 # The costmap belongs to the pose its frame was taken at, so it has its own frame there.
                 draw.place(robot.costmap_frame, msg["pose"], robot.offset)
+                texture = self.world_textures[robot.world]
+                ground = draw.ground_under_costmap(msg["costmap"], msg["pose"], texture, GROUND_PX_PER_M, 16)
+                image = draw.costmap_over_ground(msg["costmap"], ground, 16)
                 robot.costmap = draw.draw_costmap(self.server, f"/costmaps/{robot.name}/plane", msg["costmap"],
-                                                  robot.costmap)
+                                                  image, robot.costmap)
                 robot.updates.append(time.time())
             draw.draw_arcs(self.server, f"/robots/{robot.name}/arcs", msg["arcs"], msg["chosen"])
             draw.draw_path(self.server, f"/paths/{robot.name}/path", np.asarray(robot.path[-2000:]), robot.offset,
@@ -451,6 +456,23 @@ class OperatorUI:
         self._stop.set()
         self.stop_robots()
         self.server.stop()
+
+
+def utility_table(utility: dict) -> str:
+    """Markdown: each cluster's rank and the mean terrain cost the planner will use (0 best, 1 worst)."""
+    cal = utility["calibration"]
+    span = cal["worst_cost"] - cal["best_cost"]
+    rows = ["| cluster | rank | planner cost |", "|---|---|---|"]
+    for c in sorted(utility["clusters"], key=lambda c: (c["rank"], c["id"])):
+        cost = 0.0 if span <= 0 else float(np.clip((c["mean_cost"] - cal["best_cost"]) / span, 0.0, 1.0))
+        rows.append(f"| {c['id']} | {c['rank'] + 1} | {cost:.2f} |")
+    return (f"**Utility fitted** (revision {utility['revision']}): the mean cost of each cluster's terrain, "
+            "0 = the best-ranked, 1 = the worst-ranked.\n\n" + "\n".join(rows))
+
+
+def pybullet_remove(scene, robot) -> None:
+    from sim.scene import pybullet
+    pybullet.removeBody(robot.body, physicsClientId=scene.client)
 
 
 def preview_image(jpeg: bytes, costmap: dict, height_px: int = 240) -> np.ndarray:

@@ -54,6 +54,34 @@ def costmap_image(costmap: dict, px_per_cell: int = 8) -> np.ndarray:
     return cv2.resize(rgba, None, fx=px_per_cell, fy=px_per_cell, interpolation=cv2.INTER_NEAREST)
 
 
+def ground_under_costmap(costmap: dict, pose: tuple[float, float, float], texture: np.ndarray,
+                         texture_px_per_m: float, px_per_cell: int) -> np.ndarray:
+    """The world's ground texture (row 0 at min y) resampled onto a costmap's image grid (row 0 at max y)
+    for a robot at ``pose``: one affine warp from costmap pixels to texture pixels."""
+    res = costmap["resolution_m"]
+    w, h = costmap["width"] * px_per_cell, costmap["height"] * px_per_cell
+    s = px_per_cell / res  # costmap image px per m
+    x0 = costmap["origin"]["x"]
+    y1 = costmap["origin"]["y"] + costmap["height"] * res
+    # base = A_img @ (c, r, 1): bx = x0 + (c + 0.5) / s, by = y1 - (r + 0.5) / s
+    a_img = np.array([[1 / s, 0, x0 + 0.5 / s], [0, -1 / s, y1 - 0.5 / s], [0, 0, 1]])
+    x, y, yaw = pose
+    a_world = np.array([[np.cos(yaw), -np.sin(yaw), x], [np.sin(yaw), np.cos(yaw), y], [0, 0, 1]])
+    a_tex = np.array([[texture_px_per_m, 0, -0.5], [0, texture_px_per_m, -0.5], [0, 0, 1]])
+    m = (a_tex @ a_world @ a_img)[:2]
+    return cv2.warpAffine(texture, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=(235, 235, 235))
+
+
+def costmap_over_ground(costmap: dict, ground: np.ndarray, px_per_cell: int) -> np.ndarray:
+    """RGB: the cost colours blended over the ground they describe; unseen cells show the bare ground.
+    Opaque on purpose: a transparent plane over another one is drawn in the browser's depth order, which
+    hides the ground under the unseen cells from some viewpoints."""
+    rgba = costmap_image(costmap, px_per_cell).astype(np.float32)
+    alpha = rgba[:, :, 3:4] / 255.0 * 0.75
+    return (ground * (1 - alpha) + rgba[:, :, :3] * alpha).astype(np.uint8)
+
+
 def arc_points(curvature_per_m: float, length_m: float, n: int = 12) -> np.ndarray:
     """Points [n, 2] of a constant-curvature arc from the base origin heading +x (base frame, m)."""
     s = np.linspace(0.0, max(length_m, 1e-3), n)
@@ -89,18 +117,17 @@ def place(frame: viser.FrameHandle, pose: tuple[float, float, float], offset: tu
     frame.wxyz = yaw_wxyz(yaw)
 
 
-def draw_costmap(server: viser.ViserServer, name: str, costmap: dict,
+def draw_costmap(server: viser.ViserServer, name: str, costmap: dict, image: np.ndarray,
                  handle: viser.ImageHandle | None = None) -> viser.ImageHandle:
-    """The costmap as a textured plane in the robot's base frame (``name`` under the robot's frame)."""
-    img = costmap_image(costmap)
+    """The costmap as a textured plane in the base frame of the pose it was seen from (``name`` under a
+    frame placed there); ``image`` from ``costmap_over_ground`` or ``costmap_image``."""
+    if handle is not None:
+        handle.image = image
+        return handle
     res = costmap["resolution_m"]
     w_m, h_m = costmap["width"] * res, costmap["height"] * res
-    if handle is not None:
-        handle.image = img
-        return handle
     centre = (costmap["origin"]["x"] + w_m / 2, costmap["origin"]["y"] + h_m / 2, 0.02)
-    return server.scene.add_image(name, img, w_m, h_m, format="png", position=centre, receive_shadow=False,
-                                  cast_shadow=False)
+    return server.scene.add_image(name, image, w_m, h_m, position=centre, receive_shadow=False, cast_shadow=False)
 
 
 def arcs_segments(arcs: list[dict], chosen: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -125,7 +125,7 @@ def fit_ranking_utility(model_dir: str | Path, ranking, config: UtilityConfig = 
     u = utility_of(model, z)
     ranks = rank_of(groups)
     per_cluster = [{"id": c["id"], "rank": ranks[c["id"]], "mean_utility": float(u[labels == c["id"]].mean()),
-                    "mean_cost": float(cost_from_utility(u[labels == c["id"]]).mean())} for c in summary["clusters"]]
+                    "mean_cost": float(cost_from_utility(u[labels == c["id"]].astype(np.float64)).mean())} for c in summary["clusters"]]
     out = model_dir / "utility" if out is None else Path(out)
     tmp = out.with_name(f".{out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)

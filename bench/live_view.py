@@ -1,0 +1,88 @@
+"""Live view: how often each simulated robot's costmap updates in the browser, with several robots.
+
+    alignav bench live-view --out bench/results/live_view.json [--robots 2] [--seconds 30]
+
+Everything real and on this machine: ``alignav serve`` with a model deployed through the API (a 30 s
+simulated collection run, 5 epochs), ``alignav ui`` with N robots streaming to ``/v1/stream`` (one
+process each), and Debian's chromium rendering the 3-D view in software WebGL on the same cores. The
+count is taken in the browser: every viser WebSocket frame the page receives is decoded and the
+costmap node's updates counted per robot (``bench.browser.SceneMessages``). Each configuration is run
+after a warm-up; per robot the mean rate and the median and minimum over one-second bins are kept.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.browser import SceneMessages, browser_page, screenshot
+from bench.live import UI, Server, run_pipeline
+from bench.report import save
+
+WORLDS = ("marble_detour", "trail_narrow", "grass_bush", "sidewalk_lawn")
+
+
+def measure(server: Server, work: Path, robots: int, physics_hz: float, seconds: float, warmup_s: float,
+            shot: Path | None) -> dict:
+    worlds = tuple(WORLDS[i % len(WORLDS)] for i in range(robots))
+    ui = UI(server, work / f"ui-{physics_hz:g}.log", robots=worlds, extra_args=("--physics-hz", str(physics_hz)))
+    names = [f"/costmaps/r{i}" for i in range(robots)]
+    try:
+        with browser_page() as page:
+            counter = SceneMessages(page, names)
+            page.goto(ui.url)
+            page.get_by_role("tab", name="Robots").click()
+            page.wait_for_timeout(int(warmup_s * 1000))
+            start = time.monotonic()
+            page.wait_for_timeout(int(seconds * 1000))
+            end = time.monotonic()
+            if shot is not None:
+                screenshot(page, shot)
+            per_robot = {}
+            for i, name in enumerate(names):
+                times = np.array([t for t in counter.times[name] if start <= t <= end])
+                bins = np.histogram(times, bins=int(seconds), range=(start, start + int(seconds)))[0]
+                per_robot[f"r{i}"] = {"world": worlds[i], "updates": int(len(times)),
+                                      "rate_hz": float(len(times) / (end - start)),
+                                      "median_per_second": float(np.median(bins)), "min_per_second": int(bins.min())}
+    finally:
+        ui.kill()
+    return {"robots": robots, "physics_hz": physics_hz, "seconds": seconds, "per_robot": per_robot,
+            "min_rate_hz": min(r["rate_hz"] for r in per_robot.values())}
+
+
+def main(out: str, robots: int = 2, seconds: float = 30.0, warmup_s: float = 10.0,
+         physics_rates: tuple[float, ...] = (200.0, 400.0)) -> int:
+    from sim.record import record
+    from sim.worlds import load_world
+    with tempfile.TemporaryDirectory(prefix="alignav-live-view-") as tmp:
+        tmp = Path(tmp)
+        record(load_world("collection"), 30.0, 3, tmp / "run.mcap")
+        server = Server(tmp / "data", workers=1)
+        try:
+            print("deploying a model through the API (upload, dataset, 5 epochs, ranking, deployment)")
+            run_pipeline(server, next((tmp / "run.mcap").glob("*.mcap")), epochs=5)
+            runs = []
+            for hz in physics_rates:
+                shot = Path(out).with_name(f"live_view_{robots}robots_{hz:g}hz.png")
+                runs.append(measure(server, tmp, robots, hz, seconds, warmup_s, shot))
+                print(f"physics {hz:g} Hz: " + ", ".join(f"{k} {v['rate_hz']:.1f}/s" for k, v in runs[-1]["per_robot"].items()))
+        finally:
+            server.stop()
+    result = {"browser": "Debian chromium, headless, software WebGL (SwiftShader), 1600x1000, on the same 2 cores",
+              "target_hz": 5.0, "runs": runs}
+    return save(out, result, markdown)
+
+
+def markdown(r: dict) -> str:
+    lines = [f"Browser: {r['browser']}. Costmap updates counted in the page, per robot.", "",
+             "| robots | physics | robot | world | updates/s (mean) | median per 1 s | min per 1 s |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for run in r["runs"]:
+        for name, v in run["per_robot"].items():
+            lines.append(f"| {run['robots']} | {run['physics_hz']:g} Hz | {name} | {v['world']} | {v['rate_hz']:.1f} | "
+                         f"{v['median_per_second']:.0f} | {v['min_per_second']} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,124 @@
+"""The operator UI in a real browser: Debian's chromium (headless, software WebGL) driven by Playwright,
+against a real ``alignav serve`` and a real ``alignav ui`` process. What the page does is checked over
+the API. Screenshots are kept in ``test-output/webui/`` (``ALIGNAV_TEST_OUTPUT`` moves it).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import expect
+
+from bench.browser import SceneMessages, browser_page, screenshot
+from bench.live import REPO, UI, Server, auth, run_pipeline
+
+SHOTS = Path(os.environ.get("ALIGNAV_TEST_OUTPUT", REPO / "test-output")) / "webui"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory, short_bag):
+    srv = Server(tmp_path_factory.mktemp("ui") / "data", workers=1)
+    srv.pipeline = run_pipeline(srv, next(short_bag.glob("*.mcap")), epochs=3)
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def ui(server, tmp_path_factory):
+    proc = UI(server, tmp_path_factory.mktemp("ui-log") / "ui.log")
+    yield proc
+    proc.kill()
+
+
+@pytest.fixture(scope="module")
+def page(ui):
+    with browser_page() as page:
+        page.costmaps = SceneMessages(page, ["/costmaps/r0"])
+        page.goto(ui.url)
+        page.get_by_text("Order (best first)").wait_for(timeout=60_000)
+        yield page
+
+
+def _model(server) -> tuple[dict, str]:
+    r = server.client.get(f"/v1/models/{server.pipeline['model']['id']}", headers=auth("operator"))
+    return r.json(), r.headers["etag"]
+
+
+def _wait_for(predicate, timeout_s: float, page, what: str):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        page.wait_for_timeout(250)  # lets Playwright dispatch the page's events meanwhile
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_the_page_shows_every_clusters_image(server, page):
+    clusters = server.pipeline["clusters"]
+    for c in clusters:
+        page.get_by_text(f"Cluster {c['id']} · {c['size']} patches").wait_for(timeout=30_000)
+    images = page.locator("img")
+    loaded = _wait_for(lambda: sum(images.nth(i).evaluate("img => img.complete && img.naturalWidth > 100")
+                                   for i in range(images.count())), 30, page, "cluster images")
+    assert loaded >= len(clusters)
+    screenshot(page, SHOTS / "clusters.png")
+
+
+def test_a_ranking_clicked_in_the_page_is_stored_on_the_server(server, page):
+    clusters = [c["id"] for c in server.pipeline["clusters"]]
+    k = len(clusters)
+    # Worst first, and the two best tied: rank 1 for the last two ids, then 2, 3, ... for the rest.
+    wanted = {c: max(1, k - i - 1) for i, c in enumerate(clusters)}
+    page.get_by_role("button", name=str(k)).nth(0).click()  # a slip ...
+    page.get_by_role("button", name="Undo").click()  # ... undone
+    clicks = 0  # the ranking itself: one per cluster, then submit (8 clusters: 9 clicks, the issue allows 16)
+    for i, c in enumerate(clusters):
+        page.get_by_role("button", name=str(wanted[c]), exact=True).nth(i).click()
+        clicks += 1
+    expected = [[c for c in clusters if wanted[c] == r] for r in sorted(set(wanted.values()))]
+    order = " > ".join(" = ".join(map(str, g)) for g in expected)
+    page.get_by_text(order, exact=False).first.wait_for(timeout=10_000)
+    page.get_by_role("button", name="Submit ranking").click()
+    clicks += 1
+    assert clicks == k + 1
+    stored = _wait_for(lambda: _model(server)[0]["ranking"] == expected and _model(server)[0], 30, page,
+                       "the ranking on the server")
+    assert stored["revision"] == 2
+    page.get_by_text("Utility fitted").wait_for(timeout=120_000)
+    page.get_by_text("Costmaps of sample frames").wait_for(timeout=60_000)
+    expect(page.get_by_role("button", name="Deploy this ranking")).to_be_enabled(timeout=60_000)
+    screenshot(page, SHOTS / "result.png")
+
+
+def test_a_stale_revision_is_shown_and_not_overwritten(server, page):
+    model, etag = _model(server)
+    clusters = [c["id"] for c in server.pipeline["clusters"]]
+    theirs = [clusters]  # another operator: everything tied
+    r = server.client.put(f"/v1/models/{model['id']}/ranking", json={"ranking": theirs},
+                          headers=auth("operator") | {"If-Match": etag})
+    assert r.status_code == 202
+    page.get_by_role("button", name="1", exact=True).nth(0).click()
+    page.get_by_role("button", name="Submit ranking").click()
+    page.get_by_text("someone else ranked this model").wait_for(timeout=10_000)
+    assert _model(server)[0]["ranking"] == theirs
+    screenshot(page, SHOTS / "stale.png")
+    page.get_by_role("button", name="Reload from server").click()
+    page.get_by_text("Order (best first): " + " = ".join(map(str, clusters))).wait_for(timeout=10_000)
+
+
+def test_the_live_view_receives_costmap_updates_of_a_robot_started_in_the_page(server, page):
+    r = server.client.post("/v1/deployments", json={"model_id": server.pipeline["model"]["id"]},
+                           headers=auth("operator"))
+    assert r.status_code == 201
+    page.get_by_role("tab", name="Robots").click()
+    page.get_by_role("button", name="Start robot").click()
+    start = time.monotonic()
+    _wait_for(lambda: page.costmaps.count("/costmaps/r0") >= 10, 90, page, "10 costmap updates in the page")
+    page.get_by_text("costmap updates/s").wait_for(timeout=10_000)
+    page.wait_for_timeout(3000)
+    screenshot(page, SHOTS / "live.png")
+    assert page.costmaps.count("/costmaps/r0", since=start) >= 10
