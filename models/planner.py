@@ -205,10 +205,11 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
     need = min(s.min_horizon_m, distance)
     ok = free >= need - 1e-9
     total = np.where(ok, total, np.inf)
-    if not ok.any():  # boxed in: turn in place towards the most open arc
-        best = int(np.argmax(free))
-        return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0,
-                    float(np.sign(k[best]) or 1.0) * s.max_omega_rad_s * 0.5)
+    if not ok.any():  # boxed in: turn in place towards the goal's side. (Towards the most open arc, as
+        # before, dithered left-right-left facing a wall with the goal behind: which arc is most open flips.)
+        side = float(np.sign(bearing) or 1.0)
+        best = int(np.argmin(np.abs(k - side * s.max_curvature_per_m)))
+        return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0, side * s.max_omega_rad_s * 0.5)
     best = int(np.argmin(total))
     v, w = time_optimal_command(float(k[best]), float(np.linalg.norm(goal_xy)), s)
     return Plan(k, free, pts, j_terrain, progress, clearance, total, best, v, w)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from prometheus_client import CollectorRegistry, Histogram, generate_latest
+from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
 from prometheus_client.core import GaugeMetricFamily
 from starlette.types import ASGIApp, Receive, Scope, Send
 
@@ -37,6 +37,8 @@ class Metrics:
         self.registry = CollectorRegistry()
         self.latency = Histogram("alignav_request_seconds", "HTTP request latency", ["method", "route", "status"],
                                  buckets=LATENCY_BUCKETS, registry=self.registry)
+        self.stream_messages = Counter("alignav_stream_messages", "messages sent on /v1/stream", ["type"],
+                                       registry=self.registry)
         self.registry.register(_StateCollector(service))
 
     def render(self) -> bytes:

@@ -103,7 +103,7 @@ def run_live_robot(cfg: LiveRobotConfig, reports, commands) -> None:
 
 
 def _drive(ws, cfg, robot, scene, state, angles, steps, commands, report, parent) -> None:
-    seq = 0
+    seq, sent = 0, False
     while not state["stop"] and os.getppid() == parent:
         cycle0 = time.perf_counter()
         _drain(commands, state, robot.true_pose()[:2])
@@ -125,22 +125,26 @@ def _drive(ws, cfg, robot, scene, state, angles, steps, commands, report, parent
             ws.send(json.dumps({"goal_x": float(goal_base[0]), "goal_y": float(goal_base[1]), "stamp": seq,
                                 "scan": _scan_message(robot.scan(), angles)}))
             ws.send(jpeg.tobytes())
+            sent = True
+        # As on a real robot, the wheels keep turning while the plan is computed: physics runs during the
+        # round trip and the new command applies from the next period (one period of command latency).
+        for _ in range(steps):
+            robot.step()
+        if sent:
+            sent = False
             msg = json.loads(ws.recv(timeout=15))
             round_trip_ms = (time.perf_counter() - t_send) * 1000
             if msg.get("type") == "plan":
                 robot.command(msg["command"]["v"], msg["command"]["omega"])
-                costmap = msg.get("costmap") or {}
                 report("plan", pose=true_pose, goal=state["goal"].tolist(), arcs=msg["arcs"], chosen=msg["chosen"],
                        command=msg["command"], latency_ms=msg["latency_ms"], round_trip_ms=round_trip_ms,
-                       model_version=msg.get("model_version"), costmap=costmap,
+                       model_version=msg.get("model_version"), costmap=msg.get("costmap") or {},
                        terrain=scene.terrain_name_at(*true_pose[:2]))
             else:
                 robot.command(0.0, 0.0)
                 report("error", status=msg.get("status"), detail=msg.get("detail"))
                 if msg.get("status") == 409:  # nothing deployed yet: ask again in a moment
                     time.sleep(1.0)
-        for _ in range(steps):
-            robot.step()
         # Sim time never runs ahead of wall time, so the view shows the robot at its real speed.
         spare = steps * robot.dt - (time.perf_counter() - cycle0)
         if spare > 0:

@@ -118,3 +118,17 @@ def test_cost_to_go_goes_round_costly_ground_and_steers_the_progress_term():
     assert plan.curvatures[plan.chosen] < 0  # towards low y, where the gap is
     straight_plan = choose_arc(np.array([8.0, 0.0]), np.zeros((0, 2)), None, s)  # no field: the straight line
     assert straight_plan.curvatures[straight_plan.chosen] == 0
+
+
+def test_boxed_in_facing_a_wall_it_turns_towards_the_goal_and_keeps_turning():
+    # A wall 1 m ahead across the whole field of arcs, the goal 10 m behind: every arc is blocked.
+    wall = np.column_stack([np.full(200, 1.0), np.linspace(-5, 5, 200)])
+    for bearing_deg in (150, 165, 179, -150, -179):
+        b = np.radians(bearing_deg)
+        goal = 10.0 * np.array([np.cos(b), np.sin(b)])
+        plan = choose_arc(goal, wall, None)
+        assert plan.v == 0.0 and np.sign(plan.omega) == np.sign(bearing_deg), bearing_deg
+    # As it turns left towards a goal behind-left, the bearing shrinks and the turn keeps its direction.
+    yaws = np.radians([0, 10, 20, 30])
+    omegas = [choose_arc(to_base(np.array([[-10.0, 1.0]]), (0, 0, y))[0], wall, None).omega for y in yaws]
+    assert all(w > 0 for w in omegas)

@@ -101,6 +101,7 @@ def test_a_stale_revision_is_shown_and_not_overwritten(server, page):
     r = server.client.put(f"/v1/models/{model['id']}/ranking", json={"ranking": theirs},
                           headers=auth("operator") | {"If-Match": etag})
     assert r.status_code == 202
+    page.get_by_text("Someone else ranked this model meanwhile").wait_for(timeout=15_000)  # before any submit
     page.get_by_role("button", name="1", exact=True).nth(0).click()
     page.get_by_role("button", name="Submit ranking").click()
     page.get_by_text("someone else ranked this model").wait_for(timeout=10_000)

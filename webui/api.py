@@ -71,6 +71,10 @@ class ApiClient:
         clusters = self._call("GET", f"/v1/models/{model_id}/clusters").json()
         return ModelSnapshot(r.json(), clusters, r.headers["etag"])
 
+    def revision(self, model_id: str) -> str:
+        """The model's ranking revision (its ETag)."""
+        return self._call("GET", f"/v1/models/{model_id}").headers["etag"]
+
     def cluster_png(self, samples_url: str) -> bytes:
         return self._call("GET", samples_url).content
 

@@ -102,6 +102,7 @@ class OperatorUI:
         self.server.scene.on_pointer_event("click")(self.on_scene_click)
         threading.Thread(target=self._consume_reports, daemon=True, name="robot-reports").start()
         threading.Thread(target=self._refresh_status, daemon=True, name="robot-status").start()
+        threading.Thread(target=self._watch_revision, daemon=True, name="revision-watch").start()
         self.reload_models()
 
     # ------------------------------------------------------------------ Rank tab
@@ -175,6 +176,22 @@ class OperatorUI:
                     self._cluster_gui.append(folder)
         self.say(f"Opened **{model_id}** (version {snap.model['version']}, revision {snap.etag}).")
         self.show_order()
+
+    def _watch_revision(self, every_s: float = 3.0) -> None:
+        """Say so as soon as someone else stores a ranking for the open model (before a submit is refused)."""
+        warned = None
+        while not self._stop.wait(every_s):
+            snap = self.snapshot
+            if snap is None:
+                continue
+            try:
+                current = self.api.revision(snap.model["id"])
+            except ApiError:
+                continue
+            if current != snap.etag and current != warned and self.snapshot is snap:
+                warned = current
+                self.say(f"**Someone else ranked this model meanwhile** (now {current}; you started from "
+                         f"{snap.etag}). Submitting would be refused; press *Reload from server* to see theirs.")
 
     def set_rank(self, cluster_id: int, rank: int) -> None:
         with self._lock:

@@ -59,7 +59,9 @@ def train_model_job(service: Service, job: Job, report: Callable[[float, str], N
     metrics = json.loads((trained / "metrics.json").read_text())
     service.artifacts.commit_dir(trained, "models", model.id)
     shutil.rmtree(work, ignore_errors=True)
-    clusters = [{"id": c["id"], "size": c["size"], "samples_png": c["samples_png"]} for c in summary["clusters"]]
+    # Ground-truth tags ride along where the recordings had them (simulator runs): evaluation and the
+    # benchmarks' scripted operator use them; the UI does not show them to the operator.
+    clusters = [{k: c[k] for k in ("id", "size", "samples_png", "tags") if k in c} for c in summary["clusters"]]
     service.model_trained(model.id, clusters, {k: metrics[k] for k in ("final_loss", "train_seconds",
                                                                          "visual_parameters", "train_samples")})
     return f"trained {config.epochs} epochs; {summary['k']} clusters"

@@ -84,6 +84,7 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
         await ws.close(code=1008, reason="a valid robot token is required (?token=...)")
         return
     service = ws.app.state.service
+    sent = ws.app.state.metrics.stream_messages
     await ws.accept()
     latest: dict = {"frame": None, "seq": 0, "dropped": 0, "control": None}
     ready = asyncio.Event()
@@ -135,8 +136,10 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
                                                  control["obstacles"], costmap)
                 await ws.send_json({"type": "plan", "seq": seq, "stamp": control["stamp"], "dropped": dropped,
                                     **result})
+                sent.labels("plan").inc()
             except AlignavError as err:
                 await ws.send_json({"type": "error", "status": status_of(err), "seq": seq, "detail": str(err)})
+                sent.labels("error").inc()
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
