@@ -51,12 +51,14 @@ def viser_messages(frame: bytes) -> list:
 
 
 class SceneMessages:
-    """Times at which the page received a WebSocket frame naming each watched scene node."""
+    """Times at which the page received each watched scene message: ``{node name: message type}``, e.g.
+    ``{"/costmaps/r0": "SetPositionMessage"}``. Create it before ``page.goto``: it hooks the page's
+    WebSockets as they open."""
 
-    def __init__(self, page, names: list[str], kind: str = "SetPositionMessage"):
-        self.names = set(names)
-        self.kind = kind
-        self.times: dict[str, list[float]] = {n: [] for n in names}
+    def __init__(self, page, watch: dict[str, str]):
+        self.watch = dict(watch)
+        self.times: dict[str, list[float]] = {n: [] for n in watch}
+        self.last: dict[str, dict] = {}  # the newest message seen per name
         self._lock = threading.Lock()
         page.on("websocket", self._attach)
 
@@ -68,9 +70,10 @@ class SceneMessages:
             return
         now = time.monotonic()
         for msg in viser_messages(payload):
-            if isinstance(msg, dict) and msg.get("type") == self.kind and msg.get("name") in self.names:
+            if isinstance(msg, dict) and self.watch.get(msg.get("name")) == msg.get("type"):
                 with self._lock:
                     self.times[msg["name"]].append(now)
+                    self.last[msg["name"]] = msg
 
     def count(self, name: str, since: float = 0.0) -> int:
         with self._lock:
@@ -90,7 +93,7 @@ def browser_page(width: int = 1600, height: int = 1000):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium_path(), headless=True, args=CHROMIUM_ARGS)
         try:
-            page = browser.new_page(viewport={"width": width, "height": height})
+            page = browser.new_context(viewport={"width": width, "height": height}).new_page()
             yield page
         finally:
             browser.close()

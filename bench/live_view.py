@@ -26,20 +26,26 @@ WORLDS = ("marble_detour", "trail_narrow", "grass_bush", "sidewalk_lawn")
 
 
 def measure(server: Server, work: Path, robots: int, physics_hz: float, seconds: float, warmup_s: float,
-            shot: Path | None) -> dict:
+            shot: Path | None, rendered: bool = True, viewport: tuple[int, int] = (1600, 1000)) -> dict:
+    """rendered False: the page's ``requestAnimationFrame`` is a no-op, so it receives and applies every update
+    but draws no frame: the stand-in for a browser whose rendering happens on another machine (the
+    operator's laptop with a GPU), which headless chromium cannot be here."""
     worlds = tuple(WORLDS[i % len(WORLDS)] for i in range(robots))
     ui = UI(server, work / f"ui-{physics_hz:g}.log", robots=worlds, extra_args=("--physics-hz", str(physics_hz)))
     names = [f"/costmaps/r{i}" for i in range(robots)]
     try:
-        with browser_page() as page:
-            counter = SceneMessages(page, names)
+        with browser_page(*viewport) as page:
+            counter = SceneMessages(page, {n: "SetPositionMessage" for n in names})
+            if not rendered:
+                page.add_init_script("window.requestAnimationFrame = () => 0;")
             page.goto(ui.url)
-            page.get_by_role("tab", name="Robots").click()
+            if rendered:  # (the panel's own animations need requestAnimationFrame too)
+                page.get_by_role("tab", name="Robots").click()
             page.wait_for_timeout(int(warmup_s * 1000))
             start = time.monotonic()
             page.wait_for_timeout(int(seconds * 1000))
             end = time.monotonic()
-            if shot is not None:
+            if shot is not None and rendered:
                 screenshot(page, shot)
             per_robot = {}
             for i, name in enumerate(names):
@@ -50,12 +56,13 @@ def measure(server: Server, work: Path, robots: int, physics_hz: float, seconds:
                                       "median_per_second": float(np.median(bins)), "min_per_second": int(bins.min())}
     finally:
         ui.kill()
-    return {"robots": robots, "physics_hz": physics_hz, "seconds": seconds, "per_robot": per_robot,
+    return {"robots": robots, "physics_hz": physics_hz, "rendered": rendered, "viewport": list(viewport),
+            "seconds": seconds, "per_robot": per_robot,
             "min_rate_hz": min(r["rate_hz"] for r in per_robot.values())}
 
 
 def main(out: str, robots: int = 2, seconds: float = 30.0, warmup_s: float = 10.0,
-         physics_rates: tuple[float, ...] = (200.0, 400.0)) -> int:
+         physics_rates: tuple[float, ...] = (200.0,)) -> int:
     from sim.record import record
     from sim.worlds import load_world
     with tempfile.TemporaryDirectory(prefix="alignav-live-view-") as tmp:
@@ -66,23 +73,31 @@ def main(out: str, robots: int = 2, seconds: float = 30.0, warmup_s: float = 10.
             print("deploying a model through the API (upload, dataset, 5 epochs, ranking, deployment)")
             run_pipeline(server, next((tmp / "run.mcap").glob("*.mcap")), epochs=5)
             runs = []
-            for hz in physics_rates:
-                shot = Path(out).with_name(f"live_view_{robots}robots_{hz:g}hz.png")
-                runs.append(measure(server, tmp, robots, hz, seconds, warmup_s, shot))
-                print(f"physics {hz:g} Hz: " + ", ".join(f"{k} {v['rate_hz']:.1f}/s" for k, v in runs[-1]["per_robot"].items()))
+            configs = [(hz, True, (1600, 1000)) for hz in physics_rates] + [(physics_rates[0], True, (1280, 720)),
+                                                                           (physics_rates[0], False, (1600, 1000))]
+            for hz, rendered, viewport in configs:
+                shot = Path(out).with_name(f"live_view_{robots}robots_{viewport[0]}x{viewport[1]}.png")
+                runs.append(measure(server, tmp, robots, hz, seconds, warmup_s, shot, rendered, viewport))
+                print(f"physics {hz:g} Hz, {viewport[0]}x{viewport[1]}, view {'drawn here' if rendered else 'not drawn'}: "
+                      + ", ".join(f"{k} {v['rate_hz']:.1f}/s" for k, v in runs[-1]["per_robot"].items()))
         finally:
             server.stop()
-    result = {"browser": "Debian chromium, headless, software WebGL (SwiftShader), 1600x1000, on the same 2 cores",
+    result = {"browser": "Debian chromium, headless, software WebGL (SwiftShader), on the same 2 cores",
               "target_hz": 5.0, "runs": runs}
     return save(out, result, markdown)
 
 
 def markdown(r: dict) -> str:
-    lines = [f"Browser: {r['browser']}. Costmap updates counted in the page, per robot.", "",
-             "| robots | physics | robot | world | updates/s (mean) | median per 1 s | min per 1 s |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [f"Browser: {r['browser']}. Costmap updates counted in the page, per robot. 'not drawn': the page's "
+             "requestAnimationFrame disabled (it receives every update and draws no frame), standing in for a "
+             "browser that renders on another machine.", "",
+             "| robots | physics | view | window | robot | world | updates/s (mean) | median per 1 s | min per 1 s |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for run in r["runs"]:
         for name, v in run["per_robot"].items():
-            lines.append(f"| {run['robots']} | {run['physics_hz']:g} Hz | {name} | {v['world']} | {v['rate_hz']:.1f} | "
+            view = "drawn here" if run["rendered"] else "not drawn"
+            size = "x".join(map(str, run["viewport"]))
+            lines.append(f"| {run['robots']} | {run['physics_hz']:g} Hz | {view} | {size} | {name} | {v['world']} | "
+                         f"{v['rate_hz']:.1f} | "
                          f"{v['median_per_second']:.0f} | {v['min_per_second']} |")
     return "\n".join(lines) + "\n"

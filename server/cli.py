@@ -157,7 +157,7 @@ def _cmd_bench_serving(args) -> int:
 def _cmd_bench_live_view(args) -> int:
     from bench.live_view import main as bench_main
     return bench_main(args.out, robots=args.robots, seconds=args.seconds,
-                      physics_rates=tuple(args.physics_hz or (200.0, 400.0)))
+                      physics_rates=tuple(args.physics_hz or (200.0,)))
 
 
 def _cmd_demo(args) -> int:
@@ -333,8 +333,8 @@ def build_parser() -> argparse.ArgumentParser:
     ui.add_argument("--robot", action="append", default=[], metavar="WORLD",
                     help="start a simulated robot in WORLD at launch (repeat for more; see 'alignav sim worlds')")
     ui.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"), help="simulator renderer")
-    ui.add_argument("--physics-hz", type=float, default=400.0,
-                    help="simulated robots' physics rate (default 400, as the benchmarks; 200 halves its CPU time)")
+    ui.add_argument("--physics-hz", type=float, default=200.0,
+                    help="simulated robots' physics rate (default 200; the benchmarks' 400 doubles its CPU time)")
     ui.set_defaults(func=_cmd_ui)
 
     wk = sub.add_parser("worker", help="job consumers only: run on other machines against a shared queue and store",
@@ -357,7 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     blv.add_argument("--out", default="bench/results/live_view.json")
     blv.add_argument("--robots", type=int, default=2)
     blv.add_argument("--seconds", type=float, default=30.0, help="measured window per configuration")
-    blv.add_argument("--physics-hz", type=float, action="append", help="robots' physics rate (repeat; default 200 and 400)")
+    blv.add_argument("--physics-hz", type=float, action="append", help="robots' physics rate (repeat; default 200)")
     blv.set_defaults(func=_cmd_bench_live_view)
 
     d = sub.add_parser("demo", help="the main job: API server + workers, operator UI and a simulated robot",

@@ -144,7 +144,7 @@ def run_demo(data_dir: Path, port: int = 8000, ui_port: int = 8080, world: str =
         print(f"deployed: model {active['model_id']} with ranking revision {active['utility_revision']}")
         ui_log = data_dir / "ui.log"
         ui_args = ["ui", "--server", url, "--token", tokens["operator"], "--robot-token", tokens["robot"],
-                   "--port", str(ui_port), "--physics-hz", "200"]
+                   "--port", str(ui_port)]
         for _ in range(robots):
             ui_args += ["--robot", world]
         procs.append(_start(ui_args, env, ui_log))

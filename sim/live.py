@@ -35,7 +35,7 @@ class LiveRobotConfig:
     stream_url: str  # ws://host:port/v1/stream?costmap=true&token=ROBOT_TOKEN
     seed: int = 0
     plan_hz: float = 8.0  # planning rate in sim time (Hz)
-    physics_hz: float = 400.0  # the benchmarks' rate; 200 halves the physics' CPU time at some cost in contact detail
+    physics_hz: float = 200.0  # half the benchmarks' 400 Hz: half the physics' CPU time, for a live view
     jpeg_quality: int = 85
     renderer: str = "auto"
     goal_xy: tuple[float, float] | None = None  # world frame (m); default: the world's goal

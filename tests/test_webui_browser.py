@@ -36,7 +36,7 @@ def ui(server, tmp_path_factory):
 @pytest.fixture(scope="module")
 def page(ui):
     with browser_page() as page:
-        page.costmaps = SceneMessages(page, ["/costmaps/r0"])
+        page.scene = SceneMessages(page, {"/costmaps/r0": "SetPositionMessage", "/paths/r0/goal": "SetPositionMessage"})
         page.goto(ui.url)
         page.get_by_text("Order (best first)").wait_for(timeout=60_000)
         yield page
@@ -118,8 +118,23 @@ def test_the_live_view_receives_costmap_updates_of_a_robot_started_in_the_page(s
     page.get_by_role("tab", name="Robots").click()
     page.get_by_role("button", name="Start robot").click()
     start = time.monotonic()
-    _wait_for(lambda: page.costmaps.count("/costmaps/r0") >= 10, 90, page, "10 costmap updates in the page")
+    _wait_for(lambda: page.scene.count("/costmaps/r0") >= 10, 90, page, "10 costmap updates in the page")
     page.get_by_text("costmap updates/s").wait_for(timeout=10_000)
     page.wait_for_timeout(3000)
     screenshot(page, SHOTS / "live.png")
-    assert page.costmaps.count("/costmaps/r0", since=start) >= 10
+    assert page.scene.count("/costmaps/r0", since=start) >= 10
+    # The operator sets the goal by clicking the ground (the view looks at the world's centre).
+    page.get_by_role("button", name="Pick goal: click the ground").click()
+    page.get_by_text("Click the ground where the robots should go").wait_for(timeout=10_000)
+    box = page.locator("canvas").first.bounding_box()
+    clicked = time.monotonic()
+    page.mouse.click(box["x"] + box["width"] * 0.4, box["y"] + box["height"] * 0.55)
+    set_to = page.get_by_text("Goal set to")
+    set_to.wait_for(timeout=10_000)
+    x, y = (float(v) for v in set_to.inner_text().split("(")[1].split(")")[0].split(","))
+    assert 0 <= x <= 14 and 0 <= y <= 10  # inside marble_detour (14 m x 10 m)
+    # The robot takes it: its next plans carry the new goal, and the view's goal marker is redrawn there.
+    _wait_for(lambda: page.scene.count("/paths/r0/goal", since=clicked) >= 1, 30, page, "the goal marker moved")
+    marker = page.scene.last["/paths/r0/goal"]
+    position = marker["position"]
+    assert abs(position[0] - x) < 0.06 and abs(position[1] - y) < 0.06, (position, x, y)

@@ -66,7 +66,7 @@ class LiveRobot:
 
 class OperatorUI:
     def __init__(self, api: ApiClient, robot_token: str, host: str = "127.0.0.1", port: int = 8080,
-                 renderer: str = "auto", physics_hz: float = 400.0):
+                 renderer: str = "auto", physics_hz: float = 200.0):
         self.api = api
         self.physics_hz = physics_hz
         self.robot_token = robot_token
@@ -98,7 +98,7 @@ class OperatorUI:
                 "for each novel terrain is listed here to approve or override before deployment. This server "
                 "has no adaptations yet.")
         self.server.scene.add_grid("/grid", width=60, height=60, cell_size=1.0, position=(20, 20, -0.02),
-                                   plane="xy")
+                                   plane="xy")  # 1 m cells: the scale of the worlds
         self.server.scene.on_pointer_event("click")(self.on_scene_click)
         threading.Thread(target=self._consume_reports, daemon=True, name="robot-reports").start()
         threading.Thread(target=self._refresh_status, daemon=True, name="robot-status").start()
@@ -314,6 +314,7 @@ class OperatorUI:
             gui.add_button("Send goal to the world's robots").on_click(
                 lambda _: self.set_goal(self.world_menu.value, tuple(self.goal_xy.value)))
             gui.add_button("Pick goal: click the ground", icon=viser.Icon.CLICK).on_click(lambda _: self.arm_goal_pick())
+            self.goal_md = gui.add_markdown("Robots drive to their world's goal and back.")
         self.robots_md = gui.add_markdown("No robots yet.")
         self.robots_folder = gui.add_folder("Live")
 
@@ -376,13 +377,14 @@ class OperatorUI:
         self.robots_md.content = "No robots."
 
     def set_goal(self, world_name: str, goal_xy: tuple[float, float]) -> None:
+        self.goal_md.content = f"Goal set to ({goal_xy[0]:.1f}, {goal_xy[1]:.1f}) m in {world_name}."
         for r in self.robots.values():
             if r.world == world_name:
                 r.commands.put({"goal": goal_xy})
 
     def arm_goal_pick(self) -> None:
         self._goal_pick = True
-        self.robots_md.content = "Click the ground where the robots should go."
+        self.goal_md.content = "**Click the ground where the robots should go.**"
 
     def on_scene_click(self, event: viser.ScenePointerEvent) -> None:
         if not self._goal_pick or event.ray_origin is None:
@@ -396,9 +398,8 @@ class OperatorUI:
             if ox <= p[0] <= ox + sx and oy <= p[1] <= oy + sy:
                 goal = (float(p[0] - ox), float(p[1] - oy))
                 self.goal_xy.value = goal
-                self.set_goal(world_name, goal)
                 self._goal_pick = False
-                self.robots_md.content = f"Goal set to ({goal[0]:.1f}, {goal[1]:.1f}) m in {world_name}."
+                self.set_goal(world_name, goal)
                 return
 
     def _consume_reports(self) -> None:
@@ -443,8 +444,9 @@ class OperatorUI:
                                                   image, robot.costmap)
                 robot.updates.append(time.time())
             draw.draw_arcs(self.server, f"/robots/{robot.name}/arcs", msg["arcs"], msg["chosen"])
-            draw.draw_path(self.server, f"/paths/{robot.name}/path", np.asarray(robot.path[-2000:]), robot.offset,
-                           robot.colour)
+            if len(robot.path) % 5 == 1:  # the path grows slowly: redrawing it every fifth update is enough
+                draw.draw_path(self.server, f"/paths/{robot.name}/path", np.asarray(robot.path[-2000:]),
+                               robot.offset, robot.colour)
             if tuple(msg["goal"]) != robot.goal:
                 robot.goal = tuple(msg["goal"])
                 draw.draw_goal(self.server, f"/paths/{robot.name}/goal", robot.goal, robot.offset)
@@ -466,7 +468,7 @@ class OperatorUI:
                     text = f"**{r.name}** · {r.world} · {m['kind']}"
                 r.status.content = text
             n = len(self.robots)
-            if n and not self._goal_pick:
+            if n:
                 self.robots_md.content = f"{n} robot{'s' if n > 1 else ''} driving by `/v1/stream`."
 
     def close(self) -> None:
@@ -505,7 +507,7 @@ def preview_image(jpeg: bytes, costmap: dict, height_px: int = 240) -> np.ndarra
 
 
 def run(server_url: str, token: str, robot_token: str | None = None, host: str = "127.0.0.1", port: int = 8080,
-        robots: list[str] = (), renderer: str = "auto", physics_hz: float = 400.0) -> int:
+        robots: list[str] = (), renderer: str = "auto", physics_hz: float = 200.0) -> int:
     """``alignav ui``: serve the UI until interrupted."""
     api = ApiClient(server_url, token)
     try:
