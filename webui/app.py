@@ -258,6 +258,8 @@ class OperatorUI:
             return
         model = self.api.snapshot(model_id).model
         self.result_md.content = utility_table(model["utility"])
+        self.say(f"Utility fitted for ranking revision {model['utility']['revision']}: check the costs and the "
+                 "sample costmaps below, then deploy.")
         self.show_previews(model_id)
         self.deploy_button.disabled = False
 
