@@ -88,7 +88,7 @@ def test_a_ranking_clicked_in_the_page_is_stored_on_the_server(server, page):
     stored = _wait_for(lambda: _model(server)[0]["ranking"] == expected and _model(server)[0], 30, page,
                        "the ranking on the server")
     assert stored["revision"] == 2
-    page.get_by_text("Utility fitted").wait_for(timeout=120_000)
+    page.get_by_text("Utility fitted", exact=True).wait_for(timeout=120_000)  # the result table's title
     page.get_by_text("Costmaps of sample frames").wait_for(timeout=60_000)
     expect(page.get_by_role("button", name="Deploy this ranking")).to_be_enabled(timeout=60_000)
     screenshot(page, SHOTS / "result.png")
