@@ -13,7 +13,7 @@ import pytest
 from playwright.sync_api import expect
 
 from bench.browser import SceneMessages, browser_page, screenshot
-from bench.live import REPO, UI, Server, auth, run_pipeline
+from bench.live import REPO, TOKENS, UI, Server, auth, run_pipeline
 
 SHOTS = Path(os.environ.get("ALIGNAV_TEST_OUTPUT", REPO / "test-output")) / "webui"
 
@@ -138,3 +138,12 @@ def test_the_live_view_receives_costmap_updates_of_a_robot_started_in_the_page(s
     marker = page.scene.last["/paths/r0/goal"]
     position = marker["position"]
     assert abs(position[0] - x) < 0.06 and abs(position[1] - y) < 0.06, (position, x, y)
+
+
+def test_the_ui_refuses_a_wrong_token_and_an_unknown_world_with_one_line(server):
+    from tests.conftest import run_cli
+    r = run_cli("ui", "--server", server.url, "--token", "not-a-token-0000", "--port", "0")
+    assert r.returncode == 2 and "a valid 'Authorization: Bearer TOKEN' is required" in r.stderr
+    assert "is --token one of the server's tokens?" in r.stderr
+    r = run_cli("ui", "--server", server.url, "--token", TOKENS["operator"], "--robot", "atlantis")
+    assert r.returncode == 2 and "--robot: no world 'atlantis'" in r.stderr

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import queue
+import sys
 import threading
 import time
 from collections import deque
@@ -511,11 +512,20 @@ def preview_image(jpeg: bytes, costmap: dict, height_px: int = 240) -> np.ndarra
 def run(server_url: str, token: str, robot_token: str | None = None, host: str = "127.0.0.1", port: int = 8080,
         robots: list[str] = (), renderer: str = "auto", physics_hz: float = 200.0) -> int:
     """``alignav ui``: serve the UI until interrupted."""
+    from models.errors import WorldSpecError
+    try:
+        for world in robots:
+            load_world(world)
+    except WorldSpecError as err:
+        print(f"error: --robot: {err}", file=sys.stderr)
+        return 2
     api = ApiClient(server_url, token)
     try:
         api.health()
+        api.models()  # the token is checked here, not at the first click
     except ApiError as err:
-        print(f"error: {err.detail}")
+        print(f"error: {server_url}: {err.detail}" + (" (is --token one of the server's tokens?)"
+                                                      if err.status in (401, 403) else ""), file=sys.stderr)
         return 2
     ui = OperatorUI(api, robot_token or token, host, port, renderer, physics_hz)
     for world in robots:
