@@ -98,8 +98,6 @@ class OperatorUI:
                 "**Extrapolated preferences.** When PATERN adapts a model to new terrain, what it inferred "
                 "for each novel terrain is listed here to approve or override before deployment. This server "
                 "has no adaptations yet.")
-        # No shadow pass: it doubles a software renderer's work per frame and a top view does not need it.
-        self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self.server.scene.add_grid("/grid", width=60, height=60, cell_size=1.0, position=(20, 20, -0.02),
                                    plane="xy")  # 1 m cells: the scale of the worlds
         self.server.scene.on_pointer_event("click")(self.on_scene_click)
