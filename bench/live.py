@@ -42,6 +42,19 @@ class Process:
         self.proc = subprocess.Popen([sys.executable, "-m", "server.cli", *args], cwd=REPO, env=env,
                                      stdout=self._f, stderr=subprocess.STDOUT, start_new_session=True)
 
+    def wait_until_up(self, url: str, what: str, timeout_s: float = 60) -> None:
+        """Until ``url`` answers 200; the process's log in the error if it exits or the time is up first."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                if httpx.get(url, timeout=2).status_code == 200:
+                    return
+            except httpx.TransportError:
+                pass
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"{what} did not start:\n{self.output()}")
+            time.sleep(0.2)
+
     def output(self) -> str:
         return self.log.read_text(errors="replace")
 
@@ -66,16 +79,7 @@ class Server(Process):
         super().__init__(["serve", "--port", str(self.port), "--data-dir", str(data_dir), "--workers", str(workers)],
                          _env(env), data_dir.parent / f"{data_dir.name}-server.log")
         self.client = httpx.Client(base_url=self.url, timeout=120)
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if self.client.get("/healthz").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"server did not start:\n{self.output()}")
-            time.sleep(0.2)
+        self.wait_until_up(f"{self.url}/healthz", "server")
 
     def wait_job(self, job_id: str, timeout: float = 300, states=("succeeded", "failed", "cancelled")) -> dict:
         deadline = time.monotonic() + timeout
@@ -169,13 +173,4 @@ class UI(Process):
         for world in robots:
             args += ["--robot", world]
         super().__init__([*args, *extra_args], _env({}), log)
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(self.url, timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"UI did not start:\n{self.output()}")
-            time.sleep(0.2)
+        self.wait_until_up(self.url, "UI")

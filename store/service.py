@@ -89,8 +89,8 @@ class Service:
         self.limits = limits
         self.enqueue = enqueue
         self._lock = threading.Lock()
-        self._cost_model: tuple[int, Model, TerrainCostModel] | None = None
-        self._previews: dict[tuple[str, int], TerrainCostModel] = {}  # a few models' cost models, for previews
+        self._deployed: tuple[int, Model] | None = None  # (deployment seq, its model row)
+        self._cost_models: dict[tuple[str, int], TerrainCostModel] = {}  # (model, utility revision) -> loaded
         self._projectors: dict[str, CostmapProjector] = {}
         self._profiles: dict[str, RobotProfile] = {}
 
@@ -322,32 +322,33 @@ class Service:
         with self.sessions() as s:
             return list(s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(limit)))
 
-    def deployed_cost_model(self) -> tuple[Deployment, Model, TerrainCostModel]:
-        """The active deployment's cost model, loaded once per deployment (any replica sees a switch at once)."""
+    def _cost_model(self, model_id: str, revision: int) -> TerrainCostModel:
+        """A model's encoder under one fitted utility, loaded (and int8-calibrated) once; a few are kept, so a
+        previewed ranking that is then deployed, or a rollback, is not loaded again. Call with the lock held."""
         from .registry import load_cost_model  # torch model loading only where costs are asked for
+        key = (model_id, revision)
+        if key not in self._cost_models:
+            if len(self._cost_models) >= 4:
+                self._cost_models.pop(next(iter(self._cost_models)))
+            self._cost_models[key] = load_cost_model(self.model_dir(model_id), self.utility_dir(model_id, revision))
+        return self._cost_models[key]
+
+    def deployed_cost_model(self) -> tuple[Deployment, Model, TerrainCostModel]:
+        """The active deployment's cost model (any replica sees a switch at once: the active row is read per query)."""
         dep = self.active_deployment()
         with self._lock:
-            if self._cost_model is None or self._cost_model[0] != dep.seq:
-                cost_model = load_cost_model(self.model_dir(dep.model_id),
-                                             self.utility_dir(dep.model_id, dep.utility_revision))
-                self._cost_model = (dep.seq, self.get_model(dep.model_id), cost_model)
-            _, model, cost_model = self._cost_model
-        return dep, model, cost_model
+            if self._deployed is None or self._deployed[0] != dep.seq:
+                self._deployed = (dep.seq, self.get_model(dep.model_id))
+            model = self._deployed[1]
+            return dep, model, self._cost_model(dep.model_id, dep.utility_revision)
 
     def model_cost_model(self, model_id: str) -> tuple[Model, TerrainCostModel]:
         """Any model's cost model under its newest fitted utility, deployed or not (the operator's preview)."""
-        from .registry import load_cost_model
         model = self.get_model(model_id)
         if model.utility_revision is None:
             raise Conflict(f"model {model_id} has no fitted utility yet: rank its clusters first")
-        key = (model_id, model.utility_revision)
         with self._lock:
-            if key not in self._previews:
-                if len(self._previews) >= 4:
-                    self._previews.pop(next(iter(self._previews)))
-                self._previews[key] = load_cost_model(self.model_dir(model_id),
-                                                      self.utility_dir(model_id, model.utility_revision))
-            return model, self._previews[key]
+            return model, self._cost_model(model_id, model.utility_revision)
 
     def projector(self, profile_name: str) -> tuple[RobotProfile, CostmapProjector]:
         profile = self.profile(profile_name)
