@@ -85,3 +85,13 @@ def minmax_normalise(features: np.ndarray, lo: np.ndarray, hi: np.ndarray, mask:
     scale = np.where(hi - lo > 1e-12, hi - lo, 1.0)
     out = (features - lo) / scale
     return np.where(mask, out, 0.0).astype(np.float32)
+
+
+def renormalise(features: np.ndarray, lo_from: np.ndarray, hi_from: np.ndarray, lo_to: np.ndarray,
+                hi_to: np.ndarray) -> np.ndarray:
+    """Spectra normalised with one dataset's min-max statistics re-expressed in another's: PATERN compares
+    the feel of an adaptation set with the pre-adaptation data on one scale."""
+    lo_from, hi_from, lo_to, hi_to = (np.asarray(a, dtype=np.float64) for a in (lo_from, hi_from, lo_to, hi_to))
+    raw = np.asarray(features, dtype=np.float64) * np.where(hi_from - lo_from > 1e-12, hi_from - lo_from, 1.0) + lo_from
+    out = (raw - lo_to) / np.where(hi_to - lo_to > 1e-12, hi_to - lo_to, 1.0)
+    return np.where(hi_to - lo_to > 1e-12, out, 0.0).astype(np.float32)

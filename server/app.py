@@ -10,7 +10,7 @@ from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 
 from models.errors import AlignavError
-from store.service import Limits, Service
+from store.service import AdaptationPolicy, Limits, Service
 from workers.queue import JobQueue, start_reaper
 
 from .errors import alignav_error_handler, validation_error_handler
@@ -29,7 +29,8 @@ def make_service(settings: Settings) -> Service:
     """The service layer on the settings' data directory, metadata DB and limits (API and workers alike)."""
     limits = Limits(max_upload_bytes=settings.max_upload_bytes, stale_after_s=settings.stale_job_s,
                     max_attempts=settings.max_job_attempts)
-    return Service(settings.data_dir, settings.db_url or None, limits)
+    policy = AdaptationPolicy(settings.patern_threshold, settings.auto_deploy_adaptations, settings.patern_visual_steps)
+    return Service(settings.data_dir, settings.db_url or None, limits, adaptation=policy)
 
 
 def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:

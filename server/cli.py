@@ -11,6 +11,7 @@
     alignav utility MODEL --ranking '[[2], [0, 3], [1]]'
     alignav bench foundation --out FILE.json    rendering, recording and dataset-building speed
     alignav bench representation                k-means accuracy of STERLING and baselines
+    alignav bench navigation / patern           the thesis's navigation and PATERN tables in simulation
     alignav serve [--host --port --data-dir]    the HTTP/WebSocket API with in-process job workers
     alignav worker [--data-dir --queue-url]     job consumers only (for other machines, e.g. on Redis)
     alignav demo                                the main job (record, build, train, cluster, draw)
@@ -142,6 +143,11 @@ def _cmd_bench_ipt(args) -> int:
 def _cmd_bench_navigation(args) -> int:
     from bench.navigation import main as bench_main
     return bench_main(args.out, args.world, args.trials, args.cache, args.epochs, args.methods, args.seed)
+
+
+def _cmd_bench_patern(args) -> int:
+    from bench.patern import main as bench_main
+    return bench_main(args.out, args.world, args.trials, args.cache, args.methods, args.seed, args.visual_steps)
 
 
 def _cmd_bench_planning(args) -> int:
@@ -305,6 +311,20 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--epochs", type=int, default=50, help="STERLING epochs (a cached model is reused)")
     bn.add_argument("--seed", type=int, default=0)
     bn.set_defaults(func=_cmd_bench_navigation)
+
+    from bench.patern import METHODS as PATERN_METHODS, PATERN_WORLDS
+    bpt = bench.add_parser("patern", help="PATERN's tables: Hausdorff distance and aligned %% on novel terrain and at night",
+                           description="Pre-adaptation data on cement, grass and marble rocks (day); evaluation worlds "
+                                       "with known terrains only, pebble pavement, bush and tree shadows, and those two "
+                                       "at night; methods geometric, rca, supervised, patern_minus, patern_plus.")
+    bpt.add_argument("--out", default="bench/results/patern.json")
+    bpt.add_argument("--world", nargs="+", default=list(PATERN_WORLDS), help="world names or files")
+    bpt.add_argument("--trials", type=int, default=5)
+    bpt.add_argument("--methods", nargs="+", default=list(PATERN_METHODS), choices=PATERN_METHODS)
+    bpt.add_argument("--cache", default="runs/bench-cache", help="recordings and datasets are cached here")
+    bpt.add_argument("--visual-steps", type=int, default=600, help="triplet training steps of f_vis (64 triplets each)")
+    bpt.add_argument("--seed", type=int, default=0)
+    bpt.set_defaults(func=_cmd_bench_patern)
 
     bp = bench.add_parser("planning", help="one planning step from a 640x480 JPEG: p50, p99, FLOPs, CPU GFLOP/s")
     bp.add_argument("--out", default="bench/results/planning.json")

@@ -101,6 +101,44 @@ class ClusterOut(BaseModel):
     samples_url: str
     tags: dict[str, int] | None = Field(None, description="ground-truth terrain tags of the members, where the "
                                         "recordings carried them (simulator runs): for evaluation, not for ranking")
+    origin: Literal["trained", "known", "adaptation"] = Field("trained", description="adapted models: a known "
+                                                              "cluster of the base model, or one of the adaptation set")
+    adaptation: ExtrapolationOut | None = None
+
+
+class ExtrapolationOut(BaseModel):
+    """What PATERN made of one cluster of the adaptation set (its feel, f_pro, against the known terrains)."""
+
+    id: int = Field(description="the cluster's ID in the adapted model")
+    size: int
+    nearest_known: int = Field(description="the known cluster it feels most like")
+    distance: float = Field(description="f_pro distance between the centroids")
+    inherited: int | None = Field(description="the known cluster whose preference it takes; null: needs the operator")
+    needs_operator: bool
+    visual_nearest: int = Field(description="the known cluster PATERN- would have taken it for by its look")
+    visual_agreement: float = Field(description="fraction of its samples PATERN- already saw as the inherited terrain")
+    visually_novel: bool
+    felt_utility: float = Field(description="u_pro of its feel: the preference its feel suggests (higher is better)")
+
+
+class AdaptationIn(BaseModel):
+    model_config = Finite
+    recording_ids: list[str] = Field(min_length=1, max_length=100, description="recordings made on the new ground")
+    threshold: float | None = Field(None, gt=0, le=100, description="feel distance within which a known terrain's "
+                                    "preference is inherited (default: the server's ALIGNAV_PATERN_THRESHOLD, 1.0)")
+
+
+class AdaptationOut(BaseModel):
+    id: str = Field(description="the adapted model's ID")
+    base_model_id: str | None
+    job_id: str | None
+    status: Literal["training", "failed", "needs_operator", "fitting_utility", "awaiting_approval", "deployed"]
+    revision: int
+    threshold: float | None = None
+    adaptation_samples: int | None = None
+    base_ranking: list[list[int]] | None = None
+    needs_operator: list[int] = Field(default_factory=list, description="clusters the operator must rank")
+    clusters: list[ExtrapolationOut] = Field(default_factory=list)
 
 
 class RankingIn(BaseModel):

@@ -7,6 +7,11 @@
     ALIGNAV_MAX_UPLOAD_MB   largest recording upload
     ALIGNAV_WORKERS         in-process job consumers of ``alignav serve`` (0: only ``alignav worker``s)
     ALIGNAV_INFERENCE_LANES threads answering costmap/plan/stream queries (default: one per core)
+    ALIGNAV_PATERN_THRESHOLD        PATERN: farthest feel distance (f_pro) at which a novel terrain inherits
+                                    the nearest known terrain's preference (default 1.0, the thesis's)
+    ALIGNAV_PATERN_VISUAL_STEPS     PATERN: triplet training steps of the visual encoder (default 600)
+    ALIGNAV_AUTO_DEPLOY_ADAPTATIONS deploy an adaptation that needs no operator answer at once (default: no,
+                                    the operator approves it in the UI's Review tab)
 """
 
 from __future__ import annotations
@@ -46,6 +51,9 @@ class Settings(BaseSettings):
     stale_job_s: float = Field(15.0, ge=2, le=3600)
     max_job_attempts: int = Field(2, ge=1, le=10)
     inference_lanes: int = Field(0, ge=0, le=64)  # threads answering cost queries; 0: one per core
+    patern_threshold: float = Field(1.0, gt=0, le=100)  # how near a known terrain a novel one must feel
+    patern_visual_steps: int = Field(600, ge=1, le=100_000)
+    auto_deploy_adaptations: bool = False  # deploy an adaptation that needs no operator answer without approval
 
     @field_validator("tokens")
     @classmethod

@@ -94,7 +94,37 @@ def draw_ground_texture(spec: WorldSpec, rng: np.random.Generator, px_per_m: int
                     continue
                 tile = draw_tile(LIBRARY[name], rng, tile_px, TILE_M, photos)[:sub.shape[0], :sub.shape[1]]
                 tex[r0:r0 + tile_px, c0:c0 + tile_px][sub] = tile[sub]
-    return tex
+    return apply_shadows(tex, spec, px_per_m) if spec.shadows else tex
+
+
+def shadow_light(spec: WorldSpec, px_per_m: float) -> np.ndarray:
+    """Fraction of daylight reaching each ground pixel under the world's tree shadows (1 = full sun).
+
+    Each shadow is a canopy: a union of overlapping discs around its centre with soft edges and dappled
+    gaps, drawn from a generator seeded by the shadow itself, so a world looks the same at every seed."""
+    sx, sy = spec.size_m
+    w, h = int(round(sx * px_per_m)), int(round(sy * px_per_m))
+    shade = np.zeros((h, w), np.float32)
+    for sh in spec.shadows:
+        rng = np.random.default_rng(int(sh.center[0] * 1000) * 7919 + int(sh.center[1] * 1000))
+        blob = np.zeros((h, w), np.float32)
+        for _ in range(7):
+            off = rng.normal(0.0, 0.35 * sh.radius_m, 2)
+            r = sh.radius_m * rng.uniform(0.45, 0.7)
+            c = (int((sh.center[0] + off[0]) * px_per_m), int((sh.center[1] + off[1]) * px_per_m))
+            cv2.circle(blob, c, max(1, int(r * px_per_m)), 1.0, -1)
+        dapple = cv2.GaussianBlur(rng.random((h, w)).astype(np.float32), (0, 0), 0.08 * px_per_m)
+        dapple = (dapple - dapple.mean()) / (dapple.std() + 1e-9)
+        blob = cv2.GaussianBlur(blob, (0, 0), 0.12 * px_per_m) * np.clip(1.0 - 0.25 * dapple, 0.0, 1.0)
+        shade = np.maximum(shade, np.clip(blob, 0, 1) * sh.darkness)
+    return 1.0 - shade
+
+
+def apply_shadows(tex: np.ndarray, spec: WorldSpec, px_per_m: float) -> np.ndarray:
+    """The ground texture darkened (and cooled, as shade is lit by the blue sky) under the tree shadows."""
+    light = shadow_light(spec, px_per_m)[..., None]
+    tint = 1.0 - (1.0 - light) * np.array([0.0, -0.05, -0.25], np.float32)[None, None]  # shade is a little bluer
+    return np.clip(tex.astype(np.float32) * light * tint, 0, 255).astype(np.uint8)
 
 
 class Scene:

@@ -18,6 +18,8 @@ A world file is YAML (or JSON, which YAML reads too)::
     route: [[1, 3.75], [11, 3.75]]    # optional waypoints for the waypoint driver
     preference: [[cement], [grass]]   # evaluation only: the operator's order, best first, groups tie
     fence: true                       # a 0.6 m wall just outside the border, as round a test field
+    shadows:                          # tree shadows: darker ground in a canopy-shaped blob; looks, not feel
+      - {center: [4, 3], radius_m: 1.5, darkness: 0.5}
 
 Built-in worlds live beside this module (``sim/worlds/*.yaml``); a path to a file anywhere works
 wherever a built-in name does.
@@ -39,7 +41,7 @@ from .terrains import LIBRARY
 BUILTIN_DIR = Path(__file__).parent / "worlds"
 LIGHTING = ("day", "night")
 _TOP_KEYS = {"name", "description", "size_m", "ground", "lighting", "regions", "obstacles", "start", "goal", "route", "fence",
-             "preference"}
+             "preference", "shadows"}
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,13 @@ class Obstacle:
     def footprint_radius(self) -> float:
         """Radius (m) of a circle around the obstacle's footprint."""
         return float(np.hypot(self.size[0], self.size[1]) / 2) if self.kind == "box" else self.radius
+
+
+@dataclass(frozen=True)
+class Shadow:
+    center: tuple[float, float]
+    radius_m: float = 1.5
+    darkness: float = 0.5  # fraction of the light the canopy takes away
 
 
 @dataclass(frozen=True)
@@ -84,6 +93,7 @@ class WorldSpec:
     preference: tuple[tuple[str, ...], ...] = ()
     source: str = ""
     fence: bool = False
+    shadows: tuple[Shadow, ...] = ()
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def terrains(self) -> list[str]:
@@ -225,8 +235,16 @@ def parse_world(data, default_name: str = "world", source: str = "") -> WorldSpe
     fence = data.get("fence", False)
     if not isinstance(fence, bool):
         raise WorldSpecError(f"{where}: fence is true or false, got {fence!r}")
+    shadows = []
+    for i, d in enumerate(data.get("shadows") or []):
+        if not isinstance(d, dict) or "center" not in d:
+            raise WorldSpecError(f"{where}: shadow {i} must be a mapping with a 'center'")
+        sh = Shadow(_pair(d["center"], f"shadow {i} center"), float(d.get("radius_m", 1.5)), float(d.get("darkness", 0.5)))
+        if not (0 < sh.radius_m <= 50 and 0 <= sh.darkness < 1):
+            raise WorldSpecError(f"{where}: shadow {i} needs radius_m in (0, 50] and darkness in [0, 1)")
+        shadows.append(sh)
     spec = WorldSpec(str(data.get("name", default_name)), str(data.get("description", "")), (sx, sy), ground, lighting,
-                     tuple(regions), tuple(obstacles), start, goal, route, preference, source, fence)
+                     tuple(regions), tuple(obstacles), start, goal, route, preference, source, fence, tuple(shadows))
     _check_overlaps(spec, where)
     return spec
 

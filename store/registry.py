@@ -11,16 +11,21 @@ import torch
 from models.costmodel import TerrainCostModel
 from models.encoders import VISUAL_ARCH
 from models.errors import ModelError
+from models.patern import PaternNetworks
 from models.sterling import TerrainModel
 from models.utility import UtilityMLP
 
 
-def load_model(model_dir: str | Path) -> TerrainModel:
-    """The trained networks of a complete model artifact (eval mode)."""
+def load_model(model_dir: str | Path) -> TerrainModel | PaternNetworks:
+    """The trained networks of a complete model artifact (eval mode); ``.visual`` is the deployed encoder."""
     path = Path(model_dir) / "weights.pt"
     if not path.exists():
         raise ModelError(f"{model_dir}: not a complete model artifact (no weights.pt)")
     blob = torch.load(path, weights_only=False)
+    if blob.get("method") == "patern":
+        nets = PaternNetworks(blob["proprio_in"])
+        nets.load_state_dict(blob["state"])
+        return nets.eval()
     if blob.get("visual_arch", "stride2-4stage") != VISUAL_ARCH:  # artifacts before the field was added
         raise ModelError(f"{model_dir}: trained with visual encoder {blob.get('visual_arch', 'stride2-4stage')!r}, "
                          f"this version runs {VISUAL_ARCH!r}: retrain it")
@@ -36,7 +41,7 @@ def load_cost_model(model_dir: str | Path, utility_dir: str | Path) -> TerrainCo
     if not (utility_dir / "utility.pt").exists():
         raise ModelError(f"{utility_dir}: no fitted utility (utility.pt)")
     blob = torch.load(utility_dir / "utility.pt", weights_only=False)
-    utility = UtilityMLP()
+    utility = UtilityMLP(blob["state"]["net.0.weight"].shape[1])  # 64-d STERLING or 8-d PATERN representations
     utility.load_state_dict(blob["state"])
     cal = json.loads((utility_dir / "utility.json").read_text())["calibration"]
     patches = Path(model_dir) / "calibration_views.npy"

@@ -78,15 +78,26 @@ def decode_frame(data: bytes, profile: RobotProfile) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
+@dataclass(frozen=True)
+class AdaptationPolicy:
+    """PATERN in the service: how near a known terrain must feel to inherit its preference, and whether an
+    adaptation that needs nobody's answer is deployed without the operator's approval."""
+
+    threshold: float = 1.0  # f_pro centroid distance (the thesis: the triplet margin)
+    auto_deploy: bool = False
+    visual_steps: int = 600  # triplet steps of f_vis, for PATERN- and again for PATERN+
+
+
 class Service:
     def __init__(self, data_dir: str | Path, db_url: str | None = None, limits: Limits = Limits(),
-                 enqueue: Callable[[str], None] | None = None):
+                 enqueue: Callable[[str], None] | None = None, adaptation: AdaptationPolicy = AdaptationPolicy()):
         self.data_dir = Path(data_dir)
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self.engine = make_engine(db_url or f"sqlite:///{self.data_dir / 'alignav.db'}")
         self.sessions = make_sessions(self.engine)
         self.artifacts = ArtifactStore(self.data_dir / "artifacts")
         self.limits = limits
+        self.adaptation = adaptation
         self.enqueue = enqueue
         self._lock = threading.Lock()
         self._deployed: tuple[int, Model] | None = None  # (deployment seq, its model row)
@@ -230,6 +241,77 @@ class Service:
                     raise
         self._submit(job.id)
         return model, job
+
+    def create_adaptation(self, base_model_id: str, recording_ids: list[str],
+                          threshold: float | None = None) -> tuple[Model, Job]:
+        """PATERN: a new model version adapted from a ranked base model with recordings of the new ground; one
+        job builds their dataset, trains PATERN- on the base model's data and ranked clusters, extrapolates
+        and retrains (PATERN+). The new model is not deployed (unless the policy says so)."""
+        if not recording_ids:
+            raise InvalidRequest("recording_ids is empty: name the recordings made on the new terrain")
+        threshold = self.adaptation.threshold if threshold is None else float(threshold)
+        if not (np.isfinite(threshold) and threshold > 0):
+            raise InvalidRequest(f"threshold must be a positive number, got {threshold}")
+        for attempt in range(3):
+            try:
+                with self.sessions.begin() as s:
+                    base = self._get(s, Model, base_model_id, "model")
+                    if base.state != "ready" or base.clusters is None:
+                        raise Conflict(f"model {base_model_id} is {base.state}: adapt a trained, clustered model")
+                    if base.method == "patern":
+                        raise Conflict(f"model {base_model_id} is itself an adaptation: adapt its base model "
+                                       f"{base.parent_id} with all the adaptation recordings together")
+                    if base.ranking is None:
+                        raise Conflict(f"model {base_model_id} has no ranking: PATERN extrapolates the operator's "
+                                       "preferences, so rank its clusters first")
+                    for r in recording_ids:
+                        self._get(s, Recording, r, "recording")
+                    base_ds = self._get(s, Dataset, base.dataset_id, "dataset")
+                    ds = Dataset(id=new_id("ds"), recording_ids=list(recording_ids), profile=base_ds.profile,
+                                 state="pending")
+                    s.add(ds)
+                    version = (s.scalar(select(func.max(Model.version))) or 0) + 1
+                    model = Model(id=new_id("mdl"), version=version, dataset_id=ds.id, parent_id=base.id,
+                                  method="patern", state="pending", revision=0,
+                                  config={"base_model_id": base.id, "base_dataset_id": base.dataset_id,
+                                          "base_revision": base.revision, "threshold": threshold,
+                                          "visual_steps": self.adaptation.visual_steps})
+                    s.add(model)
+                    job = self._new_job(s, "adapt_model", model.id, {"dataset_id": ds.id})
+                    model.job_id = ds.job_id = job.id
+                break
+            except IntegrityError:
+                if attempt == 2:
+                    raise
+        self._submit(job.id)
+        return model, job
+
+    def model_adapted(self, model_id: str, clusters: list[dict], metrics: dict, ranking: list[list[int]] | None) -> None:
+        """Record a finished adaptation: its clusters, report and (where nobody must be asked) its ranking."""
+        with self.sessions.begin() as s:
+            values = {"state": "ready", "clusters": clusters, "metrics": metrics}
+            if ranking is not None:
+                values |= {"ranking": ranking, "revision": 1}
+            s.execute(update(Model).where(Model.id == model_id).values(**values))
+
+    def adaptation_report(self, model_id: str) -> dict:
+        """The adaptation's report and where it stands: training, needs_operator, awaiting_approval or deployed."""
+        with self.sessions() as s:
+            model = self._get(s, Model, model_id, "model")
+            if model.method != "patern":
+                raise NotFound(f"model {model_id} is not an adaptation (method {model.method})")
+            deployed = s.scalars(select(Deployment).where(Deployment.model_id == model_id).limit(1)).first()
+        report = dict((model.metrics or {}).get("adaptation", {}))
+        if model.state != "ready":
+            status = model.state if model.state == "failed" else "training"
+        elif deployed is not None:
+            status = "deployed"
+        elif model.ranking is None:
+            status = "needs_operator"
+        else:
+            status = "awaiting_approval" if model.utility_revision is not None else "fitting_utility"
+        return {"id": model.id, "base_model_id": model.parent_id, "job_id": model.job_id, "status": status,
+                "revision": model.revision, **report}
 
     def get_model(self, model_id: str) -> Model:
         with self.sessions() as s:
@@ -460,9 +542,12 @@ class Service:
         return done.rowcount == 1
 
     def _target_failed(self, s, job: Job) -> None:
-        cls = {"build_dataset": Dataset, "train_model": Model}.get(job.kind)
+        cls = {"build_dataset": Dataset, "train_model": Model, "adapt_model": Model}.get(job.kind)
         if cls is not None:
             s.execute(update(cls).where(cls.id == job.target_id, cls.state == "pending").values(state="failed"))
+        if job.kind == "adapt_model":  # its adaptation dataset was being built by the same job
+            s.execute(update(Dataset).where(Dataset.id == job.params.get("dataset_id"), Dataset.state == "pending")
+                      .values(state="failed"))
 
     def reap_stale_jobs(self) -> list[str]:
         """Running jobs whose heartbeat stopped: re-queue (returned, to enqueue again) or fail them."""

@@ -91,6 +91,13 @@ class ApiClient:
         return self._call("POST", f"/v1/models/{model_id}/costmap?profile={profile}", content=jpeg,
                           headers={"content-type": "image/jpeg"}).json()
 
+    def create_adaptation(self, model_id: str, recording_ids: list[str], threshold: float | None = None) -> dict:
+        body = {"recording_ids": recording_ids} | ({"threshold": threshold} if threshold is not None else {})
+        return self._call("POST", f"/v1/models/{model_id}/adaptations", json=body).json()
+
+    def adaptation(self, model_id: str) -> dict:
+        return self._call("GET", f"/v1/models/{model_id}/adaptation").json()
+
     def deploy(self, model_id: str) -> dict:
         return self._call("POST", "/v1/deployments", json={"model_id": model_id}).json()
 

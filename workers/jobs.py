@@ -22,6 +22,7 @@ from store.db import Job
 from store.errors import JobCancelled, JobLost
 from store.service import Service
 
+from .adaptation import adapt_model_job
 from .clustering import cluster, fit_ranking_utility
 from .training import train_model
 
@@ -88,6 +89,7 @@ JOB_KINDS: dict[str, Callable[[Service, Job, Callable[[float, str], None]], str]
     "build_dataset": build_dataset_job,
     "train_model": train_model_job,
     "fit_utility": fit_utility_job,
+    "adapt_model": adapt_model_job,
 }
 
 
@@ -149,6 +151,6 @@ def run_job(service: Service, job_id: str, worker: str | None = None) -> str | N
 
 
 def _discard_work(service: Service, job: Job) -> None:
-    kind = {"build_dataset": "datasets", "train_model": "models"}.get(job.kind)
+    kind = {"build_dataset": "datasets", "train_model": "models", "adapt_model": "models"}.get(job.kind)
     if kind is not None:
         shutil.rmtree(service.artifacts.work_dir(kind, job.target_id), ignore_errors=True)

@@ -12,7 +12,8 @@ from store.errors import Conflict
 from store.service import etag
 
 from ..deps import AdminRole, OperatorRole, ReaderRole, ServiceDep
-from ..schemas import Accepted, ClusterOut, JobRef, ModelIn, ModelOut, RankingIn
+from ..schemas import (Accepted, AdaptationIn, AdaptationOut, ClusterOut, ExtrapolationOut, JobRef, ModelIn, ModelOut,
+                       RankingIn)
 
 router = APIRouter(prefix="/v1/models", tags=["models"])
 
@@ -54,8 +55,28 @@ def list_clusters(model_id: str, service: ServiceDep, _: ReaderRole) -> list[Clu
     if m.clusters is None:
         raise Conflict(f"model {model_id} is {m.state}: no clusters yet")
     return [ClusterOut(id=c["id"], size=c["size"], samples_url=f"/v1/models/{model_id}/clusters/{c['id']}/samples.png",
-                       tags=c.get("tags"))
+                       tags=c.get("tags"), origin=c.get("origin", "trained"),
+                       adaptation=ExtrapolationOut(id=c["id"], size=c["size"], **c["adaptation"]) if "adaptation" in c else None)
             for c in m.clusters]
+
+
+@router.post("/{model_id}/adaptations", status_code=status.HTTP_202_ACCEPTED, response_model=Accepted,
+             responses={404: {"description": "unknown model or recording"},
+                        409: {"description": "the model is not trained, not ranked, or itself an adaptation"}})
+def create_adaptation(model_id: str, body: AdaptationIn, service: ServiceDep, _: OperatorRole) -> Accepted:
+    """PATERN: adapt this ranked model to new ground from recordings made on it. The result is a new model
+    version (``id``) whose report (``GET /v1/models/{id}/adaptation``) says, per feel cluster of the
+    recordings, the nearest known terrain, the distance and the inherited preference, or that the operator
+    must rank it. It is not deployed until the operator approves (``POST /v1/deployments``)."""
+    model, job = service.create_adaptation(model_id, body.recording_ids, body.threshold)
+    return Accepted(id=model.id, job_id=job.id)
+
+
+@router.get("/{model_id}/adaptation", response_model=AdaptationOut,
+            responses={404: {"description": "unknown ID, or not an adapted model"}})
+def get_adaptation(model_id: str, service: ServiceDep, _: ReaderRole) -> AdaptationOut:
+    """An adapted model's extrapolation report and status."""
+    return AdaptationOut(**service.adaptation_report(model_id))
 
 
 @router.get("/{model_id}/clusters/{cluster_id}/samples.png", response_class=FileResponse,

@@ -1,0 +1,272 @@
+"""PATERN benchmark (the thesis's two PATERN tables, in simulation).
+
+    alignav bench patern --out bench/results/patern.json [--world W ...] [--trials 5]
+
+Pre-adaptation data: exploration runs in ``patern_collection`` (cement, grass and marble rocks in
+daylight; the operator's order cement > grass > marble rocks). Evaluation worlds, as the thesis's
+environments: ``patern_known`` (1, known terrains only), ``patern_pebble`` (2, pebble pavement: looks
+new, feels like cement), ``patern_bush`` (3, bush and tree shadows) and both again at night.
+
+Methods: ``geometric`` (alpha = 1); ``rca`` and ``supervised`` trained on the pre-adaptation data plus
+daytime runs on the novel terrains (``patern_novel_collection``), as the thesis's baselines were; the
+supervised oracle is a terrain classifier on tags with the cost from the world's full ranking;
+``patern_minus`` (PATERN-: triplet encoders on the three known terrains, u_vis from their ranking) and
+``patern_plus`` (PATERN+: two exploration runs in the evaluation world itself are the adaptation set;
+each of its feel clusters inherits the preference of the nearest known terrain within the threshold,
+f_vis and u_vis are retrained). A cluster with no known terrain near is put to the scripted operator
+(the world's preference of its majority tag) and counted in ``operator_queries``. As in the thesis,
+PATERN+ is not run in environment 1 (nothing there is new).
+
+Per world and method: successes, mean Hausdorff distance to the reference path and mean percentage of
+the path on preference-aligned terrain, shaped like the navigation benchmark's JSON, plus
+``world_kinds`` and each PATERN+ extrapolation report.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bench.navigation import path_metrics, reference_path, run_trial, terrain_ranks
+from bench.report import save
+from bench.representation import dataset_for, recordings
+from models.clustering import majority_tags
+from models.costmodel import TerrainCostModel
+from models.patern import (PaternConfig, PaternModel, aggregate_labels, encode_proprio, encode_visual, extrapolate,
+                           train_patern_minus, train_patern_plus)
+from models.planner import PlannerSettings
+from models.spectra import renormalise
+from models.supervised import predict, train_patch_head, vibration_energy
+from sim.worlds import WorldSpec, load_world
+from store.datasets import Dataset, open_dataset
+from workers.clustering import representative_views
+
+METHODS = ("geometric", "rca", "supervised", "patern_minus", "patern_plus")
+PATERN_WORLDS = ("patern_known", "patern_pebble", "patern_bush", "patern_pebble_night", "patern_bush_night")
+PRE_WORLD, NOVEL_WORLD = "patern_collection", "patern_novel_collection"
+KNOWN_TERRAINS = ("cement", "grass", "marble_rocks")
+THESIS_ENV = {"patern_known": "1", "patern_pebble": "2-D", "patern_pebble_night": "2-N", "patern_bush": "3-D",
+              "patern_bush_night": "3-N"}
+
+
+def world_kind(spec: WorldSpec) -> dict:
+    """Novel: a terrain outside the pre-adaptation set, or known terrain under new looks (tree shadows)."""
+    return {"novel": bool(set(spec.terrains()) - set(KNOWN_TERRAINS) or spec.shadows), "night": spec.lighting == "night"}
+
+
+@dataclass
+class Samples:
+    """Views, one representative view per sample, IPT spectra (on the pre-adaptation scale) and tags."""
+
+    views: np.ndarray
+    offsets: np.ndarray
+    patches: np.ndarray
+    ipt: np.ndarray
+    tags: np.ndarray
+
+    @staticmethod
+    def of(ds: Dataset, scale: Dataset | None = None) -> "Samples":
+        ipt = ds.ipt
+        if scale is not None:
+            m, s = ds.manifest["ipt"], scale.manifest["ipt"]
+            ipt = renormalise(ipt, np.array(m["min"]), np.array(m["max"]), np.array(s["min"]), np.array(s["max"]))
+        return Samples(np.asarray(ds.views), ds.offsets, representative_views(ds), np.asarray(ipt), np.array(ds.tags))
+
+    def __add__(self, other: "Samples") -> "Samples":
+        return Samples(np.concatenate([self.views, other.views]),
+                       np.concatenate([self.offsets[:-1], other.offsets + self.offsets[-1]]),
+                       np.concatenate([self.patches, other.patches]), np.concatenate([self.ipt, other.ipt]),
+                       np.concatenate([self.tags, other.tags]))
+
+
+def ranked_groups(labels_rank: dict[int, int]) -> list[list[int]]:
+    return [[c for c in labels_rank if labels_rank[c] == r] for r in sorted(set(labels_rank.values()))]
+
+
+def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0):
+    """The planner's patch cost of a PATERN model as the server deploys it: int8 encoder calibrated on 256 of
+    its training patches, costs calibrated to the ranked range."""
+    calibration = patches[np.sort(np.random.default_rng(seed).choice(len(patches), 256, replace=False))]
+    return TerrainCostModel(model.visual, model.u_vis, model.best_cost, model.worst_cost, calibration).patch_cost
+
+
+class Methods:
+    def __init__(self, cache: Path, config: PaternConfig, seed: int = 0):
+        self.cache, self.config, self.seed = cache, config, seed
+        pre_ds = open_dataset(dataset_for(recordings(PRE_WORLD, [1, 2, 3, 4], 60.0, cache), "patern-pre-4x60s", cache))
+        self.pre_ds = pre_ds
+        self.pre = Samples.of(pre_ds)
+        pref = load_world(PRE_WORLD).preference_rank()
+        self.label_names = sorted(set(map(str, self.pre.tags)))
+        self.labels = np.array([self.label_names.index(t) for t in self.pre.tags])
+        self.groups = ranked_groups({i: pref[t] for i, t in enumerate(self.label_names)})
+        print(f"PATERN-: training on {len(self.labels)} samples of {self.label_names}", flush=True)
+        self.minus = train_patern_minus(self.pre.views, self.pre.offsets, self.pre.patches, self.pre.ipt, self.labels,
+                                        self.groups, config)
+        self._baseline_data = self._classifier = self._rca = None
+        self.reports: dict[str, dict] = {}
+
+    def baseline_data(self) -> Samples:
+        if self._baseline_data is None:
+            novel = open_dataset(dataset_for(recordings(NOVEL_WORLD, [1, 2, 3, 4], 60.0, self.cache),
+                                             "patern-novel-4x60s", self.cache))
+            self._baseline_data = self.pre + Samples.of(novel)
+        return self._baseline_data
+
+    def classifier(self):
+        if self._classifier is None:
+            d = self.baseline_data()
+            classes = sorted(set(d.tags))
+            head = train_patch_head(d.views, d.offsets, np.array([classes.index(t) for t in d.tags]), classify=True,
+                                    epochs=30, lr=3e-4, seed=self.seed)
+            self._classifier = (head, classes)
+        return self._classifier
+
+    def rca(self):
+        if self._rca is None:
+            d = self.baseline_data()
+            channels = self.pre_ds.manifest["ipt"]["channels"]
+            az = channels.index("imu.az")
+            energy = vibration_energy(d.ipt, az, self.pre_ds.manifest["ipt"]["valid_bins"][az])
+            head = train_patch_head(d.views, d.offsets, energy.astype(np.float32), classify=False, epochs=15,
+                                    seed=self.seed)
+            pred = predict(head, d.patches)
+            self._rca = (head, float(np.percentile(pred, 2)), float(np.percentile(pred, 98)))
+        return self._rca
+
+    def patern_plus(self, spec: WorldSpec) -> tuple[PaternModel, np.ndarray]:
+        """Adapt PATERN- to this world from two exploration runs in it; returns PATERN+ and its training patches
+    (to calibrate the int8 encoder on). The report goes to ``self.reports``."""
+        ds = open_dataset(dataset_for(recordings(spec.source or spec.name, [11, 12], 60.0, self.cache),
+                                      f"patern-adapt-{spec.name}-2x60s", self.cache))
+        new = Samples.of(ds, scale=self.pre_ds)
+        ex = extrapolate(encode_proprio(self.minus.proprio, self.pre.ipt), self.labels,
+                         encode_proprio(self.minus.proprio, new.ipt), encode_visual(self.minus.visual, self.pre.patches),
+                         encode_visual(self.minus.visual, new.patches), self.config)
+        labels = aggregate_labels(self.labels, len(new.tags), ex)
+        n_known = len(self.label_names)
+        ranks = {c: r for r, g in enumerate(self.groups) for c in g}
+        world_rank = terrain_ranks(spec)
+        major = majority_tags(_cluster_of(ex, len(new.tags)), new.tags)  # evaluation only: the report's 'mostly'
+        report, queries = [], 0
+        for e in ex:
+            entry = {"cluster": e.cluster, "size": int(len(e.members)), "majority_tag": major.get(e.cluster),
+                     "nearest_known": self.label_names[e.nearest_known], "distance": round(e.distance, 3),
+                     "visual_nearest": self.label_names[e.visual_nearest],
+                     "visual_agreement": round(e.visual_agreement, 3), "visually_novel": e.visually_novel}
+            if e.needs_operator:
+                # The scripted operator answers: the cluster becomes its own label, ranked by its majority tag
+                # against the known terrains (ties with a known terrain of that rank).
+                queries += 1
+                label = n_known + queries - 1
+                labels[len(self.labels) + e.members] = label
+                tag_rank = world_rank.get(major.get(e.cluster), max(world_rank.values()))
+                known_at = {world_rank.get(self.label_names[c], 99): ranks[c] for c in ranks}
+                ranks[label] = known_at.get(tag_rank, max(ranks.values()) + 1)
+                entry |= {"inherited": None, "needs_operator": True,
+                          "operator_rank": ranks[label]}
+            else:
+                entry |= {"inherited": self.label_names[e.inherited], "needs_operator": False}
+            report.append(entry)
+        agg = self.pre + new
+        plus = train_patern_plus(self.minus, agg.views, agg.offsets, agg.patches, agg.ipt, labels,
+                                 ranked_groups(ranks), self.config)
+        self.reports[spec.name] = {"clusters": report, "operator_queries": queries, "adaptation_samples": len(new.tags),
+                                   "threshold": self.config.threshold}
+        for r in report:
+            print(f"  {spec.name}: feel cluster {r['cluster']} ({r['size']} samples, mostly {r['majority_tag']}): "
+                  f"nearest {r['nearest_known']} at {r['distance']:.2f} -> "
+                  f"{r['inherited'] or 'needs the operator'}", flush=True)
+        return plus, agg.patches
+
+    def cost_function(self, method: str, spec: WorldSpec):
+        if method == "geometric":
+            return None
+        ranks = terrain_ranks(spec)
+        worst = max(ranks.values())
+        if method == "rca":
+            head, lo, hi = self.rca()
+            return lambda p: np.clip((predict(head, p) - lo) / max(hi - lo, 1e-6), 0, 1)
+        if method == "supervised":
+            head, classes = self.classifier()
+            class_cost = np.array([ranks.get(t, worst) for t in classes], dtype=float) / max(worst, 1)
+            return lambda p: predict(head, p, probabilities=True) @ class_cost
+        if method == "patern_minus":
+            return cost_function(self.minus, self.pre.patches, self.seed)
+        plus, patches = self.patern_plus(spec)
+        return cost_function(plus, patches, self.seed)
+
+
+def _cluster_of(ex, n: int) -> np.ndarray:
+    out = np.full(n, -1)
+    for e in ex:
+        out[e.members] = e.cluster
+    return out
+
+
+def main(out: str, worlds: list[str], trials: int, cache: str, methods: list[str], seed: int = 0,
+         visual_steps: int = 600) -> int:
+    from bench.plots import draw_world_map
+    config = PaternConfig(seed=seed, visual_steps=visual_steps)
+    models = Methods(Path(cache), config, seed)
+    settings = PlannerSettings()
+    results = {"worlds": {}, "world_kinds": {}, "settings": settings.to_dict(), "patern": config.to_dict(),
+               "trials": trials, "pre_adaptation": {"world": PRE_WORLD, "terrains": models.label_names,
+                                                    "samples": int(len(models.labels))}}
+    out_path = Path(out)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    for w in worlds:
+        spec = load_world(w)
+        kind = world_kind(spec)
+        results["world_kinds"][spec.name] = kind
+        results["worlds"][spec.name] = {}
+        straight = float(np.hypot(*(np.array(spec.goal.center) - spec.start.center)))
+        timeout = 3.0 * straight / 0.9 + 20.0
+        paths = {"reference": reference_path(spec, spec.start.center)}
+        for method in [m for m in METHODS if m in methods]:
+            if method == "patern_plus" and not (kind["novel"] or kind["night"]):
+                continue  # as in the thesis: nothing to adapt to in environment 1
+            cost = models.cost_function(method, spec)
+            per = []
+            for t in range(trials):
+                start_xy, res = run_trial(spec, cost, 1000 + t, settings, timeout)
+                m = path_metrics(spec, res.path, res.terrains, res.reached, reference_path(spec, start_xy))
+                per.append(m)
+                if t == 0:
+                    paths[method] = res.path[:, :2]
+                print(f"{spec.name:20s} {method:12s} trial {t}: success {m['success']}  reached {m['reached']}  "
+                      f"aligned {m['aligned_pct']:.1f}%  hausdorff {m['hausdorff_m']:.2f} m", flush=True)
+            results["worlds"][spec.name][method] = {
+                "successes": int(sum(p["success"] for p in per)), "trials": trials,
+                "hausdorff_m": float(np.mean([p["hausdorff_m"] for p in per])),
+                "aligned_pct": float(np.mean([p["aligned_pct"] for p in per])), "per_trial": per}
+        draw_world_map(spec, out_path.parent / f"patern_{spec.name}.png", paths)
+    results["extrapolation"] = models.reports
+    return save(out, results, markdown)
+
+
+def markdown(r: dict) -> str:
+    worlds = list(r["worlds"])
+    methods = [m for m in METHODS if any(m in r["worlds"][w] for w in worlds)]
+    head = "| approach | " + " | ".join(f"{THESIS_ENV.get(w, w)} ({w})" for w in worlds) + " |"
+    rule = "| --- " * (len(worlds) + 1) + "|"
+    out = []
+    for title, key, fmt in (("Mean Hausdorff distance to the reference path (m).", "hausdorff_m", "{:.2f}"),
+                            ("Mean percentage of the path on preference-aligned terrain.", "aligned_pct", "{:.1f}%"),
+                            ("Successes (reached the goal, never on terrain less preferred than the reference path's).",
+                             "successes", "{}")):
+        out += [title, "", head, rule]
+        for m in methods:
+            cells = [(fmt.format(r["worlds"][w][m][key]) + (f"/{r['worlds'][w][m]['trials']}" if key == "successes" else ""))
+                     if m in r["worlds"][w] else "-" for w in worlds]
+            out.append(f"| {m} | " + " | ".join(cells) + " |")
+        out.append("")
+    out += ["PATERN+ extrapolation (feel clusters of each adaptation set):", "",
+            "| world | cluster | samples | mostly | nearest known | distance | inherited |", "| --- " * 7 + "|"]
+    for w, rep in r.get("extrapolation", {}).items():
+        for c in rep["clusters"]:
+            out.append(f"| {w} | {c['cluster']} | {c['size']} | {c['majority_tag']} | {c['nearest_known']} | "
+                       f"{c['distance']:.2f} | {c['inherited'] or 'needs the operator'} |")
+    return "\n".join(out) + "\n"

@@ -1,0 +1,123 @@
+"""PATERN's parts: the triplet loss against torch's reference, triplet sampling, the extrapolation rule
+(inherit within the threshold, ask the operator beyond it), IPT rescaling, and the operator's review draft."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch.nn import functional as F
+
+from models.patern import (PaternConfig, PaternVisualEncoder, ProprioEncoder, aggregate_labels, extrapolate,
+                           sample_triplets, triplet_loss)
+from models.spectra import minmax_normalise, minmax_statistics, renormalise
+from webui.review import ReviewDraft
+
+
+def test_triplet_loss_matches_torchs_reference():
+    g = torch.Generator().manual_seed(0)
+    a, p, n = (torch.randn(64, 8, generator=g) for _ in range(3))
+    for margin in (0.2, 1.0, 3.0):
+        ours = triplet_loss(a, p, n, margin)
+        ref = F.triplet_margin_loss(a, p, n, margin=margin, p=2, eps=0.0)
+        assert torch.allclose(ours, ref, atol=1e-5)
+
+
+def test_triplet_loss_is_zero_when_negatives_are_a_margin_farther_and_grows_otherwise():
+    a = torch.zeros(4, 8)
+    p = torch.full((4, 8), 0.01)
+    far = torch.zeros(4, 8)
+    far[:, 0] = 5.0
+    assert triplet_loss(a, p, far, 1.0).item() == 0.0
+    near = torch.zeros(4, 8)
+    near[:, 0] = 0.5
+    assert triplet_loss(a, p, near, 1.0).item() > 0.4
+    # Swapping positive and negative turns a satisfied triplet into a violated one.
+    assert triplet_loss(a, far, p, 1.0).item() > 5.0
+
+
+def test_triplet_loss_refuses_mismatched_shapes():
+    with pytest.raises(ValueError, match="one shape"):
+        triplet_loss(torch.zeros(4, 8), torch.zeros(4, 8), torch.zeros(3, 8))
+
+
+def test_sampled_triplets_pair_same_labels_and_contrast_others():
+    labels = np.array([0] * 50 + [1] * 5 + [2] * 20)
+    a, p, n = sample_triplets(labels, 3000, np.random.default_rng(0))
+    assert (labels[a] == labels[p]).all() and (labels[a] != labels[n]).all()
+    # Anchors are label-balanced: the 5-sample terrain anchors about a third of the triplets.
+    assert abs(np.mean(labels[a] == 1) - 1 / 3) < 0.05
+    with pytest.raises(ValueError, match="two labels"):
+        sample_triplets(np.zeros(10, int), 5, np.random.default_rng(0))
+
+
+def test_encoders_have_the_thesis_shapes():
+    v = PaternVisualEncoder()
+    assert v(torch.zeros(2, 3, 64, 64)).shape == (2, 8)
+    assert 200_000 < sum(p.numel() for p in v.parameters()) < 300_000  # "approximately 250k parameters"
+    assert ProprioEncoder(703)(torch.zeros(2, 703)).shape == (2, 8)
+
+
+def _blobs(rng, centres, n=60, spread=0.05):
+    z = np.concatenate([c + rng.normal(0, spread, (n, len(c))) for c in centres])
+    return z, np.repeat(np.arange(len(centres)), n)
+
+
+def test_extrapolation_inherits_within_the_threshold_and_asks_beyond_it():
+    rng = np.random.default_rng(0)
+    known_c = [np.array([0.0, 0, 0, 0, 0, 0, 0, 0]), np.array([3.0, 0, 0, 0, 0, 0, 0, 0]),
+               np.array([0.0, 3, 0, 0, 0, 0, 0, 0])]
+    z_known, labels = _blobs(rng, known_c)
+    vis_known, _ = _blobs(rng, [c * 2 for c in known_c])
+    # New ground: one terrain that feels like known 1 (0.4 away), one that feels like nothing (5 away).
+    z_new, truth = _blobs(rng, [known_c[1] + np.r_[0, 0.4, 0, 0, 0, 0, 0, 0], np.r_[0, 0, 5.0, 0, 0, 0, 0, 0]])
+    vis_new = rng.normal(10.0, 0.1, (len(z_new), 8))  # it all looks new
+    ex = extrapolate(z_known, labels, z_new, vis_known, vis_new, PaternConfig(threshold=1.0, k_max=4))
+    assert len(ex) == 2
+    by_truth = {int(np.bincount(truth[e.members]).argmax()): e for e in ex}
+    assert by_truth[0].inherited == 1 and by_truth[0].distance == pytest.approx(0.4, abs=0.1)
+    assert by_truth[0].visually_novel and not by_truth[0].needs_operator
+    assert by_truth[1].needs_operator and by_truth[1].inherited is None and by_truth[1].distance > 4
+    agg = aggregate_labels(labels, len(z_new), ex)
+    assert (agg[:len(labels)] == labels).all()
+    assert (agg[len(labels):][truth == 0] == 1).all() and (agg[len(labels):][truth == 1] == -1).all()
+    # The same terrain is asked about once the threshold is below its distance.
+    strict = extrapolate(z_known, labels, z_new, vis_known, vis_new, PaternConfig(threshold=0.2, k_max=4))
+    assert all(e.needs_operator for e in strict)
+
+
+def test_extrapolation_refuses_a_tiny_adaptation_set():
+    with pytest.raises(ValueError, match="at least 4"):
+        extrapolate(np.zeros((10, 8)), np.repeat([0, 1], 5), np.zeros((3, 8)), np.zeros((10, 8)), np.zeros((3, 8)),
+                    PaternConfig())
+
+
+def test_renormalise_puts_two_datasets_on_one_scale():
+    rng = np.random.default_rng(0)
+    mask = np.ones((2, 5), bool)
+    mask[1, 3:] = False
+    a_raw, b_raw = rng.normal(0, 1, (40, 2, 5)), rng.normal(2, 3, (30, 2, 5))
+    (alo, ahi), (blo, bhi) = minmax_statistics(a_raw, mask), minmax_statistics(b_raw, mask)
+    b_on_a = renormalise(minmax_normalise(b_raw, blo, bhi, mask), blo, bhi, alo, ahi)
+    assert np.allclose(b_on_a, minmax_normalise(b_raw, alo, ahi, mask), atol=1e-5)
+
+
+def test_review_draft_keeps_the_inferred_places_until_the_operator_changes_one():
+    base = [[2], [0, 3], [1]]
+    novel = [{"id": 4, "inherited": 2, "needs_operator": False}, {"id": 5, "inherited": 1, "needs_operator": False},
+             {"id": 6, "inherited": None, "needs_operator": True}]
+    d = ReviewDraft(base, novel)
+    assert d.unplaced() == [6]
+    with pytest.raises(ValueError, match="need a place"):
+        d.to_ranking()
+    assert "needs you" in d.describe_place(6)
+    d.set_place(6, 3)  # below every known terrain
+    assert d.to_ranking() == [[2, 4], [0, 3], [1, 5], [6]]
+    assert d.changed  # 6 had no proposal
+    d.set_place(4, 1)
+    assert d.to_ranking() == [[2], [0, 3, 4], [1, 5], [6]]
+    assert "your change" in d.describe_place(4) and "as PATERN inferred" in d.describe_place(5)
+    with pytest.raises(KeyError):
+        d.set_place(0, 1)  # a known cluster is not reviewed here
+    with pytest.raises(ValueError):
+        d.set_place(4, 9)
