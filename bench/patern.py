@@ -11,11 +11,12 @@ Methods: ``geometric`` (alpha = 1); ``rca`` and ``supervised`` trained on the pr
 daytime runs on the novel terrains (``patern_novel_collection``), as the thesis's baselines were; the
 supervised oracle is a terrain classifier on tags with the cost from the world's full ranking;
 ``patern_minus`` (PATERN-: triplet encoders on the three known terrains, u_vis from their ranking) and
-``patern_plus`` (PATERN+: two exploration runs in the evaluation world itself are the adaptation set;
+``patern_plus`` (PATERN+: runs in the evaluation world itself are the adaptation set;
 each of its feel clusters inherits the preference of the nearest known terrain within the threshold,
 f_vis and u_vis are retrained). A cluster with no known terrain near is put to the scripted operator
 (the world's preference of its majority tag) and counted in ``operator_queries``. As in the thesis,
-PATERN+ is not run in environment 1 (nothing there is new).
+PATERN+ is not run in environment 1 (nothing there is new). The adaptation set of a world is three 60 s
+exploration runs in it (the robot's experience of the place).
 
 Per world and method: successes, mean Hausdorff distance to the reference path and mean percentage of
 the path on preference-aligned terrain, shaped like the navigation benchmark's JSON, plus
@@ -28,14 +29,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from bench.navigation import path_metrics, reference_path, run_trial, terrain_ranks
 from bench.report import save
 from bench.representation import dataset_for, recordings
 from models.clustering import majority_tags
 from models.costmodel import TerrainCostModel
-from models.patern import (PaternConfig, PaternModel, aggregate_labels, encode_proprio, encode_visual, extrapolate,
-                           train_patern_minus, train_patern_plus)
+from models.patern import (
+    PaternConfig,
+    PaternModel,
+    aggregate_labels,
+    encode_proprio,
+    encode_visual,
+    extrapolate,
+    train_patern_minus,
+    train_patern_plus,
+)
 from models.planner import PlannerSettings
 from models.spectra import renormalise
 from models.supervised import predict, train_patch_head, vibration_energy
@@ -67,14 +77,14 @@ class Samples:
     tags: np.ndarray
 
     @staticmethod
-    def of(ds: Dataset, scale: Dataset | None = None) -> "Samples":
+    def of(ds: Dataset, scale: Dataset | None = None) -> Samples:
         ipt = ds.ipt
         if scale is not None:
             m, s = ds.manifest["ipt"], scale.manifest["ipt"]
             ipt = renormalise(ipt, np.array(m["min"]), np.array(m["max"]), np.array(s["min"]), np.array(s["max"]))
         return Samples(np.asarray(ds.views), ds.offsets, representative_views(ds), np.asarray(ipt), np.array(ds.tags))
 
-    def __add__(self, other: "Samples") -> "Samples":
+    def __add__(self, other: Samples) -> Samples:
         return Samples(np.concatenate([self.views, other.views]),
                        np.concatenate([self.offsets[:-1], other.offsets + self.offsets[-1]]),
                        np.concatenate([self.patches, other.patches]), np.concatenate([self.ipt, other.ipt]),
@@ -102,9 +112,15 @@ class Methods:
         self.label_names = sorted(set(map(str, self.pre.tags)))
         self.labels = np.array([self.label_names.index(t) for t in self.pre.tags])
         self.groups = ranked_groups({i: pref[t] for i, t in enumerate(self.label_names)})
-        print(f"PATERN-: training on {len(self.labels)} samples of {self.label_names}", flush=True)
-        self.minus = train_patern_minus(self.pre.views, self.pre.offsets, self.pre.patches, self.pre.ipt, self.labels,
-                                        self.groups, config)
+        cached = cache / "models" / f"patern-minus-v{config.visual_steps}-p{config.proprio_steps}-s{seed}-n{len(self.labels)}.pt"
+        if cached.exists():
+            self.minus = torch.load(cached, weights_only=False)
+        else:
+            print(f"PATERN-: training on {len(self.labels)} samples of {self.label_names}", flush=True)
+            self.minus = train_patern_minus(self.pre.views, self.pre.offsets, self.pre.patches, self.pre.ipt,
+                                            self.labels, self.groups, config)
+            cached.parent.mkdir(parents=True, exist_ok=True)
+            torch.save(self.minus, cached)
         self._baseline_data = self._classifier = self._rca = None
         self.reports: dict[str, dict] = {}
 
@@ -137,10 +153,13 @@ class Methods:
         return self._rca
 
     def patern_plus(self, spec: WorldSpec) -> tuple[PaternModel, np.ndarray]:
-        """Adapt PATERN- to this world from two exploration runs in it; returns PATERN+ and its training patches
-    (to calibrate the int8 encoder on). The report goes to ``self.reports``."""
-        ds = open_dataset(dataset_for(recordings(spec.source or spec.name, [11, 12], 60.0, self.cache),
-                                      f"patern-adapt-{spec.name}-2x60s", self.cache))
+        """Adapt PATERN- to this world from exploration runs in it; returns PATERN+ and its training patches
+        (to calibrate the int8 encoder on). The report goes to ``self.reports``."""
+        # The robot's experience of the new place: three exploration runs in it, driven as the pre-adaptation
+        # data was (on smooth ground the feel is mostly the robot's own motion, so a different way of driving,
+        # e.g. a steady 0.8 m/s along the route, moves cement's feel halfway to grass's).
+        bags = recordings(spec.source or spec.name, [11, 12, 13], 60.0, self.cache)
+        ds = open_dataset(dataset_for(bags, f"patern-adapt-{spec.name}-3x60s", self.cache))
         new = Samples.of(ds, scale=self.pre_ds)
         ex = extrapolate(encode_proprio(self.minus.proprio, self.pre.ipt), self.labels,
                          encode_proprio(self.minus.proprio, new.ipt), encode_visual(self.minus.visual, self.pre.patches),
@@ -150,9 +169,12 @@ class Methods:
         ranks = {c: r for r, g in enumerate(self.groups) for c in g}
         world_rank = terrain_ranks(spec)
         major = majority_tags(_cluster_of(ex, len(new.tags)), new.tags)  # evaluation only: the report's 'mostly'
+        known_at = {world_rank.get(self.label_names[c], 99): ranks[c] for c in ranks}  # world rank -> label rank
         report, queries = [], 0
         for e in ex:
-            entry = {"cluster": e.cluster, "size": int(len(e.members)), "majority_tag": major.get(e.cluster),
+            names, counts = np.unique(new.tags[e.members], return_counts=True)
+            entry = {"cluster": e.cluster, "size": len(e.members), "majority_tag": major.get(e.cluster),
+                     "tags": {str(a): int(b) for a, b in zip(names, counts)},
                      "nearest_known": self.label_names[e.nearest_known], "distance": round(e.distance, 3),
                      "visual_nearest": self.label_names[e.visual_nearest],
                      "visual_agreement": round(e.visual_agreement, 3), "visually_novel": e.visually_novel}
@@ -163,7 +185,6 @@ class Methods:
                 label = n_known + queries - 1
                 labels[len(self.labels) + e.members] = label
                 tag_rank = world_rank.get(major.get(e.cluster), max(world_rank.values()))
-                known_at = {world_rank.get(self.label_names[c], 99): ranks[c] for c in ranks}
                 ranks[label] = known_at.get(tag_rank, max(ranks.values()) + 1)
                 entry |= {"inherited": None, "needs_operator": True,
                           "operator_rank": ranks[label]}
@@ -214,7 +235,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, methods: list[str
     settings = PlannerSettings()
     results = {"worlds": {}, "world_kinds": {}, "settings": settings.to_dict(), "patern": config.to_dict(),
                "trials": trials, "pre_adaptation": {"world": PRE_WORLD, "terrains": models.label_names,
-                                                    "samples": int(len(models.labels))}}
+                                                    "samples": len(models.labels)}}
     out_path = Path(out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     for w in worlds:

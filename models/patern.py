@@ -34,8 +34,9 @@ PATERN_DIM = 8
 class PaternVisualEncoder(nn.Module):
     """64 x 64 RGB patch -> 8-d representation: three 5 x 5 convolutions with ReLU (about 0.26 M parameters).
 
-    The strides keep it cheap enough for a costmap's worth of patches per frame; the representation is
-    not normalised (distances are compared with the triplet margin)."""
+    The strides keep it cheap enough for a costmap's worth of patches per frame. The representation is a
+    unit vector: the triplet margin then fixes the scale that the extrapolation threshold is measured in
+    (unnormalised, the embedding grows until the margin is small beside the spread within a terrain)."""
 
     def __init__(self, dim: int = PATERN_DIM, width: int = 32):
         super().__init__()
@@ -47,11 +48,11 @@ class PaternVisualEncoder(nn.Module):
         self.head = nn.Linear(4 * w, dim)
 
     def forward(self, x: Tensor) -> Tensor:
-        return self.head(self.convs(x).mean(dim=(2, 3)))
+        return F.normalize(self.head(self.convs(x).mean(dim=(2, 3))), dim=1)
 
 
 class ProprioEncoder(nn.Module):
-    """Flattened IPT spectra [N, C * F] -> 8-d representation: a 3-layer MLP with ReLU."""
+    """Flattened IPT spectra [N, C * F] -> 8-d unit vector: a 3-layer MLP with ReLU."""
 
     def __init__(self, in_dim: int, dim: int = PATERN_DIM, hidden: int = 32):
         super().__init__()
@@ -59,7 +60,7 @@ class ProprioEncoder(nn.Module):
                                  nn.ReLU(inplace=True), nn.Linear(hidden, dim))
 
     def forward(self, x: Tensor) -> Tensor:
-        return self.net(x.flatten(1))
+        return F.normalize(self.net(x.flatten(1)), dim=1)
 
 
 def triplet_loss(anchor: Tensor, positive: Tensor, negative: Tensor, margin: float = 1.0) -> Tensor:
@@ -75,8 +76,9 @@ def triplet_loss(anchor: Tensor, positive: Tensor, negative: Tensor, margin: flo
 def sample_triplets(labels: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``n`` (anchor, positive, negative) index triplets: positive of the anchor's label, negative of another.
 
-    Anchors are drawn label-balanced, so a small terrain trains as much as a large one."""
-    classes = np.unique(labels)
+    Anchors are drawn label-balanced, so a small terrain trains as much as a large one. Samples labelled
+    below 0 are left out."""
+    classes = np.unique(labels[labels >= 0])
     if len(classes) < 2:
         raise ValueError("triplets need at least two labels")
     members = {c: np.flatnonzero(labels == c) for c in classes}
@@ -105,7 +107,7 @@ class PaternConfig:
         return asdict(self)
 
     @staticmethod
-    def from_dict(d: dict) -> "PaternConfig":
+    def from_dict(d: dict) -> PaternConfig:
         d = dict(d)
         d["augment"] = AugmentSettings(**d.get("augment", {}))
         return PaternConfig(**d)
@@ -192,8 +194,19 @@ def encode_proprio(model: ProprioEncoder, ipt: np.ndarray) -> np.ndarray:
 
 
 def centroids(z: np.ndarray, labels: np.ndarray) -> dict[int, np.ndarray]:
-    """Label -> mean representation."""
-    return {int(c): z[labels == c].mean(axis=0) for c in np.unique(labels)}
+    """Label -> mean representation (labels below 0 left out)."""
+    return {int(c): z[labels == c].mean(axis=0) for c in np.unique(labels[labels >= 0])}
+
+
+def drop_small_labels(labels: np.ndarray, min_fraction: float = 0.02, min_size: int = 10) -> np.ndarray:
+    """Labels of clusters too small to be a terrain (a handful of odd patches k-means split off) set to -1,
+    so triplets and centroids are not drawn from them."""
+    labels = np.asarray(labels, dtype=np.int64).copy()
+    values, counts = np.unique(labels[labels >= 0], return_counts=True)
+    for v, n in zip(values, counts):
+        if n < max(min_size, min_fraction * len(labels)):
+            labels[labels == v] = -1
+    return labels
 
 
 @dataclass(frozen=True)
@@ -274,6 +287,8 @@ def fit_patern_utilities(visual: PaternVisualEncoder, proprio: ProprioEncoder, p
     """u_vis from the ranking (margin ranking loss over labels), u_pro matching sg(u_vis) on the paired samples."""
     from .utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
     keep = labels >= 0
+    present = set(np.unique(labels[keep]).tolist())
+    groups = [g for g in ([c for c in g if c in present] for g in groups) if g]  # terrains with samples only
     z_vis = encode_visual(visual, patches[keep])
     u_vis, _ = fit_utility(z_vis, labels[keep], groups, UtilityConfig(seed=config.seed))
     u = utility_of(u_vis, z_vis)

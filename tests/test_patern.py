@@ -8,8 +8,8 @@ import pytest
 import torch
 from torch.nn import functional as F
 
-from models.patern import (PaternConfig, PaternVisualEncoder, ProprioEncoder, aggregate_labels, extrapolate,
-                           sample_triplets, triplet_loss)
+from models.patern import (PaternConfig, PaternVisualEncoder, ProprioEncoder, aggregate_labels, drop_small_labels,
+                           extrapolate, sample_triplets, triplet_loss)
 from models.spectra import minmax_normalise, minmax_statistics, renormalise
 from webui.review import ReviewDraft
 
@@ -53,9 +53,18 @@ def test_sampled_triplets_pair_same_labels_and_contrast_others():
 
 def test_encoders_have_the_thesis_shapes():
     v = PaternVisualEncoder()
-    assert v(torch.zeros(2, 3, 64, 64)).shape == (2, 8)
+    z = v(torch.randn(2, 3, 64, 64))
+    assert z.shape == (2, 8) and torch.allclose(z.norm(dim=1), torch.ones(2))  # unit vectors: the margin sets the scale
     assert 200_000 < sum(p.numel() for p in v.parameters()) < 300_000  # "approximately 250k parameters"
-    assert ProprioEncoder(703)(torch.zeros(2, 703)).shape == (2, 8)
+    assert ProprioEncoder(703)(torch.randn(2, 703)).shape == (2, 8)
+
+
+def test_small_clusters_are_not_terrains_to_match_against():
+    labels = np.array([0] * 300 + [1] * 3 + [2] * 200)
+    out = drop_small_labels(labels)
+    assert (out[labels == 1] == -1).all() and (out[labels != 1] == labels[labels != 1]).all()
+    a, p, n = sample_triplets(out, 500, np.random.default_rng(0))
+    assert not np.isin(np.concatenate([a, p, n]), np.flatnonzero(labels == 1)).any()
 
 
 def _blobs(rng, centres, n=60, spread=0.05):

@@ -14,15 +14,14 @@ from __future__ import annotations
 
 import json
 import shutil
-from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import torch
 
 from models.errors import AlignavError
-from models.patern import (PaternConfig, PaternNetworks, aggregate_labels, encode_proprio, encode_visual, extrapolate,
-                           fit_proprio_utility, train_patern_minus, train_visual_encoder)
+from models.patern import (PaternConfig, PaternNetworks, aggregate_labels, drop_small_labels, encode_proprio,
+                           encode_visual, extrapolate, fit_proprio_utility, train_patern_minus, train_visual_encoder)
 from models.spectra import renormalise
 from models.utility import utility_of
 from store.datasets import Dataset as OpenDataset, build_dataset, open_dataset
@@ -67,7 +66,8 @@ def adapt_model_job(service: Service, job: Job, report: Callable[[float, str], N
     base_ds = open_dataset(service.artifacts.path("datasets", base.dataset_id))
     new_ipt = _ipt_on_base_scale(new_ds, base_ds)
     base_dir = service.model_dir(base.id)
-    known = np.load(base_dir / "clusters" / "clustering.npz")["labels"].astype(np.int64)
+    known_all = np.load(base_dir / "clusters" / "clustering.npz")["labels"].astype(np.int64)
+    known = drop_small_labels(known_all)  # a cluster of a few odd patches is not a terrain to match against
     config = PaternConfig(threshold=float(cfg["threshold"]), visual_steps=int(cfg["visual_steps"]))
     base_patches = representative_views(base_ds)
 
@@ -121,7 +121,7 @@ def adapt_model_job(service: Service, job: Job, report: Callable[[float, str], N
         cid = k_known + e.cluster
         png = f"cluster_{cid:02d}.png"
         _draw_patch_grid(new_patches[rng.choice(e.members, min(36, len(e.members)), replace=False)], out / "clusters" / png)
-        entry = {"id": cid, "size": int(len(e.members)), "samples_png": png, "origin": "adaptation",
+        entry = {"id": cid, "size": len(e.members), "samples_png": png, "origin": "adaptation",
                  "adaptation": {"nearest_known": e.nearest_known, "distance": round(e.distance, 4),
                                 "inherited": e.inherited, "needs_operator": e.needs_operator,
                                 "visual_nearest": e.visual_nearest, "visual_agreement": round(e.visual_agreement, 4),
@@ -131,7 +131,7 @@ def adapt_model_job(service: Service, job: Job, report: Callable[[float, str], N
             t, n = np.unique(tags[e.members], return_counts=True)
             entry["tags"] = {str(a): int(b) for a, b in zip(t, n)}
         clusters.append(entry)
-    all_labels = np.concatenate([known, cluster_of_new])
+    all_labels = np.concatenate([known_all, cluster_of_new])
     np.savez(out / "clusters" / "clustering.npz", labels=all_labels, representations=z_vis)
     (out / "clusters" / "clusters.json").write_text(json.dumps({"k": len(clusters), "clusters": clusters}, indent=1))
     novel = [c for c in clusters if c["origin"] == "adaptation"]

@@ -14,4 +14,5 @@ regions:
 obstacles: []
 start: {center: [1.2, 5.0], radius_m: 0.3, yaw_deg: 0}
 goal: {center: [12.8, 5.0], radius_m: 0.6}
+route: [[1.2, 5.0], [1.2, 1.8], [12.8, 1.8], [12.8, 5.0]]   # the waypoint driver follows the lane
 preference: [[cement, pebble_pavement], [grass], [marble_rocks]]
