@@ -20,7 +20,7 @@ SHOTS = Path(os.environ.get("ALIGNAV_TEST_OUTPUT", REPO / "test-output")) / "web
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory, short_bag):
-    srv = Server(tmp_path_factory.mktemp("ui") / "data", workers=1)
+    srv = Server(tmp_path_factory.mktemp("ui") / "data", workers=1, ALIGNAV_PATERN_VISUAL_STEPS=60)
     srv.pipeline = run_pipeline(srv, next(short_bag.glob("*.mcap")), epochs=3)
     yield srv
     srv.stop()
@@ -138,6 +138,45 @@ def test_the_live_view_receives_costmap_updates_of_a_robot_started_in_the_page(s
     marker = page.scene.last["/paths/r0/goal"]
     position = marker["position"]
     assert abs(position[0] - x) < 0.06 and abs(position[1] - y) < 0.06, (position, x, y)
+
+
+def test_the_review_tab_places_new_terrain_and_approves_the_adaptation(server, page, tmp_path):
+    from tests.conftest import run_cli
+    base = server.pipeline["model"]["id"]
+    bag = tmp_path / "new-ground.mcap"
+    r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "16", "--seed", "7", "--out", str(bag), "--quiet")
+    assert r.returncode == 0, r.stderr
+    r = server.client.post("/v1/recordings?name=new-ground", content=next(bag.glob("*.mcap")).read_bytes(),
+                           headers=auth("robot") | {"content-type": "application/octet-stream"})
+    assert r.status_code == 201, r.text
+    # An adaptation with a threshold nothing lies within: PATERN asks the operator about every feel cluster.
+    r = server.client.post(f"/v1/models/{base}/adaptations", json={"recording_ids": [r.json()["id"]], "threshold": 1e-6},
+                           headers=auth("operator"))
+    assert r.status_code == 202, r.text
+    adapted = r.json()["id"]
+    assert server.wait_job(r.json()["job_id"], timeout=600)["state"] == "succeeded"
+    report = server.client.get(f"/v1/models/{adapted}/adaptation", headers=auth("operator")).json()
+    page.get_by_role("tab", name="Review").click()
+    page.get_by_role("button", name="Reload adaptations").click()
+    page.get_by_text(f"{len(report['clusters'])} need you").wait_for(timeout=30_000)
+    for c in report["clusters"]:
+        page.get_by_text(f"New terrain {c['id']} · {c['size']} patches").wait_for(timeout=10_000)
+    assert page.get_by_text("nothing known feels like it").count() >= len(report["clusters"])
+    expect(page.get_by_role("button", name="Approve and deploy")).to_be_disabled()
+    for i in range(len(report["clusters"])):  # one click each: below every known terrain
+        page.get_by_role("button", name="below all").nth(i).click()
+    page.get_by_text("below every known terrain, your change").first.wait_for(timeout=10_000)
+    page.get_by_role("button", name="Submit changes").click()
+    page.get_by_text("Your ranking is fitted").wait_for(timeout=120_000)
+    expected = [list(g) for g in report["base_ranking"]] + [sorted(c["id"] for c in report["clusters"])]
+    assert server.client.get(f"/v1/models/{adapted}", headers=auth("operator")).json()["ranking"] == expected
+    active = server.client.get("/v1/deployments/active", headers=auth("operator")).json()
+    assert active["model_id"] != adapted  # placed, not yet approved
+    page.get_by_role("button", name="Approve and deploy").click()
+    page.get_by_text("Approved:").wait_for(timeout=30_000)
+    screenshot(page, SHOTS / "review.png")
+    active = server.client.get("/v1/deployments/active", headers=auth("operator")).json()
+    assert active["model_id"] == adapted
 
 
 def test_the_ui_refuses_a_wrong_token_and_an_unknown_world_with_one_line(server):

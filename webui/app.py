@@ -409,7 +409,7 @@ class OperatorUI:
             label.content = r.describe_place(c)
         needs_submit = r.changed or (rep["status"] == "needs_operator")
         self.review_submit.disabled = not needs_submit or bool(r.unplaced())
-        self.approve_button.disabled = needs_submit or rep["status"] not in ("awaiting_approval", "deployed")
+        self.approve_button.disabled = needs_submit or rep["status"] != "awaiting_approval"
 
     def submit_review(self) -> None:
         snap = self.review_snapshot
