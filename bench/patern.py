@@ -15,7 +15,7 @@ supervised oracle is a terrain classifier on tags with the cost from the world's
 each of its feel clusters inherits the preference of the nearest known terrain within the threshold,
 f_vis and u_vis are retrained). A cluster with no known terrain near is put to the scripted operator
 (the world's preference of its majority tag) and counted in ``operator_queries``. As in the thesis,
-PATERN+ is not run in environment 1 (nothing there is new). The adaptation set of a world is three 60 s
+PATERN+ is not run in environment 1 (nothing there is new). The adaptation set of a world is two 60 s
 exploration runs in it (the robot's experience of the place).
 
 Per world and method: successes, mean Hausdorff distance to the reference path and mean percentage of
@@ -131,35 +131,47 @@ class Methods:
             self._baseline_data = self.pre + Samples.of(novel)
         return self._baseline_data
 
+    def _cached(self, name: str, train):
+        """A baseline's trained head from the cache, or trained and saved there (they take minutes)."""
+        path = self.cache / "models" / f"patern-{name}-s{self.seed}-n{len(self.baseline_data().tags)}.pt"
+        if path.exists():
+            return torch.load(path, weights_only=False)
+        out = train()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.save(out, path)
+        return out
+
     def classifier(self):
         if self._classifier is None:
             d = self.baseline_data()
-            classes = sorted(set(d.tags))
-            head = train_patch_head(d.views, d.offsets, np.array([classes.index(t) for t in d.tags]), classify=True,
-                                    epochs=30, lr=3e-4, seed=self.seed)
-            self._classifier = (head, classes)
+            classes = sorted(set(map(str, d.tags)))
+            self._classifier = self._cached("supervised", lambda: (train_patch_head(
+                d.views, d.offsets, np.array([classes.index(t) for t in d.tags]), classify=True, epochs=30, lr=3e-4,
+                seed=self.seed), classes))
         return self._classifier
 
     def rca(self):
         if self._rca is None:
-            d = self.baseline_data()
-            channels = self.pre_ds.manifest["ipt"]["channels"]
-            az = channels.index("imu.az")
-            energy = vibration_energy(d.ipt, az, self.pre_ds.manifest["ipt"]["valid_bins"][az])
-            head = train_patch_head(d.views, d.offsets, energy.astype(np.float32), classify=False, epochs=15,
-                                    seed=self.seed)
-            pred = predict(head, d.patches)
-            self._rca = (head, float(np.percentile(pred, 2)), float(np.percentile(pred, 98)))
+            self._rca = self._cached("rca", self._train_rca)
         return self._rca
+
+    def _train_rca(self):
+        d = self.baseline_data()
+        channels = self.pre_ds.manifest["ipt"]["channels"]
+        az = channels.index("imu.az")
+        energy = vibration_energy(d.ipt, az, self.pre_ds.manifest["ipt"]["valid_bins"][az])
+        head = train_patch_head(d.views, d.offsets, energy.astype(np.float32), classify=False, epochs=15, seed=self.seed)
+        pred = predict(head, d.patches)
+        return head, float(np.percentile(pred, 2)), float(np.percentile(pred, 98))
 
     def patern_plus(self, spec: WorldSpec) -> tuple[PaternModel, np.ndarray]:
         """Adapt PATERN- to this world from exploration runs in it; returns PATERN+ and its training patches
         (to calibrate the int8 encoder on). The report goes to ``self.reports``."""
-        # The robot's experience of the new place: three exploration runs in it, driven as the pre-adaptation
+        # The robot's experience of the new place: two exploration runs in it, driven as the pre-adaptation
         # data was (on smooth ground the feel is mostly the robot's own motion, so a different way of driving,
         # e.g. a steady 0.8 m/s along the route, moves cement's feel halfway to grass's).
-        bags = recordings(spec.source or spec.name, [11, 12, 13], 60.0, self.cache)
-        ds = open_dataset(dataset_for(bags, f"patern-adapt-{spec.name}-3x60s", self.cache))
+        bags = recordings(spec.source or spec.name, [11, 12], 60.0, self.cache)
+        ds = open_dataset(dataset_for(bags, f"patern-adapt-{spec.name}-2x60s", self.cache))
         new = Samples.of(ds, scale=self.pre_ds)
         ex = extrapolate(encode_proprio(self.minus.proprio, self.pre.ipt), self.labels,
                          encode_proprio(self.minus.proprio, new.ipt), encode_visual(self.minus.visual, self.pre.patches),

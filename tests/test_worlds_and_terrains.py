@@ -57,6 +57,8 @@ def test_terrain_grid_rows_start_at_minimum_y():
     ({"size_m": [5, 5], "regions": [{"terrain": "grass", "rect": [0, 0, 6, 3]}]}, "outside the world"),
     ({"size_m": [5, 5], "lighting": "dusk"}, "lighting"),
     ({"size_m": [5, 5], "colour": "red"}, "unknown keys"),
+    ({"size_m": [5, 5], "shadows": [{"center": [2, 2], "darkness": 1.5}]}, "shadow 0 needs"),
+    ({"size_m": [5, 5], "shadows": [{"radius_m": 1}]}, "shadow 0 must"),
 ])
 def test_bad_world_files_get_one_clear_line(tmp_path, spec, words):
     with pytest.raises(WorldSpecError, match=words):
@@ -113,3 +115,22 @@ def test_a_fenced_world_walls_its_border_so_the_laser_sees_it():
             assert ranges.max() < np.hypot(3.1, 2.1) + 0.1 and ranges.min() > 1.8
     with pytest.raises(WorldSpecError, match="fence is true or false"):
         parse_world({**data, "fence": "yes"})
+
+
+def test_tree_shadows_darken_the_ground_they_cover_and_change_no_feel():
+    from sim.scene import draw_ground_texture, shadow_light
+    base = {"size_m": [6, 4], "ground": "cement", "regions": [{"terrain": "grass", "rect": [3, 0, 6, 4]}]}
+    plain = parse_world(base)
+    shaded = parse_world(base | {"shadows": [{"center": [1.5, 2.0], "radius_m": 1.0, "darkness": 0.5}]})
+    light = shadow_light(shaded, 32)
+    assert light[64, 48] < 0.7 and light[10, 180] == 1.0  # under the canopy at (1.5, 2.0); full sun at (5.6, 0.3)
+    a = draw_ground_texture(plain, np.random.default_rng(0), 32).astype(float)
+    b = draw_ground_texture(shaded, np.random.default_rng(0), 32).astype(float)
+    assert b[48:80, 32:64].mean() < 0.75 * a[48:80, 32:64].mean()  # darker where shaded
+    assert np.array_equal(a[:, 150:], b[:, 150:])  # untouched outside it
+    assert np.array_equal(plain.terrain_grid(0.1), shaded.terrain_grid(0.1))  # looks only: same terrain, same feel
+    # Shadows are the world's, not the seed's: another seed's ground is shaded in the same places.
+    c = draw_ground_texture(shaded, np.random.default_rng(1), 32).astype(float)
+    d = draw_ground_texture(plain, np.random.default_rng(1), 32).astype(float)
+    region = (slice(48, 80), slice(32, 64))
+    assert abs(c[region].mean() / d[region].mean() - b[region].mean() / a[region].mean()) < 0.03

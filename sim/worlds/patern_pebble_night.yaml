@@ -1,18 +1,18 @@
-# PATERN environment 2 at night (every terrain looks new): pebble pavement, a terrain PATERN- never saw, looks like loose rock but feels
-# like cement. The lane round the lawn is pebble pavement; the operator prefers it to the lawn.
+# PATERN environment 2 at night (every terrain looks new): pebble pavement, a terrain PATERN- never saw: it looks like loose rock but feels
+# like cement. The field is paved with it round a block of marble rocks (on the straight line) and a
+# lawn; start and goal stand on cement. The operator prefers the pavement.
 name: patern_pebble_night
-description: at night, the lane is pebble pavement (looks new, feels like cement); lawn and marble rocks inside
+description: at night, pebble pavement round a marble-rock block and a lawn; cement at start and goal
 size_m: [14, 10]
-ground: grass
+ground: pebble_pavement
 lighting: night
 fence: true
 regions:
-  - {terrain: cement, rect: [0, 1.0, 2.4, 6.0]}
-  - {terrain: pebble_pavement, rect: [2.4, 1.0, 11.6, 2.6]}
-  - {terrain: cement, rect: [11.6, 1.0, 14, 6.0]}
-  - {terrain: marble_rocks, rect: [4.5, 3.4, 9.5, 7.6]}
+  - {terrain: cement, rect: [0, 3.5, 2.5, 6.5]}
+  - {terrain: cement, rect: [11.5, 3.5, 14, 6.5]}
+  - {terrain: marble_rocks, rect: [4.5, 2.5, 9.5, 7.5]}
+  - {terrain: grass, rect: [4.5, 7.5, 9.5, 10]}
 obstacles: []
 start: {center: [1.2, 5.0], radius_m: 0.3, yaw_deg: 0}
 goal: {center: [12.8, 5.0], radius_m: 0.6}
-route: [[1.2, 5.0], [1.2, 1.8], [12.8, 1.8], [12.8, 5.0]]   # the waypoint driver follows the lane
 preference: [[cement, pebble_pavement], [grass], [marble_rocks]]
