@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 from collections.abc import Callable
 
 import numpy as np
@@ -49,20 +50,50 @@ def _stack(a: OpenDataset, b: OpenDataset) -> tuple[np.ndarray, np.ndarray]:
 
 
 def adapt_model_job(service: Service, job: Job, report: Callable[[float, str], None]) -> str:
+    """Each step's output is committed once; a re-queued run (its worker killed) starts after the last one."""
     model = service.get_model(job.target_id)
-    cfg = model.config
-    base = service.get_model(cfg["base_model_id"])
     ds_row = service.get_dataset(job.params["dataset_id"])
     work = service.artifacts.work_dir("models", model.id)
     work.mkdir(parents=True, exist_ok=True)
-    if ds_row.state != "ready":
+    dataset_dir = service.artifacts.path("datasets", ds_row.id)
+    if not dataset_dir.exists():
         report(0.02, "building the adaptation dataset")
         shutil.rmtree(work / "dataset", ignore_errors=True)
-        manifest = build_dataset(service.recording_paths(ds_row), service.profile(ds_row.profile), work / "dataset",
-                                 progress=False, on_progress=lambda f: report(0.02 + 0.13 * f, "cutting views"))
+        build_dataset(service.recording_paths(ds_row), service.profile(ds_row.profile), work / "dataset",
+                      progress=False, on_progress=lambda f: report(0.02 + 0.13 * f, "cutting views"))
         service.artifacts.commit_dir(work / "dataset", "datasets", ds_row.id)
-        service.dataset_built(ds_row.id, manifest["counts"])
-    new_ds = open_dataset(service.artifacts.path("datasets", ds_row.id))
+    if ds_row.state != "ready":
+        service.dataset_built(ds_row.id, json.loads((dataset_dir / "manifest.json").read_text())["counts"])
+    model_dir = service.model_dir(model.id)
+    if not (model_dir / "adaptation.json").exists():
+        _adapt(service, model, open_dataset(dataset_dir), work, report)
+    summary = json.loads((model_dir / "adaptation.json").read_text())
+    clusters = json.loads((model_dir / "clusters" / "clusters.json").read_text())["clusters"]
+    ranking = summary.pop("ranking")
+    novel, needs = summary["clusters"], summary["needs_operator"]
+    service.model_adapted(model.id, clusters, {"adaptation": summary}, ranking)
+    shutil.rmtree(work, ignore_errors=True)
+    if ranking is None:
+        return f"{len(novel)} feel clusters; {len(needs)} need the operator: rank them in the Review tab"
+    utility_dir = service.utility_dir(model.id, 1)
+    if utility_dir.exists():
+        fitted = json.loads((utility_dir / "utility.json").read_text())
+    else:
+        work.mkdir(parents=True, exist_ok=True)
+        fitted = fit_ranking_utility(model_dir, ranking, out=work / "utility")
+        service.artifacts.commit_dir(work / "utility", "utilities", f"{model.id}/r1")
+    shutil.rmtree(work, ignore_errors=True)
+    service.utility_fitted(model.id, 1, fitted)
+    if service.adaptation.auto_deploy:
+        service.deploy(model.id)
+        return f"{len(novel)} feel clusters, all inherited a known preference; deployed (auto-deploy is on)"
+    return f"{len(novel)} feel clusters, all inherited a known preference; awaiting the operator's approval"
+
+
+def _adapt(service: Service, model, new_ds: OpenDataset, work: Path, report: Callable[[float, str], None]) -> None:
+    """PATERN- on the base model's data, the extrapolation, PATERN+; the artifact committed as the model."""
+    cfg = model.config
+    base = service.get_model(cfg["base_model_id"])
     base_ds = open_dataset(service.artifacts.path("datasets", base.dataset_id))
     new_ipt = _ipt_on_base_scale(new_ds, base_ds)
     base_dir = service.model_dir(base.id)
@@ -143,21 +174,8 @@ def adapt_model_job(service: Service, job: Job, report: Callable[[float, str], N
             group = next(g for g in ranking if c["adaptation"]["inherited"] in g)
             group.append(c["id"])
     summary = {"base_model_id": base.id, "base_ranking": base.ranking, "threshold": config.threshold,
-               "adaptation_samples": len(new_ds), "needs_operator": needs,
+               "adaptation_samples": len(new_ds), "needs_operator": needs, "ranking": ranking,
+               "train_samples": int((labels >= 0).sum()),
                "clusters": [{"id": c["id"], "size": c["size"], **c["adaptation"]} for c in novel]}
     (out / "adaptation.json").write_text(json.dumps(summary, indent=1))
     service.artifacts.commit_dir(out, "models", model.id)
-    shutil.rmtree(work, ignore_errors=True)
-    service.model_adapted(model.id, clusters, {"adaptation": summary, "train_samples": int((labels >= 0).sum())},
-                          ranking)
-    if ranking is None:
-        return f"{len(novel)} feel clusters; {len(needs)} need the operator: rank them in the Review tab"
-    work.mkdir(parents=True, exist_ok=True)
-    fitted = fit_ranking_utility(service.model_dir(model.id), ranking, out=work / "utility")
-    service.artifacts.commit_dir(work / "utility", "utilities", f"{model.id}/r1")
-    shutil.rmtree(work, ignore_errors=True)
-    service.utility_fitted(model.id, 1, fitted)
-    if service.adaptation.auto_deploy:
-        service.deploy(model.id)
-        return f"{len(novel)} feel clusters, all inherited a known preference; deployed (auto-deploy is on)"
-    return f"{len(novel)} feel clusters, all inherited a known preference; awaiting the operator's approval"
