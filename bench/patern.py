@@ -95,16 +95,29 @@ def ranked_groups(labels_rank: dict[int, int]) -> list[list[int]]:
     return [[c for c in labels_rank if labels_rank[c] == r] for r in sorted(set(labels_rank.values()))]
 
 
-def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0):
+def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, labels: np.ndarray | None = None,
+                  shape: str = "exp"):
     """The planner's patch cost of a PATERN model as the server deploys it: int8 encoder calibrated on 256 of
-    its training patches, costs calibrated to the ranked range."""
+    its training patches, costs calibrated to the ranked range (``exp``: C = exp(-u) rescaled, the thesis's).
+
+    ``rank_linear`` (an experiment, not what the server does): cost piecewise linear in u through each
+    ranked group's mean utility at cost rank / (ranks - 1), so a middle rank costs what its rank says (the
+    fully supervised oracle's costs) instead of what exp(-u) makes of a large utility gap."""
     calibration = patches[np.sort(np.random.default_rng(seed).choice(len(patches), 256, replace=False))]
-    return TerrainCostModel(model.visual, model.u_vis, model.best_cost, model.worst_cost, calibration).patch_cost
+    served = TerrainCostModel(model.visual, model.u_vis, model.best_cost, model.worst_cost, calibration)
+    if shape == "exp":
+        return served.patch_cost
+    from models.encoders import prepare_patches
+    u_of = lambda p: served.utility(served.visual(prepare_patches(p))).detach().numpy()  # noqa: E731
+    u = u_of(patches)
+    means = np.minimum.accumulate([u[np.isin(labels, g)].mean() for g in model.groups if np.isin(labels, g).any()])
+    costs = np.linspace(0.0, 1.0, len(means))
+    return lambda p: np.interp(u_of(p), means[::-1], costs[::-1]).astype(np.float32) if len(p) else np.zeros(0, np.float32)
 
 
 class Methods:
-    def __init__(self, cache: Path, config: PaternConfig, seed: int = 0):
-        self.cache, self.config, self.seed = cache, config, seed
+    def __init__(self, cache: Path, config: PaternConfig, seed: int = 0, cost_shape: str = "exp"):
+        self.cache, self.config, self.seed, self.cost_shape = cache, config, seed, cost_shape
         pre_ds = open_dataset(dataset_for(recordings(PRE_WORLD, [1, 2, 3, 4], 60.0, cache), "patern-pre-4x60s", cache))
         self.pre_ds = pre_ds
         self.pre = Samples.of(pre_ds)
@@ -164,9 +177,9 @@ class Methods:
         pred = predict(head, d.patches)
         return head, float(np.percentile(pred, 2)), float(np.percentile(pred, 98))
 
-    def patern_plus(self, spec: WorldSpec) -> tuple[PaternModel, np.ndarray]:
-        """Adapt PATERN- to this world from exploration runs in it; returns PATERN+ and its training patches
-        (to calibrate the int8 encoder on). The report goes to ``self.reports``."""
+    def patern_plus(self, spec: WorldSpec) -> tuple[PaternModel, np.ndarray, np.ndarray]:
+        """Adapt PATERN- to this world from exploration runs in it; returns PATERN+, its training patches (to
+        calibrate the int8 encoder on) and their labels. The report goes to ``self.reports``."""
         # The robot's experience of the new place: two exploration runs in it, driven as the pre-adaptation
         # data was (on smooth ground the feel is mostly the robot's own motion, so a different way of driving,
         # e.g. a steady 0.8 m/s along the route, moves cement's feel halfway to grass's).
@@ -212,7 +225,7 @@ class Methods:
             print(f"  {spec.name}: feel cluster {r['cluster']} ({r['size']} samples, mostly {r['majority_tag']}): "
                   f"nearest {r['nearest_known']} at {r['distance']:.2f} -> "
                   f"{r['inherited'] or 'needs the operator'}", flush=True)
-        return plus, agg.patches
+        return plus, agg.patches, labels
 
     def cost_function(self, method: str, spec: WorldSpec):
         if method == "geometric":
@@ -227,9 +240,9 @@ class Methods:
             class_cost = np.array([ranks.get(t, worst) for t in classes], dtype=float) / max(worst, 1)
             return lambda p: predict(head, p, probabilities=True) @ class_cost
         if method == "patern_minus":
-            return cost_function(self.minus, self.pre.patches, self.seed)
-        plus, patches = self.patern_plus(spec)
-        return cost_function(plus, patches, self.seed)
+            return cost_function(self.minus, self.pre.patches, self.seed, self.labels, self.cost_shape)
+        plus, patches, labels = self.patern_plus(spec)
+        return cost_function(plus, patches, self.seed, labels, self.cost_shape)
 
 
 def _cluster_of(ex, n: int) -> np.ndarray:
@@ -240,12 +253,13 @@ def _cluster_of(ex, n: int) -> np.ndarray:
 
 
 def main(out: str, worlds: list[str], trials: int, cache: str, methods: list[str], seed: int = 0,
-         visual_steps: int = 600) -> int:
+         visual_steps: int = 600, cost_shape: str = "exp") -> int:
     from bench.plots import draw_world_map
     config = PaternConfig(seed=seed, visual_steps=visual_steps)
-    models = Methods(Path(cache), config, seed)
+    models = Methods(Path(cache), config, seed, cost_shape)
     settings = PlannerSettings()
     results = {"worlds": {}, "world_kinds": {}, "settings": settings.to_dict(), "patern": config.to_dict(),
+               "patern_cost_shape": cost_shape,
                "trials": trials, "pre_adaptation": {"world": PRE_WORLD, "terrains": models.label_names,
                                                     "samples": len(models.labels)}}
     out_path = Path(out)
@@ -275,7 +289,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, methods: list[str
                 "successes": int(sum(p["success"] for p in per)), "trials": trials,
                 "hausdorff_m": float(np.mean([p["hausdorff_m"] for p in per])),
                 "aligned_pct": float(np.mean([p["aligned_pct"] for p in per])), "per_trial": per}
-        draw_world_map(spec, out_path.parent / f"patern_{spec.name}.png", paths)
+        draw_world_map(spec, out_path.parent / f"{out_path.stem}_{spec.name}.png", paths)
     results["extrapolation"] = models.reports
     return save(out, results, markdown)
 

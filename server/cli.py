@@ -147,7 +147,8 @@ def _cmd_bench_navigation(args) -> int:
 
 def _cmd_bench_patern(args) -> int:
     from bench.patern import main as bench_main
-    return bench_main(args.out, args.world, args.trials, args.cache, args.methods, args.seed, args.visual_steps)
+    return bench_main(args.out, args.world, args.trials, args.cache, args.methods, args.seed, args.visual_steps,
+                      args.cost_shape)
 
 
 def _cmd_bench_planning(args) -> int:
@@ -323,6 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     bpt.add_argument("--methods", nargs="+", default=list(PATERN_METHODS), choices=PATERN_METHODS)
     bpt.add_argument("--cache", default="runs/bench-cache", help="recordings and datasets are cached here")
     bpt.add_argument("--visual-steps", type=int, default=600, help="triplet training steps of f_vis (64 triplets each)")
+    bpt.add_argument("--cost-shape", choices=("exp", "rank_linear"), default="exp",
+                     help="PATERN's patch cost: exp (C = exp(-u) rescaled, as served) or rank_linear (an experiment: "
+                          "piecewise linear in u through each ranked group's mean utility)")
     bpt.add_argument("--seed", type=int, default=0)
     bpt.set_defaults(func=_cmd_bench_patern)
 
