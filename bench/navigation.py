@@ -154,12 +154,9 @@ class CostModels:
         ranks = terrain_ranks(spec)
         worst = max(ranks.values())
         if method == "rca":
-            head, lo, hi = self.rca()
-            return lambda p: np.clip((predict(head, p) - lo) / max(hi - lo, 1e-6), 0, 1)
+            return rca_cost(*self.rca())
         if method == "supervised":
-            class_cost = np.array([ranks.get(t, worst) for t in self.classes], dtype=float) / max(worst, 1)
-            classifier = self.classifier()
-            return lambda p: predict(classifier, p, probabilities=True) @ class_cost
+            return supervised_cost(self.classifier(), self.classes, spec)
         # STERLING: the scripted operator ranks clusters by majority tag (terrains this world lacks tie with its
         # least preferred, as for the supervised oracle); the utility is fitted from that ranking.
         major = majority_tags(self.clusters.labels, self.tags)
@@ -171,6 +168,19 @@ class CostModels:
         worst_c = float(np.mean(c[np.isin(self.clusters.labels, groups[-1])]))
         # The cost model the server deploys: int8 encoder, costs calibrated to the ranked clusters' range.
         return TerrainCostModel(self.visual, util, best, worst_c, self.calibration).patch_cost
+
+
+def rca_cost(head, lo: float, hi: float):
+    """The RCA-like baseline's patch cost: predicted vibration energy scaled by its 2-98 % training range."""
+    return lambda p: np.clip((predict(head, p) - lo) / max(hi - lo, 1e-6), 0, 1)
+
+
+def supervised_cost(classifier, classes: list[str], spec: WorldSpec):
+    """The oracle's patch cost: class probabilities times each class's rank in the world (absent: last)."""
+    ranks = terrain_ranks(spec)
+    worst = max(ranks.values())
+    class_cost = np.array([ranks.get(t, worst) for t in classes], dtype=float) / max(worst, 1)
+    return lambda p: predict(classifier, p, probabilities=True) @ class_cost
 
 
 def run_trial(spec: WorldSpec, method_cost, seed: int, settings: PlannerSettings, timeout_s: float) -> tuple:

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from bench.navigation import path_metrics, reference_path, run_trial, terrain_ranks
+from bench.navigation import path_metrics, rca_cost, reference_path, run_trial, supervised_cost, terrain_ranks
 from bench.report import save
 from bench.representation import dataset_for, recordings
 from models.clustering import majority_tags
@@ -230,15 +230,10 @@ class Methods:
     def cost_function(self, method: str, spec: WorldSpec):
         if method == "geometric":
             return None
-        ranks = terrain_ranks(spec)
-        worst = max(ranks.values())
         if method == "rca":
-            head, lo, hi = self.rca()
-            return lambda p: np.clip((predict(head, p) - lo) / max(hi - lo, 1e-6), 0, 1)
+            return rca_cost(*self.rca())
         if method == "supervised":
-            head, classes = self.classifier()
-            class_cost = np.array([ranks.get(t, worst) for t in classes], dtype=float) / max(worst, 1)
-            return lambda p: predict(head, p, probabilities=True) @ class_cost
+            return supervised_cost(*self.classifier(), spec)
         if method == "patern_minus":
             return cost_function(self.minus, self.pre.patches, self.seed, self.labels, self.cost_shape)
         plus, patches, labels = self.patern_plus(spec)

@@ -27,6 +27,7 @@ from torch.nn import functional as F
 from .augment import AugmentSettings, augment
 from .clustering import select_k
 from .encoders import prepare_patches
+from .sterling import encode_patches
 
 PATERN_DIM = 8
 
@@ -180,11 +181,8 @@ def fit_proprio_utility(z_pro: np.ndarray, u_vis_target: np.ndarray, steps: int 
     return model
 
 
-@torch.no_grad()
-def encode_visual(model: PaternVisualEncoder, patches: np.ndarray, batch: int = 512) -> np.ndarray:
-    model.eval()
-    out = [model(prepare_patches(patches[i:i + batch])).numpy() for i in range(0, len(patches), batch)]
-    return np.concatenate(out) if out else np.zeros((0, PATERN_DIM), np.float32)
+def encode_visual(model: PaternVisualEncoder, patches: np.ndarray) -> np.ndarray:
+    return encode_patches(model, patches, dim=PATERN_DIM)
 
 
 @torch.no_grad()

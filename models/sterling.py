@@ -98,13 +98,13 @@ def training_loss(model: TerrainModel, v1: Tensor, v2: Tensor, ipt: Tensor, conf
 
 
 @torch.no_grad()
-def encode_patches(visual: VisualEncoder, patches: np.ndarray, batch: int = 512) -> np.ndarray:
-    """64-d representations ``[N, 64]`` of uint8 patches ``[N, 64, 64, 3]`` (eval mode, batched)."""
+def encode_patches(visual: nn.Module, patches: np.ndarray, batch: int = 512, dim: int = 64) -> np.ndarray:
+    """``dim``-d representations ``[N, dim]`` of uint8 patches ``[N, 64, 64, 3]`` (eval mode, batched)."""
     was_training = visual.training
     visual.eval()
     out = [visual(prepare_patches(patches[i:i + batch])).numpy() for i in range(0, len(patches), batch)]
     visual.train(was_training)
-    return np.concatenate(out) if out else np.zeros((0, 64), dtype=np.float32)
+    return np.concatenate(out) if out else np.zeros((0, dim), dtype=np.float32)
 
 
 def pixel_features(patches: np.ndarray, size: int = 8, bins: int = 8) -> np.ndarray:

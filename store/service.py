@@ -223,24 +223,18 @@ class Service:
             cfg = TrainConfig.from_dict({**config, "method": method}).to_dict()
         except (TypeError, ValueError, AlignavError) as err:
             raise InvalidRequest(f"bad training config: {err}") from None
-        for attempt in range(3):  # versions are unique; two concurrent creations retry
-            try:
-                with self.sessions.begin() as s:
-                    ds = self._get(s, Dataset, dataset_id, "dataset")
-                    if ds.state != "ready":
-                        raise Conflict(f"dataset {dataset_id} is {ds.state}, not ready: wait for job {ds.job_id}")
-                    version = (s.scalar(select(func.max(Model.version))) or 0) + 1
-                    model = Model(id=new_id("mdl"), version=version, dataset_id=dataset_id, parent_id=parent_id,
-                                  method=method, config=cfg, state="pending", revision=0)
-                    s.add(model)
-                    job = self._new_job(s, "train_model", model.id)
-                    model.job_id = job.id
-                break
-            except IntegrityError:
-                if attempt == 2:
-                    raise
-        self._submit(job.id)
-        return model, job
+        def insert(s, version: int) -> tuple[Model, Job]:
+            ds = self._get(s, Dataset, dataset_id, "dataset")
+            if ds.state != "ready":
+                raise Conflict(f"dataset {dataset_id} is {ds.state}, not ready: wait for job {ds.job_id}")
+            model = Model(id=new_id("mdl"), version=version, dataset_id=dataset_id, parent_id=parent_id,
+                          method=method, config=cfg, state="pending", revision=0)
+            s.add(model)
+            job = self._new_job(s, "train_model", model.id)
+            model.job_id = job.id
+            return model, job
+
+        return self._new_model_version(insert)
 
     def create_adaptation(self, base_model_id: str, recording_ids: list[str],
                           threshold: float | None = None) -> tuple[Model, Job]:
@@ -252,39 +246,34 @@ class Service:
         threshold = self.adaptation.threshold if threshold is None else float(threshold)
         if not (np.isfinite(threshold) and threshold > 0):
             raise InvalidRequest(f"threshold must be a positive number, got {threshold}")
-        for attempt in range(3):
-            try:
-                with self.sessions.begin() as s:
-                    base = self._get(s, Model, base_model_id, "model")
-                    if base.state != "ready" or base.clusters is None:
-                        raise Conflict(f"model {base_model_id} is {base.state}: adapt a trained, clustered model")
-                    if base.method == "patern":
-                        raise Conflict(f"model {base_model_id} is itself an adaptation: adapt its base model "
-                                       f"{base.parent_id} with all the adaptation recordings together")
-                    if base.ranking is None:
-                        raise Conflict(f"model {base_model_id} has no ranking: PATERN extrapolates the operator's "
-                                       "preferences, so rank its clusters first")
-                    for r in recording_ids:
-                        self._get(s, Recording, r, "recording")
-                    base_ds = self._get(s, Dataset, base.dataset_id, "dataset")
-                    ds = Dataset(id=new_id("ds"), recording_ids=list(recording_ids), profile=base_ds.profile,
-                                 state="pending")
-                    s.add(ds)
-                    version = (s.scalar(select(func.max(Model.version))) or 0) + 1
-                    model = Model(id=new_id("mdl"), version=version, dataset_id=ds.id, parent_id=base.id,
-                                  method="patern", state="pending", revision=0,
-                                  config={"base_model_id": base.id, "base_dataset_id": base.dataset_id,
-                                          "base_revision": base.revision, "threshold": threshold,
-                                          "visual_steps": self.adaptation.visual_steps})
-                    s.add(model)
-                    job = self._new_job(s, "adapt_model", model.id, {"dataset_id": ds.id})
-                    model.job_id = ds.job_id = job.id
-                break
-            except IntegrityError:
-                if attempt == 2:
-                    raise
-        self._submit(job.id)
-        return model, job
+
+        def insert(s, version: int) -> tuple[Model, Job]:
+            base = self._get(s, Model, base_model_id, "model")
+            if base.state != "ready" or base.clusters is None:
+                raise Conflict(f"model {base_model_id} is {base.state}: adapt a trained, clustered model")
+            if base.method == "patern":
+                raise Conflict(f"model {base_model_id} is itself an adaptation: adapt its base model "
+                               f"{base.parent_id} with all the adaptation recordings together")
+            if base.ranking is None:
+                raise Conflict(f"model {base_model_id} has no ranking: PATERN extrapolates the operator's "
+                               "preferences, so rank its clusters first")
+            for r in recording_ids:
+                self._get(s, Recording, r, "recording")
+            base_ds = self._get(s, Dataset, base.dataset_id, "dataset")
+            ds = Dataset(id=new_id("ds"), recording_ids=list(recording_ids), profile=base_ds.profile,
+                         state="pending")
+            s.add(ds)
+            model = Model(id=new_id("mdl"), version=version, dataset_id=ds.id, parent_id=base.id,
+                          method="patern", state="pending", revision=0,
+                          config={"base_model_id": base.id, "base_dataset_id": base.dataset_id,
+                                  "base_revision": base.revision, "threshold": threshold,
+                                  "visual_steps": self.adaptation.visual_steps})
+            s.add(model)
+            job = self._new_job(s, "adapt_model", model.id, {"dataset_id": ds.id})
+            model.job_id = ds.job_id = job.id
+            return model, job
+
+        return self._new_model_version(insert)
 
     def model_adapted(self, model_id: str, clusters: list[dict], metrics: dict, ranking: list[list[int]] | None) -> None:
         """Record a finished adaptation: its clusters, report and (where nobody must be asked) its ranking."""
@@ -312,6 +301,20 @@ class Service:
             status = "awaiting_approval" if model.utility_revision is not None else "fitting_utility"
         return {"id": model.id, "base_model_id": model.parent_id, "job_id": model.job_id, "status": status,
                 "revision": model.revision, **report}
+
+    def _new_model_version(self, insert: Callable) -> tuple[Model, Job]:
+        """``insert(session, version)`` adds a model with the next version and its job, in one transaction;
+        versions are unique, so two concurrent creations retry; then the job is queued."""
+        for attempt in range(3):
+            try:
+                with self.sessions.begin() as s:
+                    model, job = insert(s, (s.scalar(select(func.max(Model.version))) or 0) + 1)
+                break
+            except IntegrityError:
+                if attempt == 2:
+                    raise
+        self._submit(job.id)
+        return model, job
 
     def get_model(self, model_id: str) -> Model:
         with self.sessions() as s:
