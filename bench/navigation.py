@@ -31,7 +31,7 @@ from models.clustering import majority_tags, select_k
 from models.planner import PlannerSettings
 from models.sterling import encode_patches
 from models.supervised import predict, train_patch_head, vibration_energy
-from models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
+from models.utility import UtilityConfig, fit_utility, group_costs, utility_of
 from sim.navigate import navigate
 from sim.record import start_pose
 from sim.robot import HuskyRobot
@@ -163,11 +163,9 @@ class CostModels:
         cluster_rank = {c: ranks.get(t, worst) for c, t in major.items()}
         groups = [[c for c in cluster_rank if cluster_rank[c] == r] for r in sorted(set(cluster_rank.values()))]
         util, _ = fit_utility(self.z, self.clusters.labels, groups, UtilityConfig(seed=self.seed))
-        c = cost_from_utility(utility_of(util, self.z))
-        best = float(np.mean(c[np.isin(self.clusters.labels, groups[0])]))
-        worst_c = float(np.mean(c[np.isin(self.clusters.labels, groups[-1])]))
-        # The cost model the server deploys: int8 encoder, costs calibrated to the ranked clusters' range.
-        return TerrainCostModel(self.visual, util, best, worst_c, self.calibration).patch_cost
+        rank_costs = group_costs(utility_of(util, self.z), self.clusters.labels, groups)
+        # The cost model the server deploys: int8 encoder, costs calibrated to the ranking.
+        return TerrainCostModel(self.visual, util, tuple(rank_costs), self.calibration).patch_cost
 
 
 def rca_cost(head, lo: float, hi: float):

@@ -47,6 +47,7 @@ from models.patern import (
     train_patern_plus,
 )
 from models.planner import PlannerSettings
+from models.utility import group_costs, utility_of
 from models.spectra import renormalise
 from models.supervised import predict, train_patch_head, vibration_energy
 from sim.worlds import WorldSpec, load_world
@@ -95,28 +96,21 @@ def ranked_groups(labels_rank: dict[int, int]) -> list[list[int]]:
     return [[c for c in labels_rank if labels_rank[c] == r] for r in sorted(set(labels_rank.values()))]
 
 
-def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, labels: np.ndarray | None = None,
-                  shape: str = "exp"):
+def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, shape: str = "rank"):
     """The planner's patch cost of a PATERN model as the server deploys it: int8 encoder calibrated on 256 of
-    its training patches, costs calibrated to the ranked range (``exp``: C = exp(-u) rescaled, the thesis's).
-
-    ``rank_linear`` (an experiment, not what the server does): cost piecewise linear in u through each
-    ranked group's mean utility at cost rank / (ranks - 1), so a middle rank costs what its rank says (the
-    fully supervised oracle's costs) instead of what exp(-u) makes of a large utility gap."""
+    its training patches, costs calibrated to the ranking (``rank``: each ranked group's mean C at rank /
+    (groups - 1), ``models.utility.rank_calibrated_cost``). ``exp`` (for comparison, not served): only the
+    best and worst groups' means are kept, so C = exp(-u) is rescaled between them and a middle rank costs
+    whatever exp(-u) makes of its utility gap (0.16 for PATERN-'s 3.48 / 2.09 / 0.50)."""
     calibration = patches[np.sort(np.random.default_rng(seed).choice(len(patches), 256, replace=False))]
-    served = TerrainCostModel(model.visual, model.u_vis, model.best_cost, model.worst_cost, calibration)
+    rank_costs = tuple(model.rank_costs)
     if shape == "exp":
-        return served.patch_cost
-    from models.encoders import prepare_patches
-    u_of = lambda p: served.utility(served.visual(prepare_patches(p))).detach().numpy()  # noqa: E731
-    u = u_of(patches)
-    means = np.minimum.accumulate([u[np.isin(labels, g)].mean() for g in model.groups if np.isin(labels, g).any()])
-    costs = np.linspace(0.0, 1.0, len(means))
-    return lambda p: np.interp(u_of(p), means[::-1], costs[::-1]).astype(np.float32) if len(p) else np.zeros(0, np.float32)
+        rank_costs = (rank_costs[0], rank_costs[-1])
+    return TerrainCostModel(model.visual, model.u_vis, rank_costs, calibration).patch_cost
 
 
 class Methods:
-    def __init__(self, cache: Path, config: PaternConfig, seed: int = 0, cost_shape: str = "exp"):
+    def __init__(self, cache: Path, config: PaternConfig, seed: int = 0, cost_shape: str = "rank"):
         self.cache, self.config, self.seed, self.cost_shape = cache, config, seed, cost_shape
         pre_ds = open_dataset(dataset_for(recordings(PRE_WORLD, [1, 2, 3, 4], 60.0, cache), "patern-pre-4x60s", cache))
         self.pre_ds = pre_ds
@@ -128,6 +122,9 @@ class Methods:
         cached = cache / "models" / f"patern-minus-v{config.visual_steps}-p{config.proprio_steps}-s{seed}-n{len(self.labels)}.pt"
         if cached.exists():
             self.minus = torch.load(cached, weights_only=False)
+            if not hasattr(self.minus, "rank_costs"):  # cached before the rank calibration: same nets, means added
+                u = utility_of(self.minus.u_vis, encode_visual(self.minus.visual, self.pre.patches))
+                self.minus.rank_costs = tuple(group_costs(u, self.labels, self.minus.groups))
         else:
             print(f"PATERN-: training on {len(self.labels)} samples of {self.label_names}", flush=True)
             self.minus = train_patern_minus(self.pre.views, self.pre.offsets, self.pre.patches, self.pre.ipt,
@@ -235,9 +232,9 @@ class Methods:
         if method == "supervised":
             return supervised_cost(*self.classifier(), spec)
         if method == "patern_minus":
-            return cost_function(self.minus, self.pre.patches, self.seed, self.labels, self.cost_shape)
-        plus, patches, labels = self.patern_plus(spec)
-        return cost_function(plus, patches, self.seed, labels, self.cost_shape)
+            return cost_function(self.minus, self.pre.patches, self.seed, self.cost_shape)
+        plus, patches, _ = self.patern_plus(spec)
+        return cost_function(plus, patches, self.seed, self.cost_shape)
 
 
 def _cluster_of(ex, n: int) -> np.ndarray:
@@ -248,7 +245,7 @@ def _cluster_of(ex, n: int) -> np.ndarray:
 
 
 def main(out: str, worlds: list[str], trials: int, cache: str, methods: list[str], seed: int = 0,
-         visual_steps: int = 600, cost_shape: str = "exp") -> int:
+         visual_steps: int = 600, cost_shape: str = "rank") -> int:
     from bench.plots import draw_world_map
     config = PaternConfig(seed=seed, visual_steps=visual_steps)
     models = Methods(Path(cache), config, seed, cost_shape)

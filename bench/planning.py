@@ -71,8 +71,8 @@ def main(out: str, frames: int = 40) -> int:
     # Untrained weights: the step's cost does not depend on what the networks learned.
     torch.manual_seed(0)
     visual, utility = VisualEncoder().eval(), UtilityMLP().eval()
-    models = {"int8": TerrainCostModel(visual, utility, 0.0, 1.0, calibration),
-              "float32": TerrainCostModel(visual, utility, 0.0, 1.0)}
+    models = {"int8": TerrainCostModel(visual, utility, (0.2, 1.0), calibration),
+              "float32": TerrainCostModel(visual, utility, (0.2, 1.0))}
 
     def step(jpeg: bytes, scan: np.ndarray, model: TerrainCostModel):
         img = cv2.cvtColor(cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)

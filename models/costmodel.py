@@ -1,8 +1,8 @@
 """The deployed cost model and one planning step: camera frame -> costmap -> arcs -> command.
 
 A cost model is a trained visual encoder f_v plus the utility u fitted from an operator's ranking; the
-terrain cost of a patch is C(u(f_v(patch))), rescaled so the ranking's best clusters cost 0 and its worst
-cost 1 (the planner's terrain term works in [0, 1]). Server, simulator and benchmarks all plan with
+terrain cost of a patch is C(u(f_v(patch))), calibrated to the ranking: the best clusters cost 0, the worst
+1, and each rank in between what its place says (the planner's terrain term works in [0, 1]). Server, simulator and benchmarks all plan with
 ``plan_frame`` so they measure the same step.
 """
 
@@ -16,7 +16,7 @@ import torch
 from .costmap import CostmapProjector, CostmapSpec, terrain_cost_grid, to_nav2
 from .encoders import VisualEncoder, fold_batchnorm, prepare_patches, quantize_int8
 from .planner import Plan, PlannerSettings, choose_arc
-from .utility import UtilityMLP, calibrated_cost
+from .utility import UtilityMLP, rank_calibrated_cost
 
 
 @dataclass
@@ -25,8 +25,7 @@ class TerrainCostModel:
 
     visual: VisualEncoder
     utility: UtilityMLP
-    best_cost: float  # mean C of the top-ranked clusters
-    worst_cost: float  # mean C of the bottom-ranked clusters
+    rank_costs: tuple[float, ...]  # mean C of each ranked group of clusters, best first
     calibration: InitVar[np.ndarray | None] = None
 
     def __post_init__(self, calibration: np.ndarray | None):
@@ -42,7 +41,7 @@ class TerrainCostModel:
         if len(patches) == 0:
             return np.zeros(0, np.float32)
         u = self.utility(self.visual(prepare_patches(patches))).numpy()
-        return calibrated_cost(u, self.best_cost, self.worst_cost)
+        return rank_calibrated_cost(u, self.rank_costs)
 
 
 def grid_lookup(grid: np.ndarray, spec: CostmapSpec):

@@ -276,14 +276,14 @@ class PaternModel:
     u_vis: nn.Module
     u_pro: nn.Module
     groups: list[list[int]]
-    best_cost: float  # mean C = exp(-u_vis) of the best-ranked labels' samples (the planner's 0)
-    worst_cost: float  # ... of the worst-ranked labels' samples (the planner's 1)
+    rank_costs: tuple[float, ...]  # mean C = exp(-u_vis) of each ranked group's samples, best first (the
+    # planner's 0 ... 1, models.utility.rank_calibrated_cost)
 
 
 def fit_patern_utilities(visual: PaternVisualEncoder, proprio: ProprioEncoder, patches: np.ndarray, ipt: np.ndarray,
                          labels: np.ndarray, groups: list[list[int]], config: PaternConfig) -> PaternModel:
     """u_vis from the ranking (margin ranking loss over labels), u_pro matching sg(u_vis) on the paired samples."""
-    from .utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
+    from .utility import UtilityConfig, fit_utility, group_costs, utility_of
     keep = labels >= 0
     present = set(np.unique(labels[keep]).tolist())
     groups = [g for g in ([c for c in g if c in present] for g in groups) if g]  # terrains with samples only
@@ -291,10 +291,7 @@ def fit_patern_utilities(visual: PaternVisualEncoder, proprio: ProprioEncoder, p
     u_vis, _ = fit_utility(z_vis, labels[keep], groups, UtilityConfig(seed=config.seed))
     u = utility_of(u_vis, z_vis)
     u_pro = fit_proprio_utility(encode_proprio(proprio, ipt[keep]), u, seed=config.seed)
-    c = cost_from_utility(u.astype(np.float64))
-    best = float(c[np.isin(labels[keep], groups[0])].mean())
-    worst = float(c[np.isin(labels[keep], groups[-1])].mean())
-    return PaternModel(visual, proprio, u_vis, u_pro, groups, best, worst)
+    return PaternModel(visual, proprio, u_vis, u_pro, groups, tuple(group_costs(u, labels[keep], groups)))
 
 
 def train_patern_minus(views: np.ndarray, offsets: np.ndarray, patches: np.ndarray, ipt: np.ndarray,

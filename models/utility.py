@@ -1,5 +1,11 @@
 """The operator's ranking of terrain clusters turned into a utility u >= 0 and a cost C = exp(-u).
 
+The planner's cost in [0, 1] is C calibrated to the ranking (``rank_calibrated_cost``): each ranked group's
+mean C lands on rank / (groups - 1), linear in C in between. The margin ranking loss fixes the order of
+utilities and a minimum gap, not the size of the gaps, so ``exp(-u)`` alone can make a middle rank nearly
+free (utilities 3.5 / 2.1 / 0.5 give the middle one 0.16 of the worst's cost); the calibration gives each
+rank the weight its place says, and with two groups it is the plain rescaling of C.
+
 A ranking lists clusters best first; a group is a tie: ``[[2], [0, 3], [1]]``. The utility is a
 2-layer MLP on the 64-d visual representation, trained over pairs of representations from clusters
 of different ranks with the margin ranking loss (Zucker et al.; the thesis's formulation), or with a
@@ -94,6 +100,33 @@ def calibrated_cost(u: np.ndarray, best_cost: float, worst_cost: float) -> np.nd
         return np.zeros(u.shape, np.float32)
     with np.errstate(over="ignore"):
         return np.clip(np.expm1(u_best - u) / span, 0.0, 1.0).astype(np.float32)
+
+
+def rank_calibrated_cost(u: np.ndarray, rank_costs) -> np.ndarray:
+    """The planner's terrain cost in [0, 1] from utilities and ``rank_costs``, the mean C of each ranked group,
+    best first: group k's mean maps to k / (G - 1), and between two groups' means the cost is linear in C
+    (``calibrated_cost`` per segment). Means out of order (a fit that ranks two groups the wrong way round on
+    average) are made non-decreasing first; two groups tied on average make a step; a ranking whose groups
+all tie costs 0 everywhere."""
+    c = np.maximum.accumulate(np.asarray(rank_costs, dtype=np.float64))
+    if len(c) < 1 or not np.all(c > 0):
+        raise ValueError(f"rank costs must be positive, got {list(rank_costs)}")
+    u = np.asarray(u, dtype=np.float64)
+    if len(c) < 2 or not np.log(c[-1] / c[0]) > 1e-6:
+        return np.zeros(u.shape, np.float32)
+    total = np.zeros(u.shape, np.float64)
+    for lo, hi in zip(c[:-1], c[1:]):
+        if np.log(hi / lo) > 1e-6:
+            total += calibrated_cost(u, lo, hi)
+        else:  # two groups tied on average: a step at their shared utility
+            total += u < -np.log(lo)
+    return (total / (len(c) - 1)).astype(np.float32)
+
+
+def group_costs(u: np.ndarray, labels: np.ndarray, groups: list[list[int]]) -> list[float]:
+    """Mean C = exp(-u) of each ranked group's samples, best first (groups without samples are skipped)."""
+    c = cost_from_utility(np.asarray(u, dtype=np.float64))
+    return [float(c[np.isin(labels, g)].mean()) for g in groups if np.isin(labels, g).any()]
 
 
 @dataclass(frozen=True)

@@ -324,9 +324,10 @@ def build_parser() -> argparse.ArgumentParser:
     bpt.add_argument("--methods", nargs="+", default=list(PATERN_METHODS), choices=PATERN_METHODS)
     bpt.add_argument("--cache", default="runs/bench-cache", help="recordings and datasets are cached here")
     bpt.add_argument("--visual-steps", type=int, default=600, help="triplet training steps of f_vis (64 triplets each)")
-    bpt.add_argument("--cost-shape", choices=("exp", "rank_linear"), default="exp",
-                     help="PATERN's patch cost: exp (C = exp(-u) rescaled, as served) or rank_linear (an experiment: "
-                          "piecewise linear in u through each ranked group's mean utility)")
+    bpt.add_argument("--cost-shape", choices=("rank", "exp"), default="rank",
+                     help="PATERN's patch cost: rank (as served: each ranked group's mean C = exp(-u) costs "
+                          "rank / (groups - 1)) or exp (for comparison: C rescaled between the best and worst "
+                          "groups only, which leaves a middle rank nearly free)")
     bpt.add_argument("--seed", type=int, default=0)
     bpt.set_defaults(func=_cmd_bench_patern)
 

@@ -74,7 +74,7 @@ class ClusterCost(BaseModel):
 class UtilityOut(BaseModel):
     revision: int
     clusters: list[ClusterCost]
-    calibration: dict[str, float]
+    calibration: dict[str, float | list[float]]  # best_cost, worst_cost and rank_costs (mean C per ranked group)
 
 
 class ModelOut(BaseModel):

@@ -45,5 +45,6 @@ def load_cost_model(model_dir: str | Path, utility_dir: str | Path) -> TerrainCo
     utility.load_state_dict(blob["state"])
     cal = json.loads((utility_dir / "utility.json").read_text())["calibration"]
     patches = Path(model_dir) / "calibration_views.npy"
-    return TerrainCostModel(load_model(model_dir).visual, utility, cal["best_cost"], cal["worst_cost"],
+    rank_costs = cal.get("rank_costs", [cal["best_cost"], cal["worst_cost"]])  # utilities fitted before rank_costs
+    return TerrainCostModel(load_model(model_dir).visual, utility, tuple(rank_costs),
                             np.load(patches) if patches.exists() else None)

@@ -71,3 +71,31 @@ def test_calibrated_cost_is_the_rescaled_cost_and_survives_large_utilities():
     assert np.all(calibrated_cost(u, best, best) == 0)  # everything tied: nothing is costly
     with pytest.raises(ValueError, match="positive"):
         calibrated_cost(u, 0.0, worst)
+
+
+def test_rank_calibration_gives_each_rank_its_place():
+    from models.utility import calibrated_cost, group_costs, rank_calibrated_cost
+    u = np.linspace(-1.0, 6.0, 57)
+    # Two groups: the plain rescaling of C between the best and worst groups' means.
+    two = (np.exp(-3.0), np.exp(-1.0))
+    assert np.allclose(rank_calibrated_cost(u, two), calibrated_cost(u, *two), atol=1e-6)
+    # Three groups with PATERN-'s utilities: exp(-u) rescaled end to end leaves the middle rank at 0.16;
+    # calibrated, each group's mean lands on rank / 2, and the cost rises monotonically with C.
+    knots = tuple(np.exp(-np.array([3.48, 2.09, 0.50])))
+    assert calibrated_cost(np.array([2.09]), knots[0], knots[-1])[0] < 0.2
+    assert np.allclose(rank_calibrated_cost(np.array([3.48, 2.09, 0.50]), knots), [0.0, 0.5, 1.0], atol=1e-6)
+    costs = rank_calibrated_cost(u, knots)
+    assert np.all(np.diff(costs) <= 1e-7) and costs[0] == 1.0 and costs[-1] == 0.0  # u grows: cost falls
+    # Large utilities (C near 1e-10) give the same answer, without cancellation.
+    assert np.allclose(rank_calibrated_cost(u + 20.0, tuple(np.array(knots) * np.exp(-20.0))), costs, atol=1e-5)
+    # Groups out of order on average are made monotone; groups tied on average make a step.
+    assert np.allclose(rank_calibrated_cost(np.array([3.48, 0.3]), (knots[0], knots[2], knots[1])), [0.0, 1.0])
+    step = rank_calibrated_cost(np.array([4.0, 1.5, 1.0, 0.0]), (np.exp(-3.0), np.exp(-1.5), np.exp(-1.5)))
+    assert np.allclose(step, [0.0, 0.5, 1.0, 1.0])
+    assert np.all(rank_calibrated_cost(u, (0.2,)) == 0) and np.all(rank_calibrated_cost(u, (0.2, 0.2)) == 0)
+    with pytest.raises(ValueError, match="positive"):
+        rank_calibrated_cost(u, (0.0, 0.5))
+    # group_costs: the mean C of each group's samples, best first, groups without samples skipped.
+    labels = np.array([0, 0, 1, 2])
+    assert np.allclose(group_costs(np.array([1.0, 3.0, 0.0, 2.0]), labels, [[0], [3], [2], [1]]),
+                       [(np.exp(-1) + np.exp(-3)) / 2, np.exp(-2.0), np.exp(0.0)])

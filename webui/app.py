@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 import viser
 
+from models.utility import rank_calibrated_cost
 from sim.live import LiveRobotConfig, run_live_robot
 from sim.worlds import builtin_worlds, load_world
 
@@ -629,10 +630,10 @@ class OperatorUI:
 def utility_table(utility: dict) -> str:
     """Markdown: each cluster's rank and the mean terrain cost the planner will use (0 best, 1 worst)."""
     cal = utility["calibration"]
-    span = cal["worst_cost"] - cal["best_cost"]
+    rank_costs = cal.get("rank_costs", [cal["best_cost"], cal["worst_cost"]])
     rows = ["| cluster | rank | planner cost |", "|---|---|---|"]
     for c in sorted(utility["clusters"], key=lambda c: (c["rank"], c["id"])):
-        cost = 0.0 if span <= 0 else float(np.clip((c["mean_cost"] - cal["best_cost"]) / span, 0.0, 1.0))
+        cost = float(rank_calibrated_cost(-np.log(max(c["mean_cost"], 1e-300)), rank_costs))
         rows.append(f"| {c['id']} | {c['rank'] + 1} | {cost:.2f} |")
     return (f"**Utility fitted** (revision {utility['revision']}): the mean cost of each cluster's terrain, "
             "0 = the best-ranked, 1 = the worst-ranked.\n\n" + "\n".join(rows))

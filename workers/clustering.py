@@ -132,9 +132,10 @@ def fit_ranking_utility(model_dir: str | Path, ranking, config: UtilityConfig = 
     tmp.mkdir()
     torch.save({"state": model.state_dict(), "config": config.to_dict()}, tmp / "utility.pt")
     mean_cost = {c["id"]: c["mean_cost"] for c in per_cluster}
-    # The planner wants costs in [0, 1]: the best-ranked clusters' mean cost maps to 0, the worst's to 1.
-    calibration = {"best_cost": float(np.mean([mean_cost[c] for c in groups[0]])),
-                   "worst_cost": float(np.mean([mean_cost[c] for c in groups[-1]]))}
+    # The planner wants costs in [0, 1]: each ranked group's mean cost maps to rank / (groups - 1)
+    # (models.utility.rank_calibrated_cost); best_cost and worst_cost are its two ends.
+    rank_costs = [float(np.mean([mean_cost[c] for c in g])) for g in groups]
+    calibration = {"best_cost": rank_costs[0], "worst_cost": rank_costs[-1], "rank_costs": rank_costs}
     report = {"ranking": groups, "config": config.to_dict(), "final_loss": history[-1], "clusters": per_cluster,
               "calibration": calibration}
     (tmp / "utility.json").write_text(json.dumps(report, indent=1))
