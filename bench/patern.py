@@ -291,7 +291,9 @@ def markdown(r: dict) -> str:
     methods = [m for m in METHODS if any(m in r["worlds"][w] for w in worlds)]
     head = "| approach | " + " | ".join(f"{THESIS_ENV.get(w, w)} ({w})" for w in worlds) + " |"
     rule = "| --- " * (len(worlds) + 1) + "|"
-    out = []
+    shape = r.get("patern_cost_shape", "rank")
+    out = [f"PATERN's planner cost: {'calibrated per rank, as served' if shape == 'rank' else shape + ' (not served)'} "
+           f"(--cost-shape {shape}).", ""]
     for title, key, fmt in (("Mean Hausdorff distance to the reference path (m).", "hausdorff_m", "{:.2f}"),
                             ("Mean percentage of the path on preference-aligned terrain.", "aligned_pct", "{:.1f}%"),
                             ("Successes (reached the goal, never on terrain less preferred than the reference path's).",

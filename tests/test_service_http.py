@@ -68,6 +68,10 @@ def test_whole_flow_from_a_simulated_bag_to_a_plan(server, pipeline, frames):
     costs = {cl["id"]: cl["mean_cost"] for cl in model["utility"]["clusters"]}
     order = [g[0] for g in p["ranking"]]
     assert costs[order[0]] < costs[order[-1]]
+    # The planner's calibration: one mean cost per ranked group, best first, ends as best and worst.
+    cal = model["utility"]["calibration"]
+    assert len(cal["rank_costs"]) == len(p["ranking"]) and cal["rank_costs"][0] == cal["best_cost"]
+    assert cal["rank_costs"][-1] == cal["worst_cost"] and cal["best_cost"] < cal["worst_cost"]
     assert c.get("/v1/deployments/active", headers=auth("robot")).json()["model_id"] == model["id"]
 
     r = c.post("/v1/plan?goal_x=5&goal_y=1&costmap=true", content=frames[2], headers=auth("robot") | JPEG)

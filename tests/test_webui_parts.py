@@ -102,3 +102,17 @@ def test_the_ground_under_a_costmap_is_the_ground_the_robot_stands_on():
     left = ground_under_costmap(msg, (3.0, 5.0, np.pi / 2), tex, 10, px)  # facing +y: ahead is +y
     assert at(left, 1.0, 0.0) == (255, 0, 0) and at(left, 4.5, 0.0) == (0, 255, 0)
     assert at(left, 1.0, -2.5) == (0, 0, 255)  # its right is +x
+
+
+def test_the_utility_table_shows_the_planners_cost_of_each_rank():
+    from webui.app import utility_table
+    c = [float(np.exp(-u)) for u in (3.48, 2.09, 0.50)]  # PATERN-'s mean utilities per rank
+    clusters = [{"id": 7, "rank": 2, "mean_cost": c[2]}, {"id": 4, "rank": 0, "mean_cost": c[0]},
+                {"id": 5, "rank": 1, "mean_cost": c[1]}]
+    table = utility_table({"revision": 2, "clusters": clusters,
+                           "calibration": {"best_cost": c[0], "worst_cost": c[2], "rank_costs": c}})
+    rows = [line for line in table.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert rows == ["| 4 | 1 | 0.00 |", "| 5 | 2 | 0.50 |", "| 7 | 3 | 1.00 |"]  # best first; middle rank 0.5
+    # A utility fitted before rank_costs were stored: the two ends only (the middle rank at 0.16).
+    old = utility_table({"revision": 1, "clusters": clusters, "calibration": {"best_cost": c[0], "worst_cost": c[2]}})
+    assert "| 5 | 2 | 0.16 |" in old
