@@ -47,7 +47,6 @@ from models.patern import (
     train_patern_plus,
 )
 from models.planner import PlannerSettings
-from models.utility import group_costs, utility_of
 from models.spectra import renormalise
 from models.supervised import predict, train_patch_head, vibration_energy
 from sim.worlds import WorldSpec, load_world
@@ -119,12 +118,9 @@ class Methods:
         self.label_names = sorted(set(map(str, self.pre.tags)))
         self.labels = np.array([self.label_names.index(t) for t in self.pre.tags])
         self.groups = ranked_groups({i: pref[t] for i, t in enumerate(self.label_names)})
-        cached = cache / "models" / f"patern-minus-v{config.visual_steps}-p{config.proprio_steps}-s{seed}-n{len(self.labels)}.pt"
+        cached = cache / "models" / f"patern-minus-rank-v{config.visual_steps}-p{config.proprio_steps}-s{seed}-n{len(self.labels)}.pt"
         if cached.exists():
             self.minus = torch.load(cached, weights_only=False)
-            if not hasattr(self.minus, "rank_costs"):  # cached before the rank calibration: same nets, means added
-                u = utility_of(self.minus.u_vis, encode_visual(self.minus.visual, self.pre.patches))
-                self.minus.rank_costs = tuple(group_costs(u, self.labels, self.minus.groups))
         else:
             print(f"PATERN-: training on {len(self.labels)} samples of {self.label_names}", flush=True)
             self.minus = train_patern_minus(self.pre.views, self.pre.offsets, self.pre.patches, self.pre.ipt,
@@ -174,9 +170,9 @@ class Methods:
         pred = predict(head, d.patches)
         return head, float(np.percentile(pred, 2)), float(np.percentile(pred, 98))
 
-    def patern_plus(self, spec: WorldSpec) -> tuple[PaternModel, np.ndarray, np.ndarray]:
-        """Adapt PATERN- to this world from exploration runs in it; returns PATERN+, its training patches (to
-        calibrate the int8 encoder on) and their labels. The report goes to ``self.reports``."""
+    def patern_plus(self, spec: WorldSpec) -> tuple[PaternModel, np.ndarray]:
+        """Adapt PATERN- to this world from exploration runs in it; returns PATERN+ and its training patches
+        (to calibrate the int8 encoder on). The report goes to ``self.reports``."""
         # The robot's experience of the new place: two exploration runs in it, driven as the pre-adaptation
         # data was (on smooth ground the feel is mostly the robot's own motion, so a different way of driving,
         # e.g. a steady 0.8 m/s along the route, moves cement's feel halfway to grass's).
@@ -222,7 +218,7 @@ class Methods:
             print(f"  {spec.name}: feel cluster {r['cluster']} ({r['size']} samples, mostly {r['majority_tag']}): "
                   f"nearest {r['nearest_known']} at {r['distance']:.2f} -> "
                   f"{r['inherited'] or 'needs the operator'}", flush=True)
-        return plus, agg.patches, labels
+        return plus, agg.patches
 
     def cost_function(self, method: str, spec: WorldSpec):
         if method == "geometric":
@@ -233,7 +229,7 @@ class Methods:
             return supervised_cost(*self.classifier(), spec)
         if method == "patern_minus":
             return cost_function(self.minus, self.pre.patches, self.seed, self.cost_shape)
-        plus, patches, _ = self.patern_plus(spec)
+        plus, patches = self.patern_plus(spec)
         return cost_function(plus, patches, self.seed, self.cost_shape)
 
 

@@ -2,8 +2,8 @@
 
 A cost model is a trained visual encoder f_v plus the utility u fitted from an operator's ranking; the
 terrain cost of a patch is C(u(f_v(patch))), calibrated to the ranking: the best clusters cost 0, the worst
-1, and each rank in between what its place says (the planner's terrain term works in [0, 1]). Server, simulator and benchmarks all plan with
-``plan_frame`` so they measure the same step.
+1, and each rank in between what its place says (the planner's terrain term works in [0, 1]). Server,
+simulator and benchmarks all plan with ``plan_frame`` so they measure the same step.
 """
 
 from __future__ import annotations

@@ -107,7 +107,7 @@ def rank_calibrated_cost(u: np.ndarray, rank_costs) -> np.ndarray:
     best first: group k's mean maps to k / (G - 1), and between two groups' means the cost is linear in C
     (``calibrated_cost`` per segment). Means out of order (a fit that ranks two groups the wrong way round on
     average) are made non-decreasing first; two groups tied on average make a step; a ranking whose groups
-all tie costs 0 everywhere."""
+    all tie costs 0 everywhere."""
     c = np.maximum.accumulate(np.asarray(rank_costs, dtype=np.float64))
     if len(c) < 1 or not np.all(c > 0):
         raise ValueError(f"rank costs must be positive, got {list(rank_costs)}")
@@ -121,6 +121,11 @@ all tie costs 0 everywhere."""
         else:  # two groups tied on average: a step at their shared utility
             total += u < -np.log(lo)
     return (total / (len(c) - 1)).astype(np.float32)
+
+
+def rank_costs_of(calibration: dict) -> list[float]:
+    """The per-group mean costs of a stored calibration; one fitted before they were stored has its two ends."""
+    return list(calibration.get("rank_costs", [calibration["best_cost"], calibration["worst_cost"]]))
 
 
 def group_costs(u: np.ndarray, labels: np.ndarray, groups: list[list[int]]) -> list[float]:

@@ -13,7 +13,7 @@ from models.encoders import VISUAL_ARCH
 from models.errors import ModelError
 from models.patern import PaternNetworks
 from models.sterling import TerrainModel
-from models.utility import UtilityMLP
+from models.utility import UtilityMLP, rank_costs_of
 
 
 def load_model(model_dir: str | Path) -> TerrainModel | PaternNetworks:
@@ -45,6 +45,5 @@ def load_cost_model(model_dir: str | Path, utility_dir: str | Path) -> TerrainCo
     utility.load_state_dict(blob["state"])
     cal = json.loads((utility_dir / "utility.json").read_text())["calibration"]
     patches = Path(model_dir) / "calibration_views.npy"
-    rank_costs = cal.get("rank_costs", [cal["best_cost"], cal["worst_cost"]])  # utilities fitted before rank_costs
-    return TerrainCostModel(load_model(model_dir).visual, utility, tuple(rank_costs),
+    return TerrainCostModel(load_model(model_dir).visual, utility, tuple(rank_costs_of(cal)),
                             np.load(patches) if patches.exists() else None)

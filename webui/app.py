@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 import viser
 
-from models.utility import rank_calibrated_cost
+from models.utility import rank_calibrated_cost, rank_costs_of
 from sim.live import LiveRobotConfig, run_live_robot
 from sim.worlds import builtin_worlds, load_world
 
@@ -629,8 +629,7 @@ class OperatorUI:
 
 def utility_table(utility: dict) -> str:
     """Markdown: each cluster's rank and the mean terrain cost the planner will use (0 best, 1 worst)."""
-    cal = utility["calibration"]
-    rank_costs = cal.get("rank_costs", [cal["best_cost"], cal["worst_cost"]])
+    rank_costs = rank_costs_of(utility["calibration"])
     rows = ["| cluster | rank | planner cost |", "|---|---|---|"]
     for c in sorted(utility["clusters"], key=lambda c: (c["rank"], c["id"])):
         cost = float(rank_calibrated_cost(-np.log(max(c["mean_cost"], 1e-300)), rank_costs))

@@ -23,7 +23,8 @@ import torch
 
 from models.clustering import select_k
 from models.sterling import encode_patches
-from models.utility import UtilityConfig, cost_from_utility, fit_utility, rank_of, utility_of, validate_ranking
+from models.utility import (UtilityConfig, cost_from_utility, fit_utility, group_costs, rank_of, utility_of,
+                            validate_ranking)
 from store.datasets import Dataset, open_dataset
 
 from models.errors import ModelError
@@ -131,10 +132,9 @@ def fit_ranking_utility(model_dir: str | Path, ranking, config: UtilityConfig = 
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     torch.save({"state": model.state_dict(), "config": config.to_dict()}, tmp / "utility.pt")
-    mean_cost = {c["id"]: c["mean_cost"] for c in per_cluster}
     # The planner wants costs in [0, 1]: each ranked group's mean cost maps to rank / (groups - 1)
     # (models.utility.rank_calibrated_cost); best_cost and worst_cost are its two ends.
-    rank_costs = [float(np.mean([mean_cost[c] for c in g])) for g in groups]
+    rank_costs = group_costs(u, labels, groups)
     calibration = {"best_cost": rank_costs[0], "worst_cost": rank_costs[-1], "rank_costs": rank_costs}
     report = {"ranking": groups, "config": config.to_dict(), "final_loss": history[-1], "clusters": per_cluster,
               "calibration": calibration}
