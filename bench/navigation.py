@@ -26,7 +26,7 @@ from scipy.spatial.distance import directed_hausdorff
 from bench.report import save
 from bench.representation import dataset_for, recordings
 from models.costmodel import TerrainCostModel
-from models.encoders import VISUAL_ARCH
+from models.encoders import VISUAL_ARCH, calibration_sample
 from models.clustering import majority_tags, select_k
 from models.planner import PlannerSettings
 from models.sterling import encode_patches
@@ -119,7 +119,7 @@ class CostModels:
             train_model(self.ds.root, model_dir, TrainConfig(epochs=epochs, seed=seed))
         self.visual = load_model(model_dir).visual
         views = representative_views(self.ds)
-        self.calibration = views[np.sort(np.random.default_rng(seed).choice(len(views), 256, replace=False))]
+        self.calibration = calibration_sample(views, seed=seed)
         self.z = encode_patches(self.visual, views)
         self.clusters = select_k(self.z, k_max=12, seed=seed)
         self.tags = np.array(self.ds.tags)

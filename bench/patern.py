@@ -36,6 +36,7 @@ from bench.report import save
 from bench.representation import dataset_for, recordings
 from models.clustering import majority_tags
 from models.costmodel import TerrainCostModel
+from models.encoders import calibration_sample
 from models.patern import (
     PaternConfig,
     PaternModel,
@@ -97,11 +98,11 @@ def ranked_groups(labels_rank: dict[int, int]) -> list[list[int]]:
 
 def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, shape: str = "rank"):
     """The planner's patch cost of a PATERN model as the server deploys it: int8 encoder calibrated on 256 of
-    its training patches, costs calibrated to the ranking (``rank``: each ranked group's mean C at rank /
-    (groups - 1), ``models.utility.rank_calibrated_cost``). ``exp`` (for comparison, not served): only the
+    ``patches`` (PATERN-: its training patches; PATERN+: the adaptation set's), costs calibrated to the
+    ranking (``rank``: each ranked group's mean C at rank / (groups - 1), ``models.utility.rank_calibrated_cost``). ``exp`` (for comparison, not served): only the
     best and worst groups' means are kept, so C = exp(-u) is rescaled between them and a middle rank costs
     whatever exp(-u) makes of its utility gap (0.16 for PATERN-'s 3.48 / 2.09 / 0.50)."""
-    calibration = patches[np.sort(np.random.default_rng(seed).choice(len(patches), 256, replace=False))]
+    calibration = calibration_sample(patches, seed=seed)
     rank_costs = tuple(model.rank_costs)
     if shape == "exp":
         rank_costs = (rank_costs[0], rank_costs[-1])
@@ -171,8 +172,8 @@ class Methods:
         return head, float(np.percentile(pred, 2)), float(np.percentile(pred, 98))
 
     def patern_plus(self, spec: WorldSpec) -> tuple[PaternModel, np.ndarray]:
-        """Adapt PATERN- to this world from exploration runs in it; returns PATERN+ and its training patches
-        (to calibrate the int8 encoder on). The report goes to ``self.reports``."""
+        """Adapt PATERN- to this world from exploration runs in it; returns PATERN+ and the adaptation set's
+        patches (the int8 encoder is calibrated on the ground it will serve). The report goes to ``self.reports``."""
         # The robot's experience of the new place: two exploration runs in it, driven as the pre-adaptation
         # data was (on smooth ground the feel is mostly the robot's own motion, so a different way of driving,
         # e.g. a steady 0.8 m/s along the route, moves cement's feel halfway to grass's).
@@ -218,7 +219,7 @@ class Methods:
             print(f"  {spec.name}: feel cluster {r['cluster']} ({r['size']} samples, mostly {r['majority_tag']}): "
                   f"nearest {r['nearest_known']} at {r['distance']:.2f} -> "
                   f"{r['inherited'] or 'needs the operator'}", flush=True)
-        return plus, agg.patches
+        return plus, new.patches
 
     def cost_function(self, method: str, spec: WorldSpec):
         if method == "geometric":

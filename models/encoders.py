@@ -68,10 +68,21 @@ def fold_batchnorm(module: nn.Module) -> nn.Module:
     return out
 
 
+def calibration_sample(patches: np.ndarray, n: int = 256, seed: int = 0) -> np.ndarray:
+    """``n`` of ``patches`` (all of them when fewer), drawn without replacement and kept in order: the set
+    an int8 encoder is calibrated on. Draw it from the ground the model will serve: activation ranges
+    fitted to bright daytime patches leave night-time ones a few int8 steps (see ``quantize_int8``)."""
+    pick = np.random.default_rng(seed).choice(len(patches), min(n, len(patches)), replace=False)
+    return patches[np.sort(pick)]
+
+
 def quantize_int8(visual: VisualEncoder, calibration: np.ndarray) -> nn.Module:
     """An int8 inference copy of the encoder (FX graph mode, x86 back end): convolutions, BatchNorm and
     ReLU fused, weights quantised per channel, activation ranges observed on ``calibration`` patches
-    (uint8 ``[N, 64, 64, 3]``, a few hundred of the model's own training views). Same inputs and outputs."""
+    (uint8 ``[N, 64, 64, 3]``, a few hundred of the model's own training views from where it will serve:
+    PATERN+ adapted to a night world and calibrated on its day-and-night training set costs night pebble
+    pavement 0.40 and night marble rocks 0.45; calibrated on the night adaptation set, 0.18 and 0.63, as in
+    float32). Same inputs and outputs."""
     import copy
     import warnings
     from torch.ao.quantization import get_default_qconfig_mapping

@@ -87,6 +87,23 @@ def test_the_report_follows_the_threshold_rule(service, lenient):
     assert active["model_id"] == base["id"]
 
 
+def test_the_adapted_encoder_is_calibrated_on_the_ground_it_will_serve(service, lenient):
+    """Its int8 activation ranges come from the new recordings, not the base model's data (calibrated mostly
+    on daytime patches, a night adaptation loses most of its contrast: models.encoders.calibration_sample)."""
+    import numpy as np
+    from store.datasets import open_dataset
+    from workers.clustering import representative_views
+    artifacts = service.data_dir / "artifacts"
+    calibration = np.load(artifacts / "models" / lenient["id"] / "calibration_views.npy")
+    base_dataset = service.pipeline["model"]["dataset_id"]
+    views = {d.name: {v.tobytes() for v in representative_views(open_dataset(d))}
+             for d in (artifacts / "datasets").iterdir() if (d / "manifest.json").exists()}
+    assert len(calibration) >= 20 and base_dataset in views and len(views) >= 2
+    new = set().union(*(v for name, v in views.items() if name != base_dataset))
+    assert all(c.tobytes() in new for c in calibration)
+    assert not any(c.tobytes() in views[base_dataset] for c in calibration)
+
+
 def test_a_terrain_with_nothing_known_near_is_left_to_the_operator(service, lenient, strict):
     rep = strict["report"]
     assert rep["status"] == "needs_operator" and rep["clusters"]

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import torch
 
-from models.encoders import VisualEncoder, count_parameters, prepare_patches, quantize_int8
+from models.encoders import VisualEncoder, calibration_sample, count_parameters, prepare_patches, quantize_int8
 from models.sterling import TrainConfig
 from store.datasets import open_dataset
 from store.registry import load_model
@@ -93,3 +93,12 @@ def test_the_served_int8_encoder_matches_float32_on_patches_it_was_not_calibrate
         zf, zq = visual(prepare_patches(held_out)).numpy(), int8(prepare_patches(held_out)).numpy()
     cosine = (zf * zq).sum(1)
     assert np.median(cosine) > 0.99 and cosine.min() > 0.95, (np.median(cosine), cosine.min())
+
+
+def test_the_calibration_sample_is_a_seeded_subset_in_order():
+    patches = np.stack([np.full((8, 8, 3), i, dtype=np.uint8) for i in range(10)])  # patch i is all i
+    picked = calibration_sample(patches, n=4, seed=3)
+    rows = [int(p[0, 0, 0]) for p in picked]
+    assert len(picked) == 4 and rows == sorted(set(rows))  # four distinct patches, in their order
+    assert np.array_equal(picked, calibration_sample(patches, n=4, seed=3))  # seeded: repeats
+    assert len(calibration_sample(patches, n=256)) == 10  # fewer than asked: all of them

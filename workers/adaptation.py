@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from models.encoders import calibration_sample
 from models.errors import AlignavError
 from models.patern import (PaternConfig, PaternNetworks, aggregate_labels, drop_small_labels, encode_proprio,
                            encode_visual, extrapolate, fit_proprio_utility, train_patern_minus, train_visual_encoder)
@@ -142,7 +143,9 @@ def _adapt(service: Service, model, new_ds: OpenDataset, work: Path, report: Cal
     torch.save({"method": "patern", "proprio_in": int(ipt_all[0].size), "state": nets.state_dict(),
                 "config": config.to_dict()}, out / "weights.pt")
     rng = np.random.default_rng(0)
-    np.save(out / "calibration_views.npy", patches[np.sort(rng.choice(len(patches), min(256, len(patches)), replace=False))])
+    # int8 ranges from the ground this model serves: the new recordings (a night set calibrated mostly on
+    # the base model's daytime patches loses most of its contrast, see models.encoders.calibration_sample).
+    np.save(out / "calibration_views.npy", calibration_sample(new_patches))
     clusters = []
     for c in base.clusters:
         shutil.copy(base_dir / "clusters" / c["samples_png"], out / "clusters" / c["samples_png"])
