@@ -99,9 +99,10 @@ def ranked_groups(labels_rank: dict[int, int]) -> list[list[int]]:
 def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, shape: str = "rank"):
     """The planner's patch cost of a PATERN model as the server deploys it: int8 encoder calibrated on 256 of
     ``patches`` (PATERN-: its training patches; PATERN+: the adaptation set's), costs calibrated to the
-    ranking (``rank``: each ranked group's mean C at rank / (groups - 1), ``models.utility.rank_calibrated_cost``). ``exp`` (for comparison, not served): only the
-    best and worst groups' means are kept, so C = exp(-u) is rescaled between them and a middle rank costs
-    whatever exp(-u) makes of its utility gap (0.16 for PATERN-'s 3.48 / 2.09 / 0.50)."""
+    ranking (``rank``: each ranked group's mean C at rank / (groups - 1),
+    ``models.utility.rank_calibrated_cost``). ``exp`` (for comparison, not served): only the best and worst
+    groups' means are kept, so C = exp(-u) is rescaled between them and a middle rank costs whatever
+    exp(-u) makes of its utility gap (0.16 for PATERN-'s 3.48 / 2.09 / 0.50)."""
     calibration = calibration_sample(patches, seed=seed)
     rank_costs = tuple(model.rank_costs)
     if shape == "exp":
