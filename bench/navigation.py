@@ -112,7 +112,7 @@ class CostModels:
     def __init__(self, cache: Path, epochs: int, seed: int = 0):
         train_bags = recordings("collection", [1, 2, 3, 4], 60.0, cache)
         self.ds = open_dataset(dataset_for(train_bags, "collection-train-4x60s", cache))
-        model_dir = cache / "models" / f"collection-sterling-{VISUAL_ARCH}-e{epochs}-s{seed}-n{len(self.ds)}"
+        model_dir = cache / "models" / f"{self.ds.root.name}-sterling-{VISUAL_ARCH}-e{epochs}-s{seed}"
         if not model_dir.exists():
             from models.sterling import TrainConfig
             from workers.training import train_model

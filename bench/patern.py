@@ -120,7 +120,8 @@ class Methods:
         self.label_names = sorted(set(map(str, self.pre.tags)))
         self.labels = np.array([self.label_names.index(t) for t in self.pre.tags])
         self.groups = ranked_groups({i: pref[t] for i, t in enumerate(self.label_names)})
-        cached = cache / "models" / f"patern-minus-rank-v{config.visual_steps}-p{config.proprio_steps}-s{seed}-n{len(self.labels)}.pt"
+        cached = cache / "models" / (f"{pre_ds.root.name}-patern-minus-rank-v{config.visual_steps}"
+                                     f"-p{config.proprio_steps}-s{seed}.pt")
         if cached.exists():
             self.minus = torch.load(cached, weights_only=False)
         else:
@@ -130,6 +131,7 @@ class Methods:
             cached.parent.mkdir(parents=True, exist_ok=True)
             torch.save(self.minus, cached)
         self._baseline_data = self._classifier = self._rca = None
+        self._baseline_key = ""
         self.reports: dict[str, dict] = {}
 
     def baseline_data(self) -> Samples:
@@ -137,11 +139,13 @@ class Methods:
             novel = open_dataset(dataset_for(recordings(NOVEL_WORLD, [1, 2, 3, 4], 60.0, self.cache),
                                              "patern-novel-4x60s", self.cache))
             self._baseline_data = self.pre + Samples.of(novel)
+            self._baseline_key = f"{self.pre_ds.root.name}+{novel.root.name}"
         return self._baseline_data
 
     def _cached(self, name: str, train):
         """A baseline's trained head from the cache, or trained and saved there (they take minutes)."""
-        path = self.cache / "models" / f"patern-{name}-s{self.seed}-n{len(self.baseline_data().tags)}.pt"
+        self.baseline_data()
+        path = self.cache / "models" / f"{self._baseline_key}-patern-{name}-s{self.seed}.pt"
         if path.exists():
             return torch.load(path, weights_only=False)
         out = train()

@@ -14,6 +14,7 @@ of the held-out samples of each cluster must follow that ranking.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -37,11 +38,23 @@ from workers.training import train_model
 METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 
 
+def source_digest(*packages: str) -> str:
+    """8 hex digits of the packages' Python sources: cached results made by other code are not reused."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha1()
+    for package in packages:
+        for path in sorted((root / package).rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()[:8]
+
+
 def recordings(world: str, seeds: list[int], duration_s: float, cache: Path) -> list[Path]:
+    """Bags of the world's exploration runs, recorded once per world layout, terrain library and simulator code."""
     spec = load_world(world)
+    key = hashlib.sha1(f"{spec.fingerprint()}-{source_digest('sim')}".encode()).hexdigest()[:12]
     out = []
     for seed in seeds:
-        bag = cache / "bags" / f"{spec.name}-{int(duration_s)}s-seed{seed}.mcap"
+        bag = cache / "bags" / f"{spec.name}-{key}-{int(duration_s)}s-seed{seed}.mcap"
         if not bag.exists():
             bag.parent.mkdir(parents=True, exist_ok=True)
             record(spec, duration_s, seed, bag, progress=True)
@@ -50,7 +63,11 @@ def recordings(world: str, seeds: list[int], duration_s: float, cache: Path) -> 
 
 
 def dataset_for(bags: list[Path], name: str, cache: Path) -> Path:
-    path = cache / "datasets" / name
+    """The dataset of these bags, built once: its folder is named after ``name``, the bags' names and the code
+    that cuts datasets and trains on them (models trained on it are cached under its name)."""
+    digest = hashlib.sha1("\n".join([source_digest("store", "models", "workers"), *(b.name for b in bags)]).encode()
+                          ).hexdigest()[:12]
+    path = cache / "datasets" / f"{name}-{digest}"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         build_dataset(bags, load_profile("husky-sim"), path)
@@ -106,7 +123,7 @@ def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[i
             z = scaler.transform(pixel_features(test_views))
             entry = evaluate(z, test_tags, seed) | {"train_seconds": time.perf_counter() - t0}
         else:
-            model_dir = cache_dir / "models" / f"{tag}-{method}-{VISUAL_ARCH}-e{epochs}-s{seed}-n{len(train_ds)}"
+            model_dir = cache_dir / "models" / f"{train_ds.root.name}-{method}-{VISUAL_ARCH}-e{epochs}-s{seed}"
             if not model_dir.exists():
                 train_model(train_ds.root, model_dir, TrainConfig(method=method, epochs=epochs, seed=seed))
             metrics = json.loads((model_dir / "metrics.json").read_text())

@@ -27,7 +27,8 @@ wherever a built-in name does.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import hashlib
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -126,6 +127,16 @@ class WorldSpec:
         j = int(np.clip(y / cell_m, 0, grid.shape[0] - 1))
         i = int(np.clip(x / cell_m, 0, grid.shape[1] - 1))
         return self.terrains()[grid[j, i]]
+
+    def fingerprint(self) -> str:
+        """12 hex digits that change whenever the world's layout or its terrains' look or feel does.
+
+        Keys cached recordings: a bag recorded before an edit to the world file or the terrain library
+        is never reused for the edited world. (An edit to the simulator's code is not seen here.)
+        """
+        layout = repr(replace(self, source=""))
+        terrains = repr([LIBRARY.get(t) for t in self.terrains()])
+        return hashlib.sha1(f"{layout}\n{terrains}".encode()).hexdigest()[:12]
 
     def preference_rank(self) -> dict[str, int]:
         """Terrain -> rank (0 best) from the evaluation-only preference order."""

@@ -61,6 +61,21 @@ def test_same_seed_same_bag(tmp_path):
     assert digest(tmp_path / "a.mcap") != digest(tmp_path / "c.mcap")
 
 
+def test_the_benchmarks_record_again_when_the_world_changes_and_reuse_otherwise(tmp_path):
+    from bench.representation import recordings
+    world = {"name": "w", "size_m": [8, 6], "ground": "grass", "regions": [{"terrain": "cement", "rect": [0, 2, 8, 4]}],
+             "start": {"center": [2, 3]}}
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps(world))
+    (first,) = recordings(str(path), [1], 1.0, tmp_path / "cache")
+    made = first.stat().st_mtime_ns
+    assert recordings(str(path), [1], 1.0, tmp_path / "cache") == [first] and first.stat().st_mtime_ns == made
+    # The same name with a region moved must not reuse the old bag (the benchmarks once did).
+    path.write_text(json.dumps({**world, "regions": [{"terrain": "cement", "rect": [0, 1, 8, 3]}]}))
+    (second,) = recordings(str(path), [1], 1.0, tmp_path / "cache")
+    assert second != first and second.exists() and first.exists()
+
+
 def test_builtin_profile_matches_the_simulated_camera():
     cam = load_profile("husky-sim").camera()
     sim = husky_camera()

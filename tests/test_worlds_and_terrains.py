@@ -24,6 +24,21 @@ def test_builtin_worlds_load_and_collection_has_every_terrain():
     assert set(load_world("collection").terrains()) == set(LIBRARY)
 
 
+def test_a_worlds_fingerprint_follows_its_layout_and_terrains_not_its_file(tmp_path):
+    spec = {"name": "w", "size_m": [6, 4], "ground": "grass", "regions": [{"terrain": "cement", "rect": [0, 1, 6, 2]}],
+            "start": {"center": [1, 1.5]}, "goal": {"center": [5, 1.5]}}
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "w.json").write_text(json.dumps(spec))
+    (tmp_path / "w.json").write_text(json.dumps(spec))
+    same = load_world(tmp_path / "a" / "w.json").fingerprint()
+    assert load_world(tmp_path / "w.json").fingerprint() == same and len(same) == 12
+    # Cached recordings are keyed by it: a moved region or another terrain must not reuse them.
+    moved = parse_world({**spec, "regions": [{"terrain": "cement", "rect": [0, 1.5, 6, 2.5]}]}).fingerprint()
+    other = parse_world({**spec, "regions": [{"terrain": "bush", "rect": [0, 1, 6, 2]}]}).fingerprint()
+    night = parse_world({**spec, "lighting": "night"}).fingerprint()
+    assert len({same, moved, other, night}) == 4
+
+
 def test_cli_lists_worlds():
     r = run_cli("sim", "worlds")
     assert r.returncode == 0
