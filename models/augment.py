@@ -1,5 +1,7 @@
 """Patch augmentations (DESIGN.md): flips, a small shift-scale-rotate, and a slight perspective change,
-composed into one random homography per patch and applied in a single ``grid_sample``."""
+composed into one random homography per patch and applied in a single ``grid_sample``; then a loss of
+resolution along one axis, as the bird's-eye view gives ground a few metres away (the training views are
+cut within 2 m, but the costmap reaches 6 m, where a patch keeps its colour and loses its texture)."""
 
 from __future__ import annotations
 
@@ -17,6 +19,8 @@ class AugmentSettings:
     max_scale: float = 0.1  # scale in [1 - s, 1 + s]
     max_shift: float = 0.06  # fraction of the patch side
     max_perspective: float = 0.06  # corner displacement, fraction of the side
+    blur_p: float = 0.5  # chance that a patch loses resolution
+    max_blur: int = 8  # down-sampling factor along one axis, 2 to this (powers of two)
 
 
 def random_homographies(n: int, s: AugmentSettings, generator: torch.Generator) -> Tensor:
@@ -44,4 +48,24 @@ def augment(x: Tensor, s: AugmentSettings, generator: torch.Generator) -> Tensor
     mapped = pts @ random_homographies(n, s, generator).transpose(1, 2)
     grid = (mapped[..., :2] / mapped[..., 2:]).reshape(n, hgt, wid, 2)
     out = F.grid_sample(x, grid, mode="bilinear", padding_mode="reflection", align_corners=True)
-    return out.contiguous(memory_format=torch.channels_last)
+    return range_blur(out, s, generator).contiguous(memory_format=torch.channels_last)
+
+
+def range_blur(x: Tensor, s: AugmentSettings, generator: torch.Generator) -> Tensor:
+    """Down-sample a random ``blur_p`` of the patches by 2, 4, ... ``max_blur`` along a random axis and scale back up."""
+    n, _, hgt, wid = x.shape
+    levels = [2 ** i for i in range(1, max(s.max_blur, 1).bit_length())]
+    if not levels or s.blur_p <= 0:
+        return x
+    chosen = torch.where(torch.rand(n, generator=generator) < s.blur_p,
+                         torch.randint(0, len(levels), (n,), generator=generator), -1)
+    axis = torch.randint(0, 2, (n,), generator=generator)
+    out = x.clone()
+    for li, factor in enumerate(levels):
+        for ax in (0, 1):
+            idx = torch.nonzero((chosen == li) & (axis == ax)).flatten()
+            if len(idx):
+                size = (max(hgt // factor, 1), wid) if ax == 0 else (hgt, max(wid // factor, 1))
+                small = F.interpolate(x[idx], size=size, mode="area")
+                out[idx] = F.interpolate(small, size=(hgt, wid), mode="bilinear", align_corners=False)
+    return out

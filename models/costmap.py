@@ -106,13 +106,15 @@ def to_nav2(cost: np.ndarray) -> np.ndarray:
 
 class CostMemory:
     """The latest terrain cost seen at each cell of a world-frame grid, so ground seen in earlier frames
-    (under and beside the robot, where the camera no longer looks) keeps its cost."""
+    (under and beside the robot, where the camera no longer looks) keeps its cost; and the cells where
+    the laser has hit something (``hits``)."""
 
     def __init__(self, centre_xy: tuple[float, float], half_extent_m: float = 40.0, resolution_m: float = 0.5):
         self.res = resolution_m
         self.origin = np.array(centre_xy, dtype=float) - half_extent_m
         n = int(round(2 * half_extent_m / resolution_m))
         self.grid = np.full((n, n), np.nan, dtype=np.float32)  # [row along y, column along x]
+        self.hits = np.zeros((n, n), dtype=bool)
 
     def _index(self, world_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ij = np.floor((world_xy - self.origin) / self.res).astype(int)
@@ -127,6 +129,11 @@ class CostMemory:
         world = to_world(centres[known], pose)
         r, c, ok = self._index(world)
         self.grid[r[ok], c[ok]] = values[known][ok]
+
+    def mark_hits(self, points_base: np.ndarray, pose: tuple[float, float, float]) -> None:
+        """Remember laser points (base frame, taken at ``pose``) as hit cells."""
+        r, c, ok = self._index(to_world(np.asarray(points_base, dtype=float).reshape(-1, 2), pose))
+        self.hits[r[ok], c[ok]] = True
 
     def query(self, points_base: np.ndarray, pose: tuple[float, float, float], layer: np.ndarray | None = None
               ) -> np.ndarray:

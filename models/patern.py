@@ -102,7 +102,9 @@ class PaternConfig:
     weight_decay: float = 1e-4
     k_max: int = 6  # adaptation-set clusters considered (k = 2..k_max by silhouette)
     seed: int = 0
-    augment: AugmentSettings = field(default_factory=AugmentSettings)
+    # No range blur: STERLING's encoder has it since it was measured to fix far costs; PATERN's has not been
+    # measured with it yet.
+    augment: AugmentSettings = field(default_factory=lambda: AugmentSettings(blur_p=0.0))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -110,7 +112,7 @@ class PaternConfig:
     @staticmethod
     def from_dict(d: dict) -> PaternConfig:
         d = dict(d)
-        d["augment"] = AugmentSettings(**d.get("augment", {}))
+        d["augment"] = AugmentSettings(**{"blur_p": 0.0, **d.get("augment", {})})
         return PaternConfig(**d)
 
 

@@ -9,8 +9,12 @@ Steps, each a function below:
    measured by the straight-line distance to the goal, or, where the caller has a map of the terrain
    seen so far, by a terrain-weighted cost-to-go (``cost_to_go``, Dijkstra from the goal), so that
    among arcs of equal terrain cost the robot takes the side of an unwanted area that is cheaper to
-   go round instead of following its edge away from the goal.
-5. ``choose_arc``: J = alpha J_geom + (1 - alpha) J_terrain, lowest wins.
+   go round instead of following its edge away from the goal. ``clearance_penalty`` makes the cells near
+   laser hits dearer in that cost-to-go, so a way round squeezed between a wall and unwanted terrain
+   counts for more than an open one.
+5. ``choose_arc``: J = alpha J_geom + (1 - alpha) J_terrain, plus a small commitment cost for turning away
+   from the last chosen curvature (two ways round an area that score alike would otherwise alternate plan by
+   plan, and the robot would drive straight at the area between them); lowest wins.
 6. ``time_optimal_command``: the 1-D time-optimal speed along the chosen arc (accelerate, cruise,
    brake to stop at the goal) and omega = v * curvature; close to a goal that lies far off the heading
    the robot turns in place instead (no arc is tight enough, and it would orbit the goal).
@@ -46,6 +50,8 @@ class PlannerSettings:
     final_approach_m: float = 2.0  # this close, a goal more than turn_in_place_rad off the heading is turned to
     turn_in_place_rad: float = 1.0  # in place: the arcs' radius cannot reach it, and the robot would orbit
     cost_to_go_weight: float = 4.0  # a step over the costliest terrain counts as 1 + this many metres per metre
+    commitment_weight: float = 0.1  # cost of turning away from the last chosen curvature, per full curvature range
+    cost_to_go_clearance: float = 1.0  # in the cost-to-go, a cell within robot radius of a laser hit costs this much more
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -109,13 +115,15 @@ def terrain_term(costs: np.ndarray, s: PlannerSettings, free_points: np.ndarray 
 
 
 def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int], resolution_m: float, unknown_cost: float,
-               terrain_weight: float) -> np.ndarray:
+               terrain_weight: float, penalty: np.ndarray | None = None) -> np.ndarray:
     """Distance (m) from every cell of a cost grid to the goal cell, each step weighted by
     1 + terrain_weight * (mean cost of the two cells); NaN (unseen) cells cost ``unknown_cost``. 8-connected."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
     rows, cols = cost.shape
     c = np.where(np.isfinite(cost), cost, unknown_cost).astype(np.float64)
+    if penalty is not None:  # e.g. ``clearance_penalty``
+        c = c + penalty
     idx = np.arange(rows * cols).reshape(rows, cols)
     src, dst, w = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
@@ -129,6 +137,19 @@ def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int], resolution_m: float, 
     graph = coo_matrix((np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(rows * cols,) * 2).tocsr()
     gr, gc = int(np.clip(goal_rc[0], 0, rows - 1)), int(np.clip(goal_rc[1], 0, cols - 1))
     return dijkstra(graph, indices=int(idx[gr, gc])).reshape(rows, cols)
+
+
+def clearance_penalty(hits: np.ndarray, resolution_m: float, s: PlannerSettings) -> np.ndarray:
+    """Per cell of a grid of laser hits (True where the laser met something), the cost-to-go's extra cost
+    for driving there: ``cost_to_go_clearance`` within the robot's radius of a hit, falling to 0 at the soft
+    clearance. So that of two ways round, the one between a wall and an unwanted area, where one slip
+    leaves the preferred terrain, counts as dearer than an open one."""
+    from scipy.ndimage import distance_transform_edt
+    if s.cost_to_go_clearance <= 0 or not hits.any():
+        return np.zeros(hits.shape)
+    d = distance_transform_edt(~hits) * resolution_m
+    span = max(s.clearance_soft_m - s.robot_radius_m, 1e-6)
+    return s.cost_to_go_clearance * np.clip(1 - (d - s.robot_radius_m) / span, 0, 1)
 
 
 def geometric_term(points: np.ndarray, free_m: np.ndarray, clearance_m: np.ndarray, goal_xy: np.ndarray,
@@ -180,7 +201,8 @@ def time_optimal_command(curvature: float, distance_to_goal_m: float, s: Planner
 
 def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[[np.ndarray], np.ndarray] | None,
                s: PlannerSettings = PlannerSettings(),
-               distance_at: Callable[[np.ndarray], np.ndarray] | None = None) -> Plan:
+               distance_at: Callable[[np.ndarray], np.ndarray] | None = None,
+               previous_curvature: float | None = None) -> Plan:
     """Plan one step. goal_xy: goal in the base frame (m); obstacles_xy: laser points ``[M, 2]`` in the base frame;
     cost_at: terrain cost of base-frame points ``[P, 2]`` (NaN unseen), None for geometric-only;
     distance_at: cost-to-go (m) of base-frame points for the progress term, None for the straight line."""
@@ -197,6 +219,8 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
         costs = footprint_costs(pts, k, cost_at, s.footprint_half_width_m)
         j_terrain = terrain_term(costs, s, free_points)
         total = s.alpha * j_geom + (1 - s.alpha) * j_terrain
+    if previous_curvature is not None and s.commitment_weight > 0:
+        total = total + s.commitment_weight * np.abs(k - previous_curvature) / (2 * s.max_curvature_per_m)
     distance, bearing = float(np.linalg.norm(goal_xy)), float(np.arctan2(goal_xy[1], goal_xy[0]))
     if distance < s.final_approach_m and abs(bearing) > s.turn_in_place_rad:
         best = int(np.argmin(np.abs(k - np.sign(bearing) * s.max_curvature_per_m)))

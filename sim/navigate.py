@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from models.costmap import CostMemory, CostmapProjector, CostmapSpec, terrain_cost_grid, to_base
-from models.planner import PlannerSettings, choose_arc, cost_to_go, scan_to_points
+from models.planner import PlannerSettings, choose_arc, clearance_penalty, cost_to_go, scan_to_points
 
 from .robot import HuskyRobot, laser_angles
 from .scene import Scene
@@ -45,8 +45,9 @@ def _cost_to_go_field(memory: CostMemory, goal: np.ndarray, pose: tuple, setting
     c0 = max(0, min(cols.min(initial=gc), gc, rc) - margin_cells)
     c1 = min(memory.grid.shape[1], max(cols.max(initial=gc), gc, rc) + margin_cells + 1)
     field = np.full(memory.grid.shape, np.inf)
+    penalty = clearance_penalty(memory.hits[r0:r1, c0:c1], memory.res, settings)
     field[r0:r1, c0:c1] = cost_to_go(memory.grid[r0:r1, c0:c1], (gr - r0, gc - c0), memory.res,
-                                     settings.unknown_cost, settings.cost_to_go_weight)
+                                     settings.unknown_cost, settings.cost_to_go_weight, penalty)
     return field
 
 
@@ -64,6 +65,7 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
     sample_every = int(round(1.0 / (20.0 * robot.dt)))
     goal = np.asarray(goal_xy, dtype=float)
     path, terrains, plan_ms = [], [], []
+    previous_curvature = None
     wall0 = time.perf_counter()
     reached = False
     max_steps = int(timeout_s / robot.dt)
@@ -75,6 +77,8 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
                 reached = True
                 break
             t0 = time.perf_counter()
+            scan_points = scan_to_points(robot.scan(), angles)
+            memory.mark_hits(scan_points, pose)
             cost_at = distance_at = None
             if projector is not None:
                 grid = terrain_cost_grid(projector, robot.render(), patch_cost)
@@ -83,7 +87,8 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
                 if settings.cost_to_go_weight > 0:
                     ctg = _cost_to_go_field(memory, goal, pose, settings)
                     distance_at = lambda pts, pose=pose, ctg=ctg: memory.query(pts, pose, ctg)  # noqa: E731
-            plan = choose_arc(goal_base, scan_to_points(robot.scan(), angles), cost_at, settings, distance_at)
+            plan = choose_arc(goal_base, scan_points, cost_at, settings, distance_at, previous_curvature)
+            previous_curvature = float(plan.curvatures[plan.chosen]) if plan.v > 0 else None
             plan_ms.append((time.perf_counter() - t0) * 1000)
             robot.command(plan.v, plan.omega)
             if on_plan is not None:

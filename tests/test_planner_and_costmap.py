@@ -132,3 +132,40 @@ def test_boxed_in_facing_a_wall_it_turns_towards_the_goal_and_keeps_turning():
     yaws = np.radians([0, 10, 20, 30])
     omegas = [choose_arc(to_base(np.array([[-10.0, 1.0]]), (0, 0, y))[0], wall, None).omega for y in yaws]
     assert all(w > 0 for w in omegas)
+
+
+def test_commitment_keeps_the_side_it_chose_when_two_ways_round_tie():
+    # A costly block straight ahead, symmetric about the heading, the goal beyond it: left and right tie.
+    def block(pts: np.ndarray) -> np.ndarray:
+        return ((np.abs(pts[:, 1]) < 0.5) & (pts[:, 0] > 2.0) & (pts[:, 0] < 4.0)).astype(float)
+    goal = np.array([8.0, 0.0])
+    s = PlannerSettings(commitment_weight=0.1)
+    for previous in (0.3, -0.3):
+        plan = choose_arc(goal, np.zeros((0, 2)), block, s, previous_curvature=previous)
+        assert np.sign(plan.curvatures[plan.chosen]) == np.sign(previous)
+        assert plan.terrain[plan.chosen] < 0.5 * plan.terrain[len(plan.curvatures) // 2]  # round, not through
+    free = choose_arc(goal, np.zeros((0, 2)), None, s, previous_curvature=0.3)  # nothing in the way: straight
+    assert abs(free.curvatures[free.chosen]) <= 0.1
+
+
+def test_clearance_penalty_makes_the_way_round_beside_a_wall_dearer():
+    from models.planner import clearance_penalty, cost_to_go
+    res = 0.5
+    s = PlannerSettings(cost_to_go_clearance=1.0)
+    hits = np.zeros((20, 20), bool)
+    hits[0, :] = True  # a wall along the low-y edge
+    pen = clearance_penalty(hits, res, s)
+    assert pen[0, 5] == 1.0 and pen[1, 5] == 1.0  # within the robot's radius (0.6 m)
+    assert 0 < pen[2, 5] < 1.0 and pen[4, 5] == 0.0  # falls to nothing at the soft clearance (1.2 m)
+    assert not clearance_penalty(hits, res, PlannerSettings(cost_to_go_clearance=0.0)).any()  # off: no penalty
+    # A costly band across the middle with two equal gaps: one beside the wall, one in the open.
+    cost = np.zeros((20, 20), np.float32)
+    cost[:, 9:11] = 1.0
+    cost[1:3, 9:11] = 0.0  # gap beside the wall (rows 1-2)
+    cost[13:15, 9:11] = 0.0  # open gap, as far from the start row as the other
+    start, goal = (8, 2), (8, 18)
+    plain = cost_to_go(cost, goal, res, 0.5, 4.0)
+    penalised = cost_to_go(cost, goal, res, 0.5, 4.0, pen)
+    via = lambda f, r: f[r, 9]  # noqa: E731  the field at the band's near edge in each gap
+    assert abs(via(plain, 1) - via(plain, 14)) < 1.0 and via(penalised, 1) > via(penalised, 14) + 1.0
+    assert np.isfinite(penalised[start])
