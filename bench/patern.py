@@ -131,21 +131,21 @@ class Methods:
             cached.parent.mkdir(parents=True, exist_ok=True)
             torch.save(self.minus, cached)
         self._baseline_data = self._classifier = self._rca = None
-        self._baseline_key = ""
         self.reports: dict[str, dict] = {}
+
+    def _novel_dataset(self) -> Path:
+        """The baselines' daytime runs on the novel terrains (recorded and built once)."""
+        return dataset_for(recordings(NOVEL_WORLD, [1, 2, 3, 4], 60.0, self.cache), "patern-novel-4x60s", self.cache)
 
     def baseline_data(self) -> Samples:
         if self._baseline_data is None:
-            novel = open_dataset(dataset_for(recordings(NOVEL_WORLD, [1, 2, 3, 4], 60.0, self.cache),
-                                             "patern-novel-4x60s", self.cache))
-            self._baseline_data = self.pre + Samples.of(novel)
-            self._baseline_key = f"{self.pre_ds.root.name}+{novel.root.name}"
+            self._baseline_data = self.pre + Samples.of(open_dataset(self._novel_dataset()))
         return self._baseline_data
 
     def _cached(self, name: str, train):
         """A baseline's trained head from the cache, or trained and saved there (they take minutes)."""
-        self.baseline_data()
-        path = self.cache / "models" / f"{self._baseline_key}-patern-{name}-s{self.seed}.pt"
+        key = f"{self.pre_ds.root.name}+{self._novel_dataset().name}"
+        path = self.cache / "models" / f"{key}-patern-{name}-s{self.seed}.pt"
         if path.exists():
             return torch.load(path, weights_only=False)
         out = train()
