@@ -38,20 +38,33 @@ from workers.training import train_model
 METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 
 
-def source_digest(*packages: str) -> str:
-    """8 hex digits of the packages' Python sources: cached results made by other code are not reused."""
+# What each cached product depends on: the code that made it, less modules that cannot change it, so
+# that e.g. a planner change does not re-record every bag and retrain every model.
+RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/errors.py")
+NOT_RECORDER = ("sim/navigate.py", "sim/live.py")  # closed-loop driving and the live view record nothing
+TRAINING_SOURCES = ("store", "models", "workers")
+NOT_TRAINING = ("models/planner.py",)  # arcs and commands; no dataset or training code imports it
+
+
+def source_digest(*sources: str, exclude: tuple[str, ...] = ()) -> str:
+    """8 hex digits of the Python sources (packages or single files) less ``exclude``: cached results made
+    by other code are not reused."""
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha1()
-    for package in packages:
-        for path in sorted((root / package).rglob("*.py")):
-            h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    for source in sources:
+        files = [root / source] if source.endswith(".py") else sorted((root / source).rglob("*.py"))
+        for path in files:
+            rel = path.relative_to(root).as_posix()
+            if rel not in exclude:
+                h.update(rel.encode() + b"\0" + path.read_bytes())
     return h.hexdigest()[:8]
 
 
 def recordings(world: str, seeds: list[int], duration_s: float, cache: Path) -> list[Path]:
     """Bags of the world's exploration runs, recorded once per world layout, terrain library and simulator code."""
     spec = load_world(world)
-    key = hashlib.sha1(f"{spec.fingerprint()}-{source_digest('sim')}".encode()).hexdigest()[:12]
+    code = source_digest(*RECORDER_SOURCES, exclude=NOT_RECORDER)
+    key = hashlib.sha1(f"{spec.fingerprint()}-{code}".encode()).hexdigest()[:12]
     out = []
     for seed in seeds:
         bag = cache / "bags" / f"{spec.name}-{key}-{int(duration_s)}s-seed{seed}.mcap"
@@ -65,7 +78,7 @@ def recordings(world: str, seeds: list[int], duration_s: float, cache: Path) -> 
 def dataset_for(bags: list[Path], name: str, cache: Path) -> Path:
     """The dataset of these bags, built once: its folder is named after ``name``, the bags' names and the code
     that cuts datasets and trains on them (models trained on it are cached under its name)."""
-    digest = hashlib.sha1("\n".join([source_digest("store", "models", "workers"), *(b.name for b in bags)]).encode()
+    digest = hashlib.sha1("\n".join([source_digest(*TRAINING_SOURCES, exclude=NOT_TRAINING), *(b.name for b in bags)]).encode()
                           ).hexdigest()[:12]
     path = cache / "datasets" / f"{name}-{digest}"
     if not path.exists():

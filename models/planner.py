@@ -3,7 +3,8 @@
 Steps, each a function below:
 1. ``sample_arcs``: K arcs of curvature in [-k_max, k_max], N + 1 points each, in the base frame.
 2. ``arc_clearance``: distance from each arc point to the laser's obstacle points; an arc is cut where
-   the robot would touch one, and discarded when what is left is shorter than the minimum horizon.
+   the robot would touch one (or, if it already does, where it would come nearer still), and discarded
+   when what is left is shorter than the minimum horizon.
 3. ``terrain_term``: J_terrain = discounted mean of the terrain cost C along the arc (gamma^i weights).
 4. ``geometric_term``: J_geom from progress towards the goal and clearance to obstacles. Progress is
    measured by the straight-line distance to the goal, or, where the caller has a map of the terrain
@@ -52,6 +53,7 @@ class PlannerSettings:
     cost_to_go_weight: float = 4.0  # a step over the costliest terrain counts as 1 + this many metres per metre
     commitment_weight: float = 0.1  # cost of turning away from the last chosen curvature, per full curvature range
     cost_to_go_clearance: float = 1.0  # in the cost-to-go, a cell within robot radius of a laser hit costs this much more
+    escape_tolerance_m: float = 0.05  # pressed nearer than the radius, arcs may come this much nearer (laser jitter)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -96,7 +98,11 @@ def arc_clearance(points: np.ndarray, obstacles: np.ndarray, s: PlannerSettings)
     if len(obstacles) == 0:
         return np.full(k, s.horizon_m), np.full(k, np.inf), np.full((k, n), np.inf)
     d = np.sqrt(((points[:, :, None, :] - obstacles[None, None]) ** 2).sum(-1)).min(-1)  # [K, N+1]
-    blocked = d < s.robot_radius_m
+    # Already nearer than the radius (a slip on rough ground pushed the robot against a wall): an arc is cut
+    # only where it comes nearer still. Else every arc is cut at its start, the robot is "boxed in", and
+    # turning in place is what a body flush against a wall cannot do: it would stay there for good.
+    limit = min(s.robot_radius_m, float(d[0, 0]) - s.escape_tolerance_m)
+    blocked = d < limit
     first = np.where(blocked.any(1), blocked.argmax(1), n)
     step = s.horizon_m / (n - 1)
     free = np.clip((first - 1) * step, 0.0, s.horizon_m)

@@ -134,6 +134,23 @@ def test_boxed_in_facing_a_wall_it_turns_towards_the_goal_and_keeps_turning():
     assert all(w > 0 for w in omegas)
 
 
+def test_pressed_against_a_wall_it_drives_out_instead_of_turning_in_place():
+    # A wall along the robot's left, 0.4 m from its centre (nearer than its 0.6 m radius), the goal ahead-right.
+    # Every arc starts inside the radius; the old rule cut them all at the start, and the robot turned in
+    # place, which a body flush against a wall cannot do (a benchmark trial sat so for 50 s).
+    wall = np.column_stack([np.linspace(-3, 8, 300), np.full(300, 0.4)])
+    s = PlannerSettings()
+    k, pts = sample_arcs(s)
+    free, _, d = arc_clearance(pts, wall, s)
+    assert np.all(free[k <= 0] == s.horizon_m)  # straight on and away from the wall stay open
+    assert np.all(free[k > 0.1] < s.min_horizon_m)  # turning into it is still cut
+    plan = choose_arc(np.array([8.0, -3.0]), wall, None, s)
+    assert plan.v > 0 and plan.curvatures[plan.chosen] <= 0
+    # Clear of the wall, the radius rule is as before: an arc passing 0.5 m from a point is cut there.
+    free, _, _ = arc_clearance(pts, np.array([[2.0, 0.5]]), s)
+    assert free[15] < s.min_horizon_m
+
+
 def test_commitment_keeps_the_side_it_chose_when_two_ways_round_tie():
     # A costly block straight ahead, symmetric about the heading, the goal beyond it: left and right tie.
     def block(pts: np.ndarray) -> np.ndarray:

@@ -76,6 +76,19 @@ def test_the_benchmarks_record_again_when_the_world_changes_and_reuse_otherwise(
     assert second != first and second.exists() and first.exists()
 
 
+def test_the_cache_keys_leave_out_only_modules_that_recording_and_training_never_import():
+    # The keys skip the planner and the closed loop, so changing them reuses bags and models; that is only
+    # right while nothing that records, cuts datasets or trains imports them. A fresh interpreter checks it.
+    import subprocess
+    import sys
+    from bench.representation import NOT_RECORDER, NOT_TRAINING
+    skipped = [p.removesuffix(".py").replace("/", ".") for p in NOT_RECORDER + NOT_TRAINING]
+    code = ("import sys, sim.record, store.datasets, workers.training, models.sterling, models.patern\n"
+            f"print(sorted(set({skipped!r}) & set(sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]"
+
+
 def test_builtin_profile_matches_the_simulated_camera():
     cam = load_profile("husky-sim").camera()
     sim = husky_camera()
