@@ -151,6 +151,18 @@ def test_pressed_against_a_wall_it_drives_out_instead_of_turning_in_place():
     assert free[15] < s.min_horizon_m
 
 
+def test_closed_loop_pressed_against_the_fence_on_rocks_it_gets_out_and_reaches_the_goal():
+    # As in a PATERN benchmark trial: on marble rocks, 0.38 m from the fence (nearer than the 0.6 m radius),
+    # heading along it. Under the old rule every arc was cut at its start, the robot turned in place,
+    # which its body against the fence could not do, and it sat there until the timeout.
+    world = parse_world({"size_m": [10, 6], "ground": "marble_rocks", "fence": True,
+                         "start": {"center": [2.0, 5.62]}, "goal": {"center": [8.0, 3.0], "radius_m": 0.5}})
+    with Scene(world, seed=0, renderer="tiny", photos=False) as scene:
+        robot = HuskyRobot(scene, (2.0, 5.62), -0.08, np.random.default_rng(0))
+        result = navigate(scene, robot, (8.0, 3.0), 0.5, None, timeout_s=25)
+    assert result.reached, result.path[-1]
+
+
 def test_commitment_keeps_the_side_it_chose_when_two_ways_round_tie():
     # A costly block straight ahead, symmetric about the heading, the goal beyond it: left and right tie.
     def block(pts: np.ndarray) -> np.ndarray:
