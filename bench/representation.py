@@ -30,7 +30,7 @@ from models.utility import UtilityConfig, cost_from_utility, fit_utility, utilit
 from sim.record import record
 from sim.worlds import load_world
 from store.datasets import build_dataset, open_dataset
-from store.profiles import load_profile
+from store.profiles import builtin_profiles, load_profile
 from workers.clustering import representative_views
 from store.registry import load_model
 from workers.training import train_model
@@ -44,6 +44,7 @@ RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/e
 NOT_RECORDER = ("sim/navigate.py", "sim/live.py")  # closed-loop driving and the live view record nothing
 TRAINING_SOURCES = ("store", "models", "workers")
 NOT_TRAINING = ("models/planner.py",)  # arcs and commands; no dataset or training code imports it
+PROFILE = "husky-sim"  # the robot profile the benchmarks' datasets are cut with (its YAML is in their key)
 
 
 def source_digest(*sources: str, exclude: tuple[str, ...] = ()) -> str:
@@ -76,14 +77,15 @@ def recordings(world: str, seeds: list[int], duration_s: float, cache: Path) -> 
 
 
 def dataset_for(bags: list[Path], name: str, cache: Path) -> Path:
-    """The dataset of these bags, built once: its folder is named after ``name``, the bags' names and the code
-    that cuts datasets and trains on them (models trained on it are cached under its name)."""
-    digest = hashlib.sha1("\n".join([source_digest(*TRAINING_SOURCES, exclude=NOT_TRAINING), *(b.name for b in bags)]).encode()
-                          ).hexdigest()[:12]
+    """The dataset of these bags, built once: its folder is named after ``name``, the bags' names, the robot
+    profile and the code that cuts datasets and trains on them (models trained on it are cached under its name)."""
+    profile = builtin_profiles()[PROFILE]
+    parts = [source_digest(*TRAINING_SOURCES, exclude=NOT_TRAINING), profile.read_text(), *(b.name for b in bags)]
+    digest = hashlib.sha1("\n".join(parts).encode()).hexdigest()[:12]
     path = cache / "datasets" / f"{name}-{digest}"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-        build_dataset(bags, load_profile("husky-sim"), path)
+        build_dataset(bags, load_profile(profile), path)
     return path
 
 

@@ -137,11 +137,11 @@ def test_boxed_in_facing_a_wall_it_turns_towards_the_goal_and_keeps_turning():
 def test_pressed_against_a_wall_it_drives_out_instead_of_turning_in_place():
     # A wall along the robot's left, 0.4 m from its centre (nearer than its 0.6 m radius), the goal ahead-right.
     # Every arc starts inside the radius; the old rule cut them all at the start, and the robot turned in
-    # place, which a body flush against a wall cannot do (a benchmark trial sat so for 50 s).
+    # place, which a body flush against a wall cannot do (a benchmark trial sat so from t = 12 s to its timeout).
     wall = np.column_stack([np.linspace(-3, 8, 300), np.full(300, 0.4)])
     s = PlannerSettings()
     k, pts = sample_arcs(s)
-    free, _, d = arc_clearance(pts, wall, s)
+    free, _, _ = arc_clearance(pts, wall, s)
     assert np.all(free[k <= 0] == s.horizon_m)  # straight on and away from the wall stay open
     assert np.all(free[k > 0.1] < s.min_horizon_m)  # turning into it is still cut
     plan = choose_arc(np.array([8.0, -3.0]), wall, None, s)

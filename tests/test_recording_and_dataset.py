@@ -76,17 +76,32 @@ def test_the_benchmarks_record_again_when_the_world_changes_and_reuse_otherwise(
     assert second != first and second.exists() and first.exists()
 
 
-def test_the_cache_keys_leave_out_only_modules_that_recording_and_training_never_import():
-    # The keys skip the planner and the closed loop, so changing them reuses bags and models; that is only
-    # right while nothing that records, cuts datasets or trains imports them. A fresh interpreter checks it.
+@pytest.mark.parametrize("product, entry", [
+    ("recorder", "sim.record"),
+    ("training", "store.datasets, workers.training, models.sterling, models.patern"),
+])
+def test_the_cache_keys_cover_exactly_the_code_that_records_and_trains(product, entry):
+    # A cached bag or dataset is reused while its key is unchanged, so its key must cover every module of
+    # ours that makes it (a recorder key once missed the camera model) and may leave out only modules it
+    # never imports (the planner, the closed loop). A fresh interpreter lists what the entry points import.
     import subprocess
     import sys
-    from bench.representation import NOT_RECORDER, NOT_TRAINING
-    skipped = [p.removesuffix(".py").replace("/", ".") for p in NOT_RECORDER + NOT_TRAINING]
-    code = ("import sys, sim.record, store.datasets, workers.training, models.sterling, models.patern\n"
-            f"print(sorted(set({skipped!r}) & set(sys.modules)))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
-    assert out == "[]"
+    from pathlib import Path
+    import bench.representation as br
+    sources, excluded = {"recorder": (br.RECORDER_SOURCES, br.NOT_RECORDER),
+                         "training": (br.TRAINING_SOURCES, br.NOT_TRAINING)}[product]
+    root = Path(br.__file__).resolve().parent.parent
+    code = (f"import sys, pathlib\nimport {entry}\nroot = pathlib.Path({str(root)!r})\n"
+            "for m in list(sys.modules.values()):\n"
+            "    f = getattr(m, '__file__', None)\n"
+            "    if f and pathlib.Path(f).is_absolute() and pathlib.Path(f).resolve().is_relative_to(root):\n"
+            "        print(pathlib.Path(f).resolve().relative_to(root).as_posix())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root)
+    ours = {f for f in out.stdout.split() if f.split("/")[0] in ("sim", "models", "store", "workers")}
+    assert ours, out.stderr
+    covered = {f for f in ours if any(f == s or f.startswith(s + "/") for s in sources)}
+    assert covered == ours, f"imported but not in the {product} key: {sorted(ours - covered)}"
+    assert not ours & set(excluded), f"left out of the {product} key but imported: {sorted(ours & set(excluded))}"
 
 
 def test_builtin_profile_matches_the_simulated_camera():
