@@ -115,6 +115,10 @@ def first_model(api: ApiClient, work: Path, duration_s: float, epochs: int, seed
     return model["id"]
 
 
+def _interrupt(signum: int, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def run_demo(data_dir: Path, port: int = 8000, ui_port: int = 8080, world: str = "marble_detour", robots: int = 1,
              duration_s: float = 60.0, epochs: int = 15, seed: int = 1, fresh: bool = False,
              exit_after_s: float | None = None) -> int:
@@ -130,6 +134,9 @@ def run_demo(data_dir: Path, port: int = 8000, ui_port: int = 8080, world: str =
     env = dict(os.environ, ALIGNAV_TOKENS=",".join(f"{r}:{t}" for r, t in tokens.items()))
     url, ui_url = f"http://127.0.0.1:{port}", f"http://127.0.0.1:{ui_port}"
     procs: list[subprocess.Popen] = []
+    # SIGTERM (a service manager, `timeout`, `kill`) must stop the children too: they run in sessions of
+    # their own, so only the ``finally`` below reaches them, and by default SIGTERM skips it.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         server_log = data_dir / "server.log"
         procs.append(_start(["serve", "--port", str(port), "--data-dir", str(data_dir / "server")], env, server_log))
@@ -170,6 +177,7 @@ def run_demo(data_dir: Path, port: int = 8000, ui_port: int = 8080, world: str =
         print(f"error: {err}", file=sys.stderr)
         return 1
     finally:
+        signal.signal(signal.SIGTERM, previous)
         for p in reversed(procs):
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGTERM)

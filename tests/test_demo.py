@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 
 from bench.live import REPO, free_port
-from server.demo import load_or_make_tokens, scripted_ranking
+from server.demo import load_or_make_tokens, port_is_free, scripted_ranking
 
 
 def _demo(data_dir: Path, port: int, ui_port: int, exit_after: float) -> subprocess.Popen:
@@ -61,6 +61,18 @@ def test_the_demo_serves_a_deployed_model_the_ui_and_a_driving_robot(tmp_path):
     out = again.communicate(timeout=180)[0]
     assert again.returncode == 0, out
     assert "first run" not in out and f"deployed: model {active['model_id']}" in out
+    # Stopped by SIGTERM (a service manager, `timeout`), it stops the server and the UI too.
+    third = _demo(tmp_path / "demo", port, ui_port, exit_after=600)
+    try:
+        assert "Ctrl-C stops everything" in _read_until(third, "Ctrl-C stops everything", 180)
+        third.terminate()
+        assert third.wait(60) == 0
+        deadline = time.monotonic() + 20
+        while not (port_is_free("127.0.0.1", port) and port_is_free("127.0.0.1", ui_port)) and time.monotonic() < deadline:
+            time.sleep(0.5)
+        assert port_is_free("127.0.0.1", port) and port_is_free("127.0.0.1", ui_port)
+    finally:
+        third.kill()
 
 
 def test_the_scripted_first_ranking_orders_clusters_by_their_majority_terrain():
