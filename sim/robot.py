@@ -15,7 +15,7 @@ Sensors read only the physics state:
 - Wheel joint states: position, velocity and motor effort of the four wheels.
 - A 2-D laser scan at 10 Hz from the chassis top (360 beams, 12 m), ray cast in pybullet.
 - Odometry as a fused estimator gives it: planar velocity with 1% scale error and noise, heading
-  from the integrated gyro (see ``_integrate_odometry``).
+  from the gyro-integrated 3-D attitude (see ``_integrate_odometry``).
 """
 
 from __future__ import annotations
@@ -128,7 +128,7 @@ class HuskyRobot:
         self.time_s = 0.0
         # Odometry state (wheel speed + integrated gyro), starts at the true start pose.
         self.odom_pose = np.array([start_xy[0], start_xy[1], start_yaw], dtype=float)
-        self.odom_twist = np.zeros(3)  # vx, vy (m/s, chassis frame), omega (rad/s)
+        self.odom_twist = np.zeros(3)  # vx, vy (m/s, level heading frame), omega (rad/s)
         self._odom_scale_error = float(rng.normal(0.0, ODOM_SCALE_ERROR))
         self._settle()
 
@@ -138,6 +138,7 @@ class HuskyRobot:
         self._prev_lin_vel = np.array(pybullet.getBaseVelocity(self.body, physicsClientId=self.client)[0])
         x, y, yaw = self.true_pose()
         self.odom_pose = np.array([x, y, yaw])
+        self._odom_heading = yaw
 
     # -- actuation and physics ----------------------------------------------------------------
     def command(self, v_mps: float, omega_rad_s: float) -> None:
@@ -179,16 +180,20 @@ class HuskyRobot:
         self._integrate_odometry()
 
     def _integrate_odometry(self) -> None:
-        """Odometry as a robot's fused estimator (wheels, IMU, visual odometry) gives it: planar velocity in
-        the chassis frame (forward and the sideways skid of turns) with a per-run scale error and noise,
-        heading from the integrated gyro. Wheel slip shows in the joint states, not here: raw wheel
-        odometry slips by tens of percent on bush and sand."""
-        lin, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self.client)
-        _, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-        rot = np.array(pybullet.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        body_v = rot.T @ np.array(lin)
-        vx, vy = body_v[:2] * (1.0 + self._odom_scale_error) + self.rng.normal(0.0, ODOM_SPEED_NOISE_MPS, 2)
-        w = float((rot.T @ np.array(ang))[2]) + self.rng.normal(0.0, GYRO_NOISE_RAD_S)
+        """Odometry as a robot's fused estimator (wheels, IMU, visual odometry) gives it: planar velocity
+        with a per-run scale error and noise, heading from the gyro with noise. The estimator integrates
+        the full 3-D attitude (roll and pitch are held by gravity), so its heading follows the chassis's
+        and only the gyro noise random-walks. Integrating the chassis-frame z rate alone, as a flat-ground
+        model does, turns heading by degrees on rocks that pitch the chassis 20 degrees. Velocity is
+        measured in the level heading frame for the same reason. Wheel slip shows in the joint states,
+        not here: raw wheel odometry slips by tens of percent on bush and sand."""
+        lin, _ = pybullet.getBaseVelocity(self.body, physicsClientId=self.client)
+        _, _, heading = self.true_pose()
+        c, s = np.cos(heading), np.sin(heading)
+        level_v = np.array([c * lin[0] + s * lin[1], -s * lin[0] + c * lin[1]])  # forward, left (m/s)
+        vx, vy = level_v * (1.0 + self._odom_scale_error) + self.rng.normal(0.0, ODOM_SPEED_NOISE_MPS, 2)
+        w = float(wrap_angle(heading - self._odom_heading)) / self.dt + self.rng.normal(0.0, GYRO_NOISE_RAD_S)
+        self._odom_heading = heading
         x, y, yaw = self.odom_pose
         yaw_mid = yaw + 0.5 * w * self.dt
         c, s = np.cos(yaw_mid), np.sin(yaw_mid)

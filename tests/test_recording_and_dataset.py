@@ -173,3 +173,28 @@ def test_night_lighting_is_darker(tmp_path, renderer):
             img = HuskyRobot(s, (2, 3), 0.0, np.random.default_rng(0)).render()
             means[lighting] = img[240:].mean()
     assert means["night"] < 0.5 * means["day"]
+
+
+def test_odometry_keeps_its_heading_on_rocks_that_tilt_the_chassis():
+    """On marble rocks the chassis pitches and rolls by several degrees; odometry's heading must not pay
+    for it. Integrating the chassis-frame gyro z rate (the flat-ground model) turned the heading by 1 to
+    1.5 degrees in these 10 s and put the estimate 0.17 m off; a real fused estimator integrates the
+    3-D attitude, so only the gyro noise remains."""
+    from sim.robot import HuskyRobot
+    from sim.scene import Scene
+    from models.geometry import wrap_angle
+    world = parse_world({"size_m": [24, 24], "ground": "marble_rocks", "goal": {"center": [22, 12]}})
+    with Scene(world, seed=0, renderer="tiny", photos=False) as scene:
+        robot = HuskyRobot(scene, (2.0, 12.0), 0.0, np.random.default_rng(0))
+        for omega in (0.1, 0.0):
+            robot.command(0.9, omega)
+            tilt = 0.0
+            for _ in range(int(5.0 / robot.dt)):
+                robot.step()
+                r = robot.world_from_chassis()[:3, :3]
+                tilt = max(tilt, float(np.degrees(np.arccos(np.clip(r[2, 2], -1, 1)))))
+            assert tilt > 5.0  # the rocks do tilt it
+        x, y, yaw = robot.true_pose()
+        ox, oy, oyaw = robot.odom_pose
+    assert abs(np.degrees(wrap_angle(yaw - oyaw))) < 0.3
+    assert np.hypot(x - ox, y - oy) < 0.05  # 1 % scale error over about 9 m
