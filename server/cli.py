@@ -199,9 +199,13 @@ def _add_store_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--db-url", help="SQLAlchemy URL of the metadata DB (env ALIGNAV_DB_URL; default SQLite)")
 
 
+OUT_HELP = "JSON path (a Markdown table is written beside it)"
+SEED_HELP = "fixes training and trial seeds, so runs repeat"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="alignav", description="Preference-aligned robot navigation: simulate, record, "
-                                "build terrain datasets (and, as issues land, train, rank, plan and serve).",
+    p = argparse.ArgumentParser(prog="alignav", description="Preference-aligned robot navigation (STERLING, PATERN): simulate "
+                                "and record, build terrain datasets, train, cluster, rank, plan, serve, benchmark.",
                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -226,7 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bag = sub.add_parser("bag", help="inspect recordings").add_subparsers(dest="bag_command", required=True)
     bi = bag.add_parser("info", help="topics, types, counts and rates of a ROS 1 .bag or ROS 2 bag directory")
-    bi.add_argument("bag")
+    bi.add_argument("bag", help="a ROS 1 .bag file or a ROS 2 bag directory")
     bi.set_defaults(func=_cmd_bag_info)
 
     ds = sub.add_parser("dataset", help="STERLING datasets").add_subparsers(dest="dataset_command", required=True)
@@ -238,79 +242,84 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quiet", action="store_true", help="no progress bars")
     b.set_defaults(func=_cmd_dataset_build)
     sh = ds.add_parser("show", help="print a dataset's counts; with --out, draw a grid of its multi-view patches")
-    sh.add_argument("dataset")
+    sh.add_argument("dataset", help="dataset folder (alignav dataset build)")
     sh.add_argument("--out", help="PNG path for the patch grid")
     sh.set_defaults(func=_cmd_dataset_show)
 
     bench = sub.add_parser("bench", help="benchmarks (print and save JSON + Markdown)").add_subparsers(
         dest="bench_command", required=True)
     bf = bench.add_parser("foundation", help="render frames/s (TinyRenderer, EGL), sim s per wall s, dataset samples/s")
-    bf.add_argument("--out", default="bench/results/foundation.json", help="JSON path (a .md table is written beside)")
+    bf.add_argument("--out", default="bench/results/foundation.json", help=OUT_HELP)
     bf.add_argument("--duration", type=float, default=60.0, help="sim seconds of the recording measured")
-    bf.add_argument("--renderers", nargs="+", default=["tiny", "egl"], choices=("tiny", "egl"))
+    bf.add_argument("--renderers", nargs="+", default=["tiny", "egl"], choices=("tiny", "egl"),
+                    help="renderers timed (default both)")
     bf.set_defaults(func=_cmd_bench_foundation)
 
     tr = sub.add_parser("train", help="train terrain representations").add_subparsers(dest="train_command", required=True)
     ts = tr.add_parser("sterling", help="STERLING (or an ablation) on a dataset; resumable, checkpointed, seeded")
     ts.add_argument("dataset", help="dataset folder (alignav dataset build)")
     ts.add_argument("--out", required=True, help="model artifact folder to create (resumes MODEL.partial if present)")
-    ts.add_argument("--method", default="sterling", choices=("sterling", "vi_only", "mm_only", "autoencoder"))
+    ts.add_argument("--method", default="sterling", choices=("sterling", "vi_only", "mm_only", "autoencoder"),
+                    help="sterling (L_VI + L_MM), or an ablation: vi_only, mm_only, autoencoder (default sterling)")
     ts.add_argument("--epochs", type=int, default=50, help="passes over the dataset (thesis: 50)")
-    ts.add_argument("--batch-size", type=int, default=128)
-    ts.add_argument("--lr", type=float, default=3e-4)
-    ts.add_argument("--weight-decay", type=float, default=5e-5)
+    ts.add_argument("--batch-size", type=int, default=128, help="samples per step (default 128)")
+    ts.add_argument("--lr", type=float, default=3e-4, help="AdamW learning rate (default 3e-4)")
+    ts.add_argument("--weight-decay", type=float, default=5e-5, help="AdamW weight decay (default 5e-5)")
     ts.add_argument("--w-vi", type=float, default=1.0, help="weight of L_VI (released code: 0.5)")
     ts.add_argument("--w-mm", type=float, default=1.0, help="weight of L_MM (released code: 0.5)")
-    ts.add_argument("--seed", type=int, default=0)
+    ts.add_argument("--seed", type=int, default=0, help="fixes initialisation, augmentation and batch order")
     ts.add_argument("--checkpoint-every", type=int, default=5, help="epochs between checkpoints")
-    ts.add_argument("--quiet", action="store_true")
+    ts.add_argument("--quiet", action="store_true", help="no progress bar")
     ts.set_defaults(func=_cmd_train)
 
     cl = sub.add_parser("cluster", help="k-means on a model's representations of a dataset, k by silhouette")
-    cl.add_argument("model")
-    cl.add_argument("dataset")
+    cl.add_argument("model", help="trained model folder (alignav train sterling)")
+    cl.add_argument("dataset", help="dataset whose samples are clustered")
     cl.add_argument("--k-max", type=int, default=10, help="largest k tried (from 2)")
-    cl.add_argument("--seed", type=int, default=0)
+    cl.add_argument("--seed", type=int, default=0, help="k-means initialisation")
     cl.add_argument("--overwrite", action="store_true", help="replace MODEL/clusters")
     cl.set_defaults(func=_cmd_cluster)
 
     ut = sub.add_parser("utility", help="fit the utility u >= 0 (cost exp(-u)) from a ranking of the clusters")
-    ut.add_argument("model")
+    ut.add_argument("model", help="clustered model folder (alignav cluster)")
     ut.add_argument("--ranking", required=True, help="JSON, clusters best first, a group is a tie: '[[2], [0, 3], [1]]'")
-    ut.add_argument("--loss", choices=("margin", "bradley_terry"), default="margin")
-    ut.add_argument("--seed", type=int, default=0)
+    ut.add_argument("--loss", choices=("margin", "bradley_terry"), default="margin",
+                    help="ranking loss: margin (hinge on ordered pairs) or bradley_terry (default margin)")
+    ut.add_argument("--seed", type=int, default=0, help="initialisation of u")
     ut.add_argument("--overwrite", action="store_true", help="replace MODEL/utility")
     ut.set_defaults(func=_cmd_utility)
 
     br = bench.add_parser("representation", help="k-means accuracy of STERLING and its baselines on held-out runs")
-    br.add_argument("--out", default="bench/results/representation.json")
+    br.add_argument("--out", default="bench/results/representation.json", help=OUT_HELP)
     br.add_argument("--world", nargs="+", default=["collection"], help="worlds to record in (names or files)")
-    br.add_argument("--train-seeds", nargs="+", type=int, default=[1, 2, 3, 4])
-    br.add_argument("--test-seeds", nargs="+", type=int, default=[101, 102])
+    br.add_argument("--train-seeds", nargs="+", type=int, default=[1, 2, 3, 4], help="recording seeds trained on")
+    br.add_argument("--test-seeds", nargs="+", type=int, default=[101, 102],
+                    help="recording seeds held out and scored")
     br.add_argument("--duration", type=float, default=60.0, help="sim seconds per run")
-    br.add_argument("--epochs", type=int, default=50)
+    br.add_argument("--epochs", type=int, default=50, help="training epochs per method (thesis: 50)")
     br.add_argument("--cache", default="runs/bench-cache", help="recordings, datasets and models are reused from here")
-    br.add_argument("--methods", nargs="+", default=["sterling", "vi_only", "mm_only", "autoencoder", "pixels"])
-    br.add_argument("--seed", type=int, default=0)
+    br.add_argument("--methods", nargs="+", default=["sterling", "vi_only", "mm_only", "autoencoder", "pixels"],
+                    help="representations compared (default all five)")
+    br.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     br.set_defaults(func=_cmd_bench_representation)
 
     bi2 = bench.add_parser("ipt", help="self-supervised IPT features on real BorealTC-layout data, runs held out whole")
     bi2.add_argument("--data", required=True, help="folder of <TERRAIN>/imu_XX.csv and pro_XX.csv")
     bi2.add_argument("--test-data", help="train on all of --data and test on this folder instead")
-    bi2.add_argument("--out", default="bench/results/ipt.json")
-    bi2.add_argument("--epochs", type=int, default=60)
-    bi2.add_argument("--seed", type=int, default=0)
+    bi2.add_argument("--out", default="bench/results/ipt.json", help=OUT_HELP)
+    bi2.add_argument("--epochs", type=int, default=60, help="self-supervised training epochs")
+    bi2.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     bi2.set_defaults(func=_cmd_bench_ipt)
 
     from bench.navigation import METHODS as NAV_METHODS, NAV_WORLDS
     bn = bench.add_parser("navigation", help="closed-loop success, Hausdorff distance and aligned %% per world and method")
-    bn.add_argument("--out", default="bench/results/navigation.json")
+    bn.add_argument("--out", default="bench/results/navigation.json", help=OUT_HELP + "; a PNG per world too")
     bn.add_argument("--world", nargs="+", default=list(NAV_WORLDS), help="world names or files")
-    bn.add_argument("--trials", type=int, default=5)
-    bn.add_argument("--methods", nargs="+", default=list(NAV_METHODS), choices=NAV_METHODS)
+    bn.add_argument("--trials", type=int, default=5, help="trials per world and method, random start poses")
+    bn.add_argument("--methods", nargs="+", default=list(NAV_METHODS), choices=NAV_METHODS, help="default all")
     bn.add_argument("--cache", default="runs/bench-cache", help="the representation benchmark's recordings and models")
     bn.add_argument("--epochs", type=int, default=50, help="STERLING epochs (a cached model is reused)")
-    bn.add_argument("--seed", type=int, default=0)
+    bn.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     bn.set_defaults(func=_cmd_bench_navigation)
 
     from bench.patern import METHODS as PATERN_METHODS, PATERN_WORLDS
@@ -318,29 +327,30 @@ def build_parser() -> argparse.ArgumentParser:
                            description="Pre-adaptation data on cement, grass and marble rocks (day); evaluation worlds "
                                        "with known terrains only, pebble pavement, bush and tree shadows, and those two "
                                        "at night; methods geometric, rca, supervised, patern_minus, patern_plus.")
-    bpt.add_argument("--out", default="bench/results/patern.json")
+    bpt.add_argument("--out", default="bench/results/patern.json", help=OUT_HELP + "; a PNG per world too")
     bpt.add_argument("--world", nargs="+", default=list(PATERN_WORLDS), help="world names or files")
-    bpt.add_argument("--trials", type=int, default=5)
-    bpt.add_argument("--methods", nargs="+", default=list(PATERN_METHODS), choices=PATERN_METHODS)
+    bpt.add_argument("--trials", type=int, default=5, help="trials per world and method, random start poses")
+    bpt.add_argument("--methods", nargs="+", default=list(PATERN_METHODS), choices=PATERN_METHODS,
+                     help="default all")
     bpt.add_argument("--cache", default="runs/bench-cache", help="recordings and datasets are cached here")
     bpt.add_argument("--visual-steps", type=int, default=600, help="triplet training steps of f_vis (64 triplets each)")
     bpt.add_argument("--cost-shape", choices=("rank", "exp"), default="rank",
                      help="PATERN's patch cost: rank (as served: each ranked group's mean C = exp(-u) costs "
                           "rank / (groups - 1)) or exp (for comparison: C rescaled between the best and worst "
                           "groups only, which leaves a middle rank nearly free)")
-    bpt.add_argument("--seed", type=int, default=0)
+    bpt.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     bpt.set_defaults(func=_cmd_bench_patern)
 
     bp = bench.add_parser("planning", help="one planning step from a 640x480 JPEG: p50, p99, FLOPs, CPU GFLOP/s")
-    bp.add_argument("--out", default="bench/results/planning.json")
-    bp.add_argument("--frames", type=int, default=40)
+    bp.add_argument("--out", default="bench/results/planning.json", help=OUT_HELP)
+    bp.add_argument("--frames", type=int, default=40, help="distinct JPEG frames cycled through")
     bp.set_defaults(func=_cmd_bench_planning)
 
     sv = sub.add_parser("serve", help="the HTTP/WebSocket API (docs at /docs) with in-process job workers",
                         description="Serve the API. Tokens come from ALIGNAV_TOKENS (role:token,...; roles robot, "
                         "operator, admin); without it an admin token is made in DATA_DIR/admin.token.")
     sv.add_argument("--host", default="127.0.0.1", help="bind address (default loopback only)")
-    sv.add_argument("--port", type=int, default=8000)
+    sv.add_argument("--port", type=int, default=8000, help="default 8000")
     sv.add_argument("--workers", type=int, help="in-process job consumers (env ALIGNAV_WORKERS; default 1; "
                     "0 leaves jobs to 'alignav worker' processes)")
     _add_store_args(sv)
@@ -371,16 +381,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     bsv = bench.add_parser("serving", help="/v1/plan latency (1 client; 4 clients at 10 Hz) and WebSocket plans/s "
                            "against a real server")
-    bsv.add_argument("--out", default="bench/results/serving.json")
+    bsv.add_argument("--out", default="bench/results/serving.json", help=OUT_HELP)
     bsv.add_argument("--seconds", type=float, default=60.0, help="duration of the concurrent run")
-    bsv.add_argument("--clients", type=int, default=4)
+    bsv.add_argument("--clients", type=int, default=4, help="concurrent clients of the second run")
     bsv.add_argument("--rate", type=float, default=10.0, help="requests per second per client")
     bsv.add_argument("--requests", type=int, default=300, help="sequential requests of the single client")
     bsv.set_defaults(func=_cmd_bench_serving)
 
     blv = bench.add_parser("live-view", help="costmap updates per second per robot in a real browser, N robots")
-    blv.add_argument("--out", default="bench/results/live_view.json")
-    blv.add_argument("--robots", type=int, default=2)
+    blv.add_argument("--out", default="bench/results/live_view.json", help=OUT_HELP)
+    blv.add_argument("--robots", type=int, default=2, help="simulated robots streaming at once")
     blv.add_argument("--seconds", type=float, default=30.0, help="measured window per configuration")
     blv.add_argument("--physics-hz", type=float, action="append", help="robots' physics rate (repeat; default 200)")
     blv.set_defaults(func=_cmd_bench_live_view)
@@ -396,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--world", default="marble_detour", help="where the simulated robots drive (default marble_detour)")
     d.add_argument("--robots", type=int, default=1, help="simulated robots to start (default 1)")
     d.add_argument("--duration", type=float, default=60.0, help="sim seconds of the first recording (default 60)")
-    d.add_argument("--seed", type=int, default=1)
+    d.add_argument("--seed", type=int, default=1, help="the first recording's seed (default 1)")
     d.add_argument("--epochs", type=int, default=15, help="STERLING epochs of the first model (default 15)")
     d.add_argument("--fresh", action="store_true", help="start over: delete the data directory first")
     d.add_argument("--exit-after", type=float, metavar="S", help="stop after S seconds (for tests)")
