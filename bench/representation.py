@@ -41,7 +41,7 @@ METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 # What each cached product depends on: the code that made it, less modules that cannot change it, so
 # that e.g. a planner change does not re-record every bag and retrain every model.
 RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/errors.py")
-NOT_RECORDER = ("sim/navigate.py", "sim/live.py")  # closed-loop driving and the live view record nothing
+NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py")  # closed-loop driving records nothing
 TRAINING_SOURCES = ("store", "models", "workers")
 NOT_TRAINING = ("models/planner.py",)  # arcs and commands; no dataset or training code imports it
 PROFILE = "husky-sim"  # the robot profile the benchmarks' datasets are cut with (its YAML is in their key)

@@ -21,6 +21,7 @@ import numpy as np
 
 from models.costmap import to_base
 
+from .base_control import BaseController
 from .robot import HuskyRobot, LASER_RANGE_M, laser_angles
 from .scene import Scene
 from .worlds import load_world
@@ -104,6 +105,7 @@ def run_live_robot(cfg: LiveRobotConfig, reports, commands) -> None:
 
 def _drive(ws, cfg, robot, scene, state, angles, steps, commands, report, parent) -> None:
     seq, sent = 0, False
+    base = BaseController(robot)  # the plans' arcs are driven through the base's yaw-rate loop
     while not state["stop"] and os.getppid() == parent:
         cycle0 = time.perf_counter()
         _drain(commands, state, robot.true_pose()[:2])
@@ -111,7 +113,7 @@ def _drive(ws, cfg, robot, scene, state, angles, steps, commands, report, parent
         true_pose = robot.true_pose()
         goal_base = to_base(state["goal"][None], pose)[0]
         if np.linalg.norm(goal_base) < GOAL_RADIUS_M:
-            robot.command(0.0, 0.0)
+            base.set(0.0, 0.0)
             if not state["reached"]:
                 state["reached"] = True
                 report("reached", pose=true_pose, goal=state["goal"].tolist())
@@ -129,19 +131,19 @@ def _drive(ws, cfg, robot, scene, state, angles, steps, commands, report, parent
         # As on a real robot, the wheels keep turning while the plan is computed: physics runs during the
         # round trip and the new command applies from the next period (one period of command latency).
         for _ in range(steps):
-            robot.step()
+            base.step()
         if sent:
             sent = False
             msg = json.loads(ws.recv(timeout=15))
             round_trip_ms = (time.perf_counter() - t_send) * 1000
             if msg.get("type") == "plan":
-                robot.command(msg["command"]["v"], msg["command"]["omega"])
+                base.set(msg["command"]["v"], msg["command"]["omega"])
                 report("plan", pose=true_pose, goal=state["goal"].tolist(), arcs=msg["arcs"], chosen=msg["chosen"],
                        command=msg["command"], latency_ms=msg["latency_ms"], round_trip_ms=round_trip_ms,
                        model_version=msg.get("model_version"), costmap=msg.get("costmap") or {},
                        terrain=scene.terrain_name_at(*true_pose[:2]))
             else:
-                robot.command(0.0, 0.0)
+                base.set(0.0, 0.0)
                 report("error", status=msg.get("status"), detail=msg.get("detail"))
                 if msg.get("status") == 409:  # nothing deployed yet: ask again in a moment
                     time.sleep(1.0)

@@ -3,7 +3,8 @@
 At ``plan_hz`` of sim time the robot takes what a real one has (a camera frame, a laser scan, its
 odometry), computes the costmap of the frame in one batch, remembers it in a world-frame grid, plans
 over arcs and holds the command until the next plan. The goal is a point in the world, turned into
-the base frame through odometry. It stops within the goal radius or on the timeout.
+the base frame through odometry. The base's yaw-rate loop (``sim.base_control``) makes the robot drive
+the arcs it planned. It stops within the goal radius or on the timeout.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from models.costmap import CostMemory, CostmapProjector, CostmapSpec, terrain_cost_grid, to_base
 from models.planner import PlannerSettings, choose_arc, clearance_penalty, cost_to_go, scan_to_points
 
+from .base_control import BaseController
 from .robot import HuskyRobot, laser_angles
 from .scene import Scene
 
@@ -60,6 +62,7 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
         settings = PlannerSettings(**{**settings.to_dict(), "alpha": 1.0})
     projector = CostmapProjector(robot.camera, spec) if patch_cost is not None else None
     memory = CostMemory(tuple(robot.odom_pose[:2]))
+    base = BaseController(robot)
     angles = laser_angles()
     steps_per_plan = int(round(1.0 / (plan_hz * robot.dt)))
     sample_every = int(round(1.0 / (20.0 * robot.dt)))
@@ -90,10 +93,10 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
             plan = choose_arc(goal_base, scan_points, cost_at, settings, distance_at, previous_curvature)
             previous_curvature = float(plan.curvatures[plan.chosen]) if plan.v > 0 else None
             plan_ms.append((time.perf_counter() - t0) * 1000)
-            robot.command(plan.v, plan.omega)
+            base.set(plan.v, plan.omega)
             if on_plan is not None:
                 on_plan({"pose": pose, "plan": plan, "time_s": k * robot.dt})
-        robot.step()
+        base.step()
         if k % sample_every == 0:
             x, y, yaw = robot.true_pose()
             path.append((x, y, yaw))

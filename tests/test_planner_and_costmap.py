@@ -198,3 +198,34 @@ def test_clearance_penalty_makes_the_way_round_beside_a_wall_dearer():
     via = lambda f, r: f[r, 9]  # noqa: E731  the field at the band's near edge in each gap
     assert abs(via(plain, 1) - via(plain, 14)) < 1.0 and via(penalised, 1) > via(penalised, 14) + 1.0
     assert np.isfinite(penalised[start])
+
+
+def _driven_radius(ground: str, closed_loop: bool, v: float = 0.9, k: float = 0.6) -> float:
+    """Radius (m) the robot drives, seconds 1.5 to 5 of a steady command of speed v and curvature k."""
+    from sim.base_control import BaseController
+    world = parse_world({"size_m": [20, 20], "ground": ground, "goal": {"center": [18.0, 10.0]}})
+    with Scene(world, seed=0, renderer="tiny", photos=False) as scene:
+        robot = HuskyRobot(scene, (10.0, 5.0), 0.0, np.random.default_rng(0))
+        base = BaseController(robot)
+        base.set(v, v * k)
+        poses = []
+        for i in range(int(5.0 / robot.dt)):
+            if closed_loop:
+                base.step()
+            else:
+                robot.command(v, v * k)
+                robot.step()
+            if i * robot.dt > 1.5:
+                poses.append(robot.true_pose())
+    p = np.array(poses)
+    length = np.hypot(*np.diff(p[:, :2], axis=0).T).sum()
+    return float(length / (np.unwrap(p[:, 2])[-1] - p[0, 2]))
+
+
+@pytest.mark.parametrize("ground", ["cement", "grass"])
+def test_the_base_drives_the_arc_the_planner_chose(ground):
+    # Open-loop, the skid-steer's slip makes it turn tighter than told (1.23 m for 1.67 on cement), so the robot
+    # cut inside the corners it planned round; the yaw-rate loop holds it to the plan.
+    planned = 1.0 / 0.6
+    assert abs(_driven_radius(ground, closed_loop=True) / planned - 1.0) < 0.07
+    assert _driven_radius(ground, closed_loop=False) < 0.8 * planned

@@ -1,0 +1,44 @@
+"""The base's velocity controller: closes the yaw-rate loop on the gyro, as a skid-steer base needs.
+
+A skid-steer robot's turn rate for a given wheel-speed difference depends on how its tyres slip, which
+changes with speed, load and ground: the simulated Husky, commanded open-loop, turns 1.1 to 1.7 times
+the commanded rate (on cement, 0.9 m/s at 0.6 1/m: a 1.23 m radius for the 1.67 m planned). A planner
+whose arcs are not the ones driven cuts inside every corner it planned round, so the closed loop
+(``sim.navigate``, ``sim.live``) drives through this controller: an integral term on the odometry's
+yaw-rate error (the fused gyro) trims the turn command. The recorder's drivers command the wheels
+open-loop; their data is exploration, where no arc has to be followed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .robot import HuskyRobot
+
+
+@dataclass(frozen=True)
+class YawRateGains:
+    integral_per_s: float = 4.0  # trim added per second per rad/s of error (time constant 0.25 s)
+    max_trim_rad_s: float = 0.8  # anti-windup: a body held against a wall cannot turn, however it is told
+
+
+class BaseController:
+    """Holds the planner's (v, omega) and drives the robot's wheels so that the chassis turns at omega."""
+
+    def __init__(self, robot: HuskyRobot, gains: YawRateGains = YawRateGains()):
+        self.robot, self.gains = robot, gains
+        self.v, self.omega, self.trim = 0.0, 0.0, 0.0
+
+    def set(self, v_mps: float, omega_rad_s: float) -> None:
+        self.v, self.omega = float(v_mps), float(omega_rad_s)
+        if self.v == 0.0 and self.omega == 0.0:
+            self.trim = 0.0  # stopped: nothing to track, start the next turn from no trim
+
+    def step(self) -> None:
+        """One physics tick: update the trim from the measured yaw rate, command the wheels, integrate."""
+        if self.v != 0.0 or self.omega != 0.0:
+            error = self.omega - float(self.robot.odom_twist[2])
+            limit = self.gains.max_trim_rad_s
+            self.trim = min(limit, max(-limit, self.trim + self.gains.integral_per_s * error * self.robot.dt))
+        self.robot.command(self.v, self.omega + self.trim)
+        self.robot.step()
