@@ -54,6 +54,25 @@ def terrain_ranks(spec: WorldSpec) -> dict[str, int]:
     return {t: ranks.get(t, worst) for t in spec.terrains()}
 
 
+def operator_ranks(spec: WorldSpec, general: WorldSpec) -> dict[str, int]:
+    """The scripted operator's rank (0 best) of every terrain of the ``general`` order (the operator's
+    preference over all the terrains of the training data, the collection world's) in this world: a
+    terrain the world names keeps its rank there; one it lacks takes the rank of the world's terrain
+    nearest it in the general order (of two as near, the less preferred). The operator ranks clusters,
+    not worlds: it does not know which terrains a world lacks, and would not rank pebble pavement, a
+    paving, below the lawn of a sidewalk world. Ranking every absent terrain last, as before, cost
+    cement tiles that look like pebble pavement 1.0 and sent STERLING round them over the grass."""
+    ranks = terrain_ranks(spec)
+    general_rank = general.preference_rank()
+    named = [t for t in ranks if t in general_rank]
+    out = dict(ranks)
+    for t, g in general_rank.items():
+        if t not in out and named:
+            nearest = min(named, key=lambda w: (abs(g - general_rank[w]), -ranks[w]))
+            out[t] = ranks[nearest]
+    return out
+
+
 def reference_path(spec: WorldSpec, start_xy: tuple[float, float], weight: float = 20.0) -> np.ndarray:
     """Least-cost path (A*, 8-connected, 0.1 m) where a metre on rank r costs 1 + weight * r; obstacles and
     the world's edge inflated by the robot's clearance."""
@@ -123,6 +142,7 @@ class CostModels:
         self.z = encode_patches(self.visual, views)
         self.clusters = select_k(self.z, k_max=12, seed=seed)
         self.tags = np.array(self.ds.tags)
+        self.general = load_world("collection")  # the operator's order over every terrain of the training data
         self.classes = sorted(set(self.tags))
         self.seed = seed
         self._classifier = self._rca = None
@@ -151,14 +171,14 @@ class CostModels:
     def cost_function(self, method: str, spec: WorldSpec):
         if method == "geometric":
             return None
-        ranks = terrain_ranks(spec)
+        ranks = operator_ranks(spec, self.general)
         worst = max(ranks.values())
         if method == "rca":
             return rca_cost(*self.rca())
         if method == "supervised":
-            return supervised_cost(self.classifier(), self.classes, spec)
-        # STERLING: the scripted operator ranks clusters by majority tag (terrains this world lacks tie with its
-        # least preferred, as for the supervised oracle); the utility is fitted from that ranking.
+            return supervised_cost(self.classifier(), self.classes, ranks)
+        # STERLING: the scripted operator ranks clusters by majority tag (``operator_ranks``, as for the
+        # supervised oracle); the utility is fitted from that ranking.
         major = majority_tags(self.clusters.labels, self.tags)
         cluster_rank = {c: ranks.get(t, worst) for c, t in major.items()}
         groups = [[c for c in cluster_rank if cluster_rank[c] == r] for r in sorted(set(cluster_rank.values()))]
@@ -173,9 +193,8 @@ def rca_cost(head, lo: float, hi: float):
     return lambda p: np.clip((predict(head, p) - lo) / max(hi - lo, 1e-6), 0, 1)
 
 
-def supervised_cost(classifier, classes: list[str], spec: WorldSpec):
-    """The oracle's patch cost: class probabilities times each class's rank in the world (absent: last)."""
-    ranks = terrain_ranks(spec)
+def supervised_cost(classifier, classes: list[str], ranks: dict[str, int]):
+    """The oracle's patch cost: class probabilities times each class's rank (``ranks``; absent: last)."""
     worst = max(ranks.values())
     class_cost = np.array([ranks.get(t, worst) for t in classes], dtype=float) / max(worst, 1)
     return lambda p: predict(classifier, p, probabilities=True) @ class_cost

@@ -232,7 +232,7 @@ class Methods:
         if method == "rca":
             return rca_cost(*self.rca())
         if method == "supervised":
-            return supervised_cost(*self.classifier(), spec)
+            return supervised_cost(*self.classifier(), terrain_ranks(spec))
         if method == "patern_minus":
             return cost_function(self.minus, self.pre.patches, self.seed, self.cost_shape)
         plus, patches = self.patern_plus(spec)
