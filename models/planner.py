@@ -5,7 +5,8 @@ Steps, each a function below:
 2. ``arc_clearance``: distance from each arc point to the laser's obstacle points; an arc is cut where
    the robot would touch one (or, if it already does, where it would come nearer still), and discarded
    when what is left is shorter than the minimum horizon.
-3. ``terrain_term``: J_terrain = discounted mean of the terrain cost C along the arc (gamma^i weights).
+3. ``terrain_term``: J_terrain = discounted mean of the terrain cost C along the arc (gamma^i weights);
+   the points past where an obstacle cuts the arc count at ``blocked_cost``.
 4. ``geometric_term``: J_geom from progress towards the goal and clearance to obstacles. Progress is
    measured by the straight-line distance to the goal, or, where the caller has a map of the terrain
    seen so far, by a terrain-weighted cost-to-go (``cost_to_go``, Dijkstra from the goal), so that
@@ -35,7 +36,7 @@ class PlannerSettings:
     n_arcs: int = 31
     max_curvature_per_m: float = 0.6
     horizon_m: float = 5.0  # arc length
-    min_horizon_m: float = 3.5  # arcs blocked sooner are discarded (unless all are)
+    min_horizon_m: float = 2.5  # arcs blocked sooner are discarded (unless all are)
     n_points: int = 11  # N + 1 points along an arc, 0.5 m apart
     gamma: float = 0.8
     alpha: float = 0.07  # weight of J_geom; 1 = geometric-only
@@ -53,6 +54,7 @@ class PlannerSettings:
     cost_to_go_weight: float = 4.0  # a step over the costliest terrain counts as 1 + this many metres per metre
     commitment_weight: float = 0.1  # cost of turning away from the last chosen curvature, per full curvature range
     cost_to_go_clearance: float = 1.0  # in the cost-to-go, a cell within robot radius of a laser hit costs this much more
+    blocked_cost: float = 0.5  # terrain cost of an arc's points past where an obstacle cuts it
     escape_tolerance_m: float = 0.05  # pressed nearer than the radius, arcs may come this much nearer (laser jitter)
 
     def to_dict(self) -> dict:
@@ -111,12 +113,10 @@ def arc_clearance(points: np.ndarray, obstacles: np.ndarray, s: PlannerSettings)
     return free, clearance, d
 
 
-def terrain_term(costs: np.ndarray, s: PlannerSettings, free_points: np.ndarray | None = None) -> np.ndarray:
+def terrain_term(costs: np.ndarray, s: PlannerSettings) -> np.ndarray:
     """Discounted mean of per-point costs ``[K, N+1]`` (NaN = unseen, taken as ``unknown_cost``)."""
     c = np.where(np.isfinite(costs), costs, s.unknown_cost)
     w = s.gamma ** np.arange(costs.shape[1])[None, :] * np.ones_like(c)
-    if free_points is not None:
-        w = w * free_points
     return (w * c).sum(1) / np.maximum(w.sum(1), 1e-9)
 
 
@@ -223,7 +223,9 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
         total = j_geom.copy()
     else:
         costs = footprint_costs(pts, k, cost_at, s.footprint_half_width_m)
-        j_terrain = terrain_term(costs, s, free_points)
+        # Past where an obstacle cuts it the arc cannot be driven: those points count at ``blocked_cost``, or an
+        # arc cut short over good ground (a tight turn into the fence) would look as cheap as a whole one.
+        j_terrain = terrain_term(np.where(free_points > 0, costs, s.blocked_cost), s)
         total = s.alpha * j_geom + (1 - s.alpha) * j_terrain
     if previous_curvature is not None and s.commitment_weight > 0:
         total = total + s.commitment_weight * np.abs(k - previous_curvature) / (2 * s.max_curvature_per_m)

@@ -20,6 +20,8 @@ from .robot import HuskyRobot
 class YawRateGains:
     integral_per_s: float = 4.0  # trim added per second per rad/s of error (time constant 0.25 s)
     max_trim_rad_s: float = 0.8  # anti-windup: a body held against a wall cannot turn, however it is told
+    stall_fraction: float = 0.3  # moving slower than this fraction of the commanded speed is a stall
+    stall_release_s: float = 0.5  # time constant of the trim's decay while stalled
 
 
 class BaseController:
@@ -36,7 +38,12 @@ class BaseController:
 
     def step(self) -> None:
         """One physics tick: update the trim from the measured yaw rate, command the wheels, integrate."""
-        if self.v != 0.0 or self.omega != 0.0:
+        speed = float(self.robot.odom_twist[0])
+        if abs(self.v) > 0.1 and abs(speed) < self.gains.stall_fraction * abs(self.v):
+            # Stalled (a rock in front of a wheel): the turn error is not the tyres' slip, and a wound-up
+            # trim would slow one side's wheels, which then cannot climb out. Let the trim go.
+            self.trim *= max(0.0, 1.0 - self.robot.dt / self.gains.stall_release_s)
+        elif self.v != 0.0 or self.omega != 0.0:
             error = self.omega - float(self.robot.odom_twist[2])
             limit = self.gains.max_trim_rad_s
             self.trim = min(limit, max(-limit, self.trim + self.gains.integral_per_s * error * self.robot.dt))

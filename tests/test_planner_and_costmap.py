@@ -229,3 +229,17 @@ def test_the_base_drives_the_arc_the_planner_chose(ground):
     planned = 1.0 / 0.6
     assert abs(_driven_radius(ground, closed_loop=True) / planned - 1.0) < 0.07
     assert _driven_radius(ground, closed_loop=False) < 0.8 * planned
+
+
+def test_an_arc_cut_short_by_a_wall_is_not_as_cheap_as_a_whole_one():
+    # Uniform cheap ground, a wall across the left: arcs turning into it are cut after 2.5 to 5 m. Scored on
+    # their free part alone they cost what a whole arc does, and a tight turn into the fence looked like a
+    # good way (trail_narrow: with the 2.5 m minimum it turned off the trail so). Past the cut, blocked_cost.
+    s = PlannerSettings()
+    wall = np.column_stack([np.linspace(0.0, 6.0, 61), np.full(61, 2.4)])
+    plan = choose_arc(np.array([8.0, 0.0]), wall, lambda pts: np.full(len(pts), 0.2), s)
+    cut = (plan.lengths < s.horizon_m) & (plan.lengths >= s.min_horizon_m)
+    whole = plan.lengths >= s.horizon_m
+    assert cut.any() and whole.any()
+    assert plan.terrain[cut].min() > plan.terrain[whole].max() + 0.005  # the shorter, the dearer
+    assert np.allclose(plan.terrain[whole], 0.2)
