@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from bench.navigation import NAV_WORLDS, path_metrics, reference_path, terrain_ranks
-from sim.worlds import load_world
+from bench.navigation import NAV_WORLDS, operator_ranks, path_metrics, reference_path, terrain_ranks
+from sim.worlds import load_world, parse_world
 
 
 def test_navigation_worlds_load_and_have_goals_and_preferences():
@@ -42,3 +42,20 @@ def test_success_means_reaching_the_goal_on_aligned_terrain_only():
     m = path_metrics(spec, on_ref, [spec.terrain_at(x, y) for x, y in ref], True, ref)
     assert m["success"] and m["aligned_pct"] == 100.0 and m["hausdorff_m"] < 1e-9
     assert not path_metrics(spec, on_ref, [spec.terrain_at(x, y) for x, y in ref], False, ref)["success"]
+
+
+def test_the_scripted_operator_places_terrains_a_world_lacks_by_its_general_order():
+    general = load_world("collection")  # cement = pebble > bricks > dirt > grass > sand = mulch > marble > bush
+    side = operator_ranks(load_world("sidewalk_straight"), general)  # the world: cement > grass
+    assert set(side) == set(general.preference_rank())
+    assert side["pebble_pavement"] == side["cement"] == 0  # a paving is not ranked below the lawn
+    assert side["dirt"] == side["bush"] == side["grass"] == 1
+    bush = operator_ranks(load_world("grass_bush"), general)  # the world: cement = grass > bush
+    assert bush["grass"] == bush["cement"] == 0  # the world's own order wins over the general one
+    assert bush["marble_rocks"] == bush["bush"] == 1 and bush["mulch"] == 0
+    bricks = operator_ranks(load_world("equal_bricks"), general)  # grass: 2 from the bricks, 1 from mulch
+    assert bricks["grass"] == bricks["mulch"] == 1 and bricks["cement"] == 0
+    # Red bricks lie as near cement (0) as dirt (2) in the general order: the less preferred wins.
+    tie = parse_world({"size_m": [4, 4], "ground": "cement", "regions": [{"terrain": "dirt", "rect": [2, 0, 4, 4]}],
+                       "goal": {"center": [3, 2]}, "preference": [["cement"], ["dirt"]]})
+    assert operator_ranks(tie, general)["red_bricks"] == 1
