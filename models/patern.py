@@ -30,10 +30,28 @@ from .encoders import prepare_patches
 from .sterling import encode_patches
 
 PATERN_DIM = 8
+PATERN_VISUAL_ARCH = "conv5x5x3-gainfloor"  # stored with the weights: an artifact of another input is refused
+GAIN_FLOOR = 0.3  # mean intensity (of 1) that darker patches are brought up to before the convolutions
+
+
+def lift_dark_patches(x: Tensor, floor: float = GAIN_FLOOR) -> Tensor:
+    """Patches ``[N, 3, H, W]`` in [-0.5, 0.5] (``prepare_patches``) whose mean intensity is below ``floor``
+    scaled up to it, as a camera's gain rises in the dark; brighter patches are left as they are.
+
+    At night the headlight's pool falls off with distance, so how dark a patch is says where it lies, not
+    what it is: without this, PATERN+ in ``patern_pebble_night`` cost its own adaptation set's marble rocks
+    0.77, and 0.02 at half their brightness; every costmap cell beyond 1.5 m came out at 0, and the robot
+    drove into the rocks. In daylight the brightness is kept: normalising every patch (a floor of 1) made
+    pebble pavement 3 m away, whose texture the bird's-eye view blurs, cost what marble rocks do, since
+    the two differ in brightness far more than in colour (the robot orbited its start). Day patches lie at
+    0.37 (grass) to 0.7 (marble rocks), night ones at 0.02 to 0.17."""
+    lum = (x + 0.5).mean(dim=(1, 2, 3), keepdim=True).clamp_min(0.02)  # an unlit patch is not blown up to noise
+    return (x + 0.5) * (floor / lum).clamp_min(1.0) - 0.5
 
 
 class PaternVisualEncoder(nn.Module):
-    """64 x 64 RGB patch -> 8-d representation: three 5 x 5 convolutions with ReLU (about 0.26 M parameters).
+    """64 x 64 RGB patch -> 8-d representation: dark patches lifted (``lift_dark_patches``), then three 5 x 5
+    convolutions with ReLU (about 0.26 M parameters).
 
     The strides keep it cheap enough for a costmap's worth of patches per frame. The representation is a
     unit vector: the triplet margin then fixes the scale that the extrapolation threshold is measured in
@@ -49,7 +67,7 @@ class PaternVisualEncoder(nn.Module):
         self.head = nn.Linear(4 * w, dim)
 
     def forward(self, x: Tensor) -> Tensor:
-        return F.normalize(self.head(self.convs(x).mean(dim=(2, 3))), dim=1)
+        return F.normalize(self.head(self.convs(lift_dark_patches(x)).mean(dim=(2, 3))), dim=1)
 
 
 class ProprioEncoder(nn.Module):

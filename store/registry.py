@@ -11,7 +11,7 @@ import torch
 from models.costmodel import TerrainCostModel
 from models.encoders import VISUAL_ARCH
 from models.errors import ModelError
-from models.patern import PaternNetworks
+from models.patern import PATERN_VISUAL_ARCH, PaternNetworks
 from models.sterling import TerrainModel
 from models.utility import UtilityMLP, rank_costs_of
 
@@ -23,6 +23,12 @@ def load_model(model_dir: str | Path) -> TerrainModel | PaternNetworks:
         raise ModelError(f"{model_dir}: not a complete model artifact (no weights.pt)")
     blob = torch.load(path, weights_only=False)
     if blob.get("method") == "patern":
+        # Before the field, PATERN's f_vis took patches as they came (no lift of dark ones): the same weights
+        # under today's input would give other costs, so such an artifact is refused, not misread.
+        arch = blob.get("visual_arch", "conv5x5x3")
+        if arch != PATERN_VISUAL_ARCH:
+            raise ModelError(f"{model_dir}: adapted with PATERN encoder {arch!r}, this version runs "
+                             f"{PATERN_VISUAL_ARCH!r}: adapt its base again")
         nets = PaternNetworks(blob["proprio_in"])
         nets.load_state_dict(blob["state"])
         return nets.eval()

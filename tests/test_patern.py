@@ -8,8 +8,10 @@ import pytest
 import torch
 from torch.nn import functional as F
 
-from models.patern import (PaternConfig, PaternVisualEncoder, ProprioEncoder, aggregate_labels, drop_small_labels,
-                           extrapolate, sample_triplets, triplet_loss)
+from models.errors import ModelError
+from models.patern import (GAIN_FLOOR, PaternConfig, PaternNetworks, PaternVisualEncoder, ProprioEncoder,
+                           aggregate_labels, drop_small_labels, extrapolate, lift_dark_patches, sample_triplets,
+                           triplet_loss)
 from models.spectra import minmax_normalise, minmax_statistics, renormalise
 from webui.review import ReviewDraft
 
@@ -57,6 +59,33 @@ def test_encoders_have_the_thesis_shapes():
     assert z.shape == (2, 8) and torch.allclose(z.norm(dim=1), torch.ones(2))  # unit vectors: the margin sets the scale
     assert 200_000 < sum(p.numel() for p in v.parameters()) < 300_000  # "approximately 250k parameters"
     assert ProprioEncoder(703)(torch.randn(2, 703)).shape == (2, 8)
+
+
+def test_the_visual_encoder_sees_dark_ground_alike_at_any_light_and_keeps_daylight_brightness():
+    torch.manual_seed(0)
+    v = PaternVisualEncoder().eval()
+    tint = torch.tensor([0.9, 0.6, 0.3])[:, None, None]
+    near = torch.rand(4, 3, 64, 64) * tint * 0.4 - 0.5  # mean intensity 0.12: ground in the headlight
+    far = (near + 0.5) * 0.3 - 0.5  # the same ground at 30 % of that light
+    day = torch.rand(4, 3, 64, 64) * tint * 1.2 - 0.5  # 0.36: daylight
+    brighter = (day + 0.5) * 1.6 - 0.5  # 0.58: brighter ground of the same colour (marble rocks, not pebbles)
+    with torch.no_grad():
+        assert torch.allclose(v(near), v(far), atol=1e-5)
+        assert (v(day) - v(brighter)).norm(dim=1).min() > 1e-3  # in daylight, brightness still counts
+        recoloured = (near + 0.5)[:, [2, 1, 0]] - 0.5
+        assert (v(near) - v(recoloured)).norm(dim=1).min() > 1e-3  # and so does colour, day or night
+        assert torch.isfinite(v(torch.full((1, 3, 64, 64), -0.5))).all()  # an unlit patch: no division by zero
+    lifted = lift_dark_patches(far) + 0.5
+    assert torch.allclose(lifted.mean(dim=(1, 2, 3)), torch.full((4,), GAIN_FLOOR))
+    assert torch.equal(lift_dark_patches(day), day)
+
+
+def test_an_adapted_model_from_before_the_dark_patch_lift_is_refused(tmp_path):
+    from store.registry import load_model
+    nets = PaternNetworks(12)
+    torch.save({"method": "patern", "proprio_in": 12, "state": nets.state_dict()}, tmp_path / "weights.pt")
+    with pytest.raises(ModelError, match="adapt its base again"):
+        load_model(tmp_path)
 
 
 def test_small_clusters_are_not_terrains_to_match_against():

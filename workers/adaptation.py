@@ -22,8 +22,9 @@ import torch
 
 from models.encoders import calibration_sample
 from models.errors import AlignavError
-from models.patern import (PaternConfig, PaternNetworks, aggregate_labels, drop_small_labels, encode_proprio,
-                           encode_visual, extrapolate, fit_proprio_utility, train_patern_minus, train_visual_encoder)
+from models.patern import (PATERN_VISUAL_ARCH, PaternConfig, PaternNetworks, aggregate_labels, drop_small_labels,
+                           encode_proprio, encode_visual, extrapolate, fit_proprio_utility, train_patern_minus,
+                           train_visual_encoder)
 from models.spectra import renormalise
 from models.utility import utility_of
 from store.datasets import Dataset as OpenDataset, build_dataset, open_dataset
@@ -141,7 +142,7 @@ def _adapt(service: Service, model, new_ds: OpenDataset, work: Path, report: Cal
     nets.proprio.load_state_dict(minus.proprio.state_dict())
     nets.u_pro.load_state_dict(u_pro.state_dict())
     torch.save({"method": "patern", "proprio_in": int(ipt_all[0].size), "state": nets.state_dict(),
-                "config": config.to_dict()}, out / "weights.pt")
+                "visual_arch": PATERN_VISUAL_ARCH, "config": config.to_dict()}, out / "weights.pt")
     rng = np.random.default_rng(0)
     # int8 ranges from the ground this model serves: the new recordings (a night set calibrated mostly on
     # the base model's daytime patches loses most of its contrast, see models.encoders.calibration_sample).
