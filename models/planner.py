@@ -45,7 +45,7 @@ class PlannerSettings:
     progress_weight: float = 1.0
     clearance_weight: float = 0.3
     unknown_cost: float = 0.5  # terrain cost assumed where nothing was seen
-    footprint_half_width_m: float = 0.5  # terrain is sampled under the wheels too, not only the centre
+    footprint_half_width_m: float = 0.6  # terrain is sampled under the wheels and a margin past them, not only the centre
     max_speed_mps: float = 0.9
     max_accel_mps2: float = 0.6
     max_omega_rad_s: float = 1.2
@@ -56,6 +56,9 @@ class PlannerSettings:
     cost_to_go_clearance: float = 1.0  # in the cost-to-go, a cell within robot radius of a laser hit costs this much more
     blocked_cost: float = 0.5  # terrain cost of an arc's points past where an obstacle cuts it
     escape_tolerance_m: float = 0.05  # pressed nearer than the radius, arcs may come this much nearer (laser jitter)
+    rotations: int = 7  # headings (besides the current one) a turn in place may face, evenly round the circle
+    rotation_cost_per_rad: float = 0.1  # what turning in place adds to J, per radian turned
+    rotate_above: float = 0.6  # a turn in place is considered only when the best arc's J is above this
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -213,20 +216,10 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
     cost_at: terrain cost of base-frame points ``[P, 2]`` (NaN unseen), None for geometric-only;
     distance_at: cost-to-go (m) of base-frame points for the progress term, None for the straight line."""
     goal_xy = np.asarray(goal_xy, dtype=float)
+    obstacles_xy = np.asarray(obstacles_xy, dtype=float).reshape(-1, 2)
     k, pts = sample_arcs(s)
-    free, clearance, _ = arc_clearance(pts, np.asarray(obstacles_xy, dtype=float).reshape(-1, 2), s)
-    j_geom, progress = geometric_term(pts, free, clearance, goal_xy, s, distance_at)
-    step = s.horizon_m / (s.n_points - 1)
-    free_points = (np.arange(s.n_points)[None, :] * step <= free[:, None] + 1e-9).astype(float)
-    if cost_at is None or s.alpha >= 1.0:
-        j_terrain = np.zeros(len(k))
-        total = j_geom.copy()
-    else:
-        costs = footprint_costs(pts, k, cost_at, s.footprint_half_width_m)
-        # Past where an obstacle cuts it the arc cannot be driven: those points count at ``blocked_cost``, or an
-        # arc cut short over good ground (a tight turn into the fence) would look as cheap as a whole one.
-        j_terrain = terrain_term(np.where(free_points > 0, costs, s.blocked_cost), s)
-        total = s.alpha * j_geom + (1 - s.alpha) * j_terrain
+    free, clearance, j_geom, progress, j_terrain, total = score_arcs(pts, k, goal_xy, obstacles_xy, cost_at, s,
+                                                                    distance_at)
     if previous_curvature is not None and s.commitment_weight > 0:
         total = total + s.commitment_weight * np.abs(k - previous_curvature) / (2 * s.max_curvature_per_m)
     distance, bearing = float(np.linalg.norm(goal_xy)), float(np.arctan2(goal_xy[1], goal_xy[0]))
@@ -243,8 +236,51 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
         best = int(np.argmin(np.abs(k - side * s.max_curvature_per_m)))
         return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0, side * s.max_omega_rad_s * 0.5)
     best = int(np.argmin(total))
+    turn = best_rotation(k, goal_xy, obstacles_xy, cost_at, s, distance_at, float(total[best]))
+    if turn is not None:
+        return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0,
+                    float(np.sign(turn)) * 0.6 * s.max_omega_rad_s)
     v, w = time_optimal_command(float(k[best]), float(np.linalg.norm(goal_xy)), s)
     return Plan(k, free, pts, j_terrain, progress, clearance, total, best, v, w)
+
+
+def score_arcs(pts: np.ndarray, k: np.ndarray, goal_xy: np.ndarray, obstacles_xy: np.ndarray,
+               cost_at: Callable[[np.ndarray], np.ndarray] | None, s: PlannerSettings,
+               distance_at: Callable[[np.ndarray], np.ndarray] | None):
+    """Free length, clearance, J_geom, progress, J_terrain and J of arcs ``pts [K, N+1, 2]`` in the base frame."""
+    free, clearance, _ = arc_clearance(pts, obstacles_xy, s)
+    j_geom, progress = geometric_term(pts, free, clearance, goal_xy, s, distance_at)
+    step = s.horizon_m / (s.n_points - 1)
+    free_points = (np.arange(s.n_points)[None, :] * step <= free[:, None] + 1e-9).astype(float)
+    if cost_at is None or s.alpha >= 1.0:
+        return free, clearance, j_geom, progress, np.zeros(len(k)), j_geom.copy()
+    costs = footprint_costs(pts, k, cost_at, s.footprint_half_width_m)
+    # Past where an obstacle cuts it the arc cannot be driven: those points count at ``blocked_cost``, or an
+    # arc cut short over good ground (a tight turn into the fence) would look as cheap as a whole one.
+    j_terrain = terrain_term(np.where(free_points > 0, costs, s.blocked_cost), s)
+    return free, clearance, j_geom, progress, j_terrain, s.alpha * j_geom + (1 - s.alpha) * j_terrain
+
+
+def best_rotation(k: np.ndarray, goal_xy: np.ndarray, obstacles_xy: np.ndarray,
+                  cost_at: Callable[[np.ndarray], np.ndarray] | None, s: PlannerSettings,
+                  distance_at: Callable[[np.ndarray], np.ndarray] | None, forward_total: float) -> float | None:
+    """The turn in place (rad, + left) whose arcs from the new heading, plus ``rotation_cost_per_rad`` per radian,
+    beat the best arc from this one; None if none does. A robot cornered between a fence and unwanted ground has
+    no arc but through that ground (the tightest turns hit the fence), where a skid-steer can turn on the spot."""
+    if s.rotations <= 0 or cost_at is None or s.alpha >= 1.0 or forward_total <= s.rotate_above:
+        return None
+    _, pts = sample_arcs(s)
+    best, best_j = None, forward_total
+    for turn in 2 * np.pi * np.arange(1, s.rotations + 1) / (s.rotations + 1):
+        turn = float(np.arctan2(np.sin(turn), np.cos(turn)))  # -pi .. pi: the shorter way round
+        c, si = np.cos(turn), np.sin(turn)
+        rotated = pts @ np.array([[c, si], [-si, c]])
+        free, *_, total = score_arcs(rotated, k, goal_xy, obstacles_xy, cost_at, s, distance_at)
+        total = np.where(free >= min(s.min_horizon_m, float(np.linalg.norm(goal_xy))) - 1e-9, total, np.inf)
+        j = float(total.min()) + s.rotation_cost_per_rad * abs(turn)
+        if j < best_j:
+            best, best_j = turn, j
+    return best
 
 
 def scan_to_points(ranges: np.ndarray, angles: np.ndarray, max_range_m: float = 8.0) -> np.ndarray:
