@@ -243,3 +243,26 @@ def test_an_arc_cut_short_by_a_wall_is_not_as_cheap_as_a_whole_one():
     assert cut.any() and whole.any()
     assert plan.terrain[cut].min() > plan.terrain[whole].max() + 0.005  # the shorter, the dearer
     assert np.allclose(plan.terrain[whole], 0.2)
+
+
+def test_cornered_by_costly_ground_it_turns_in_place_onto_the_cheap_ground_behind():
+    # Everything ahead (x > 0.3 m) is the costliest terrain, the ground behind is free: every arc, the tightest
+    # included, ends on it. patern_pebble: a fence ahead, marble rocks to the right, and the robot drove over them.
+    # A skid-steer can turn on the spot; a planner of forward arcs alone cannot.
+    ahead_costly = lambda pts: np.where(pts[:, 0] > 0.3, 1.0, 0.0)  # noqa: E731
+    goal = np.array([8.0, 0.0])
+    plan = choose_arc(goal, np.zeros((0, 2)), ahead_costly, PlannerSettings())
+    assert plan.v == 0.0 and abs(plan.omega) > 0.5
+    forward_only = choose_arc(goal, np.zeros((0, 2)), ahead_costly, PlannerSettings(rotations=0))
+    assert forward_only.v > 0.3  # the old planner drove over it
+
+
+def test_it_does_not_turn_back_from_middling_ground_towards_the_goal():
+    # Ahead, ground of the middle rank (0.5); behind, free ground. Turning round would only retreat from the goal
+    # over cheaper ground (sidewalk_lawn: a 1.6 m sidewalk's corner looked middling through the 0.6 m footprint,
+    # and with no threshold the robot drove back along the first leg, then forth, until the timeout).
+    middling = lambda pts: np.where(pts[:, 0] > 0.3, 0.5, 0.0)  # noqa: E731
+    plan = choose_arc(np.array([8.0, 0.0]), np.zeros((0, 2)), middling, PlannerSettings())
+    assert plan.v > 0.3 and plan.total[plan.chosen] < PlannerSettings().rotate_above
+    eager = choose_arc(np.array([8.0, 0.0]), np.zeros((0, 2)), middling, PlannerSettings(rotate_above=0.0))
+    assert eager.v == 0.0  # what the threshold prevents
