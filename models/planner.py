@@ -227,8 +227,7 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
         best = int(np.argmin(np.abs(k - np.sign(bearing) * s.max_curvature_per_m)))
         return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0,
                     float(np.sign(bearing)) * 0.6 * s.max_omega_rad_s)
-    need = min(s.min_horizon_m, distance)
-    ok = free >= need - 1e-9
+    ok = long_enough(free, goal_xy, s)
     total = np.where(ok, total, np.inf)
     if not ok.any():  # boxed in: turn in place towards the goal's side. (Towards the most open arc, as
         # before, dithered left-right-left facing a wall with the goal behind: which arc is most open flips.)
@@ -236,7 +235,7 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
         best = int(np.argmin(np.abs(k - side * s.max_curvature_per_m)))
         return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0, side * s.max_omega_rad_s * 0.5)
     best = int(np.argmin(total))
-    turn = best_rotation(k, goal_xy, obstacles_xy, cost_at, s, distance_at, float(total[best]))
+    turn = best_rotation(pts, k, goal_xy, obstacles_xy, cost_at, s, distance_at, float(total[best]))
     if turn is not None:
         return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0,
                     float(np.sign(turn)) * 0.6 * s.max_omega_rad_s)
@@ -250,10 +249,10 @@ def score_arcs(pts: np.ndarray, k: np.ndarray, goal_xy: np.ndarray, obstacles_xy
     """Free length, clearance, J_geom, progress, J_terrain and J of arcs ``pts [K, N+1, 2]`` in the base frame."""
     free, clearance, _ = arc_clearance(pts, obstacles_xy, s)
     j_geom, progress = geometric_term(pts, free, clearance, goal_xy, s, distance_at)
-    step = s.horizon_m / (s.n_points - 1)
-    free_points = (np.arange(s.n_points)[None, :] * step <= free[:, None] + 1e-9).astype(float)
     if cost_at is None or s.alpha >= 1.0:
         return free, clearance, j_geom, progress, np.zeros(len(k)), j_geom.copy()
+    step = s.horizon_m / (s.n_points - 1)
+    free_points = (np.arange(s.n_points)[None, :] * step <= free[:, None] + 1e-9).astype(float)
     costs = footprint_costs(pts, k, cost_at, s.footprint_half_width_m)
     # Past where an obstacle cuts it the arc cannot be driven: those points count at ``blocked_cost``, or an
     # arc cut short over good ground (a tight turn into the fence) would look as cheap as a whole one.
@@ -261,22 +260,26 @@ def score_arcs(pts: np.ndarray, k: np.ndarray, goal_xy: np.ndarray, obstacles_xy
     return free, clearance, j_geom, progress, j_terrain, s.alpha * j_geom + (1 - s.alpha) * j_terrain
 
 
-def best_rotation(k: np.ndarray, goal_xy: np.ndarray, obstacles_xy: np.ndarray,
+def long_enough(free_m: np.ndarray, goal_xy: np.ndarray, s: PlannerSettings) -> np.ndarray:
+    """Arcs whose free length reaches the minimum horizon (or the goal, if nearer): the ones that may be chosen."""
+    return free_m >= min(s.min_horizon_m, float(np.linalg.norm(goal_xy))) - 1e-9
+
+
+def best_rotation(pts: np.ndarray, k: np.ndarray, goal_xy: np.ndarray, obstacles_xy: np.ndarray,
                   cost_at: Callable[[np.ndarray], np.ndarray] | None, s: PlannerSettings,
                   distance_at: Callable[[np.ndarray], np.ndarray] | None, forward_total: float) -> float | None:
-    """The turn in place (rad, + left) whose arcs from the new heading, plus ``rotation_cost_per_rad`` per radian,
-    beat the best arc from this one; None if none does. A robot cornered between a fence and unwanted ground has
+    """The turn in place (rad, + left) whose arcs ``pts`` (``sample_arcs``) from the new heading, plus
+    ``rotation_cost_per_rad`` per radian, beat the best arc from this one; None if none does. A robot cornered between a fence and unwanted ground has
     no arc but through that ground (the tightest turns hit the fence), where a skid-steer can turn on the spot."""
     if s.rotations <= 0 or cost_at is None or s.alpha >= 1.0 or forward_total <= s.rotate_above:
         return None
-    _, pts = sample_arcs(s)
     best, best_j = None, forward_total
     for turn in 2 * np.pi * np.arange(1, s.rotations + 1) / (s.rotations + 1):
         turn = float(np.arctan2(np.sin(turn), np.cos(turn)))  # -pi .. pi: the shorter way round
         c, si = np.cos(turn), np.sin(turn)
         rotated = pts @ np.array([[c, si], [-si, c]])
         free, *_, total = score_arcs(rotated, k, goal_xy, obstacles_xy, cost_at, s, distance_at)
-        total = np.where(free >= min(s.min_horizon_m, float(np.linalg.norm(goal_xy))) - 1e-9, total, np.inf)
+        total = np.where(long_enough(free, goal_xy, s), total, np.inf)
         j = float(total.min()) + s.rotation_cost_per_rad * abs(turn)
         if j < best_j:
             best, best_j = turn, j
