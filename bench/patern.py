@@ -185,12 +185,12 @@ class Methods:
         bags = recordings(spec.source or spec.name, [11, 12], 60.0, self.cache)
         ds = open_dataset(dataset_for(bags, f"patern-adapt-{spec.name}-2x60s", self.cache))
         new = Samples.of(ds, scale=self.pre_ds)
+        ranks = {c: r for r, g in enumerate(self.groups) for c in g}
         ex = extrapolate(encode_proprio(self.minus.proprio, self.pre.ipt), self.labels,
                          encode_proprio(self.minus.proprio, new.ipt), encode_visual(self.minus.visual, self.pre.patches),
-                         encode_visual(self.minus.visual, new.patches), self.config)
+                         encode_visual(self.minus.visual, new.patches), self.config, ranks)
         labels = aggregate_labels(self.labels, len(new.tags), ex)
         n_known = len(self.label_names)
-        ranks = {c: r for r, g in enumerate(self.groups) for c in g}
         world_rank = terrain_ranks(spec)
         major = majority_tags(_cluster_of(ex, len(new.tags)), new.tags)  # evaluation only: the report's 'mostly'
         known_at = {world_rank.get(self.label_names[c], 99): ranks[c] for c in ranks}  # world rank -> label rank
@@ -200,6 +200,9 @@ class Methods:
             entry = {"cluster": e.cluster, "size": len(e.members), "majority_tag": major.get(e.cluster),
                      "tags": {str(a): int(b) for a, b in zip(names, counts)},
                      "nearest_known": self.label_names[e.nearest_known], "distance": round(e.distance, 3),
+                     "runner_up": None if e.runner_up is None else self.label_names[e.runner_up],
+                     "runner_up_distance": None if e.runner_up is None else round(e.runner_up_distance, 3),
+                     "ambiguous": e.ambiguous, "felt_alike": int(e.felt_alike.sum()),
                      "visual_nearest": self.label_names[e.visual_nearest],
                      "visual_agreement": round(e.visual_agreement, 3), "visually_novel": e.visually_novel}
             if e.needs_operator:
@@ -222,7 +225,8 @@ class Methods:
                                    "threshold": self.config.threshold}
         for r in report:
             print(f"  {spec.name}: feel cluster {r['cluster']} ({r['size']} samples, mostly {r['majority_tag']}): "
-                  f"nearest {r['nearest_known']} at {r['distance']:.2f} -> "
+                  f"nearest {r['nearest_known']} at {r['distance']:.2f} (then {r['runner_up']} at "
+                  f"{r['runner_up_distance'] or float('nan'):.2f}) -> "
                   f"{r['inherited'] or 'needs the operator'}", flush=True)
         return plus, new.patches
 
@@ -307,9 +311,12 @@ def markdown(r: dict) -> str:
             out.append(f"| {m} | " + " | ".join(cells) + " |")
         out.append("")
     out += ["PATERN+ extrapolation (feel clusters of each adaptation set):", "",
-            "| world | cluster | samples | mostly | nearest known | distance | inherited |", "| --- " * 7 + "|"]
+            "| world | cluster | samples | mostly | nearest known | distance | runner-up (distance) | inherited |",
+            "| --- " * 8 + "|"]
     for w, rep in r.get("extrapolation", {}).items():
         for c in rep["clusters"]:
+            runner = f"{c['runner_up']} ({c['runner_up_distance']:.2f})" if c.get("runner_up") else "-"
+            verdict = c["inherited"] or ("needs the operator: ambiguous" if c.get("ambiguous") else "needs the operator")
             out.append(f"| {w} | {c['cluster']} | {c['size']} | {c['majority_tag']} | {c['nearest_known']} | "
-                       f"{c['distance']:.2f} | {c['inherited'] or 'needs the operator'} |")
+                       f"{c['distance']:.2f} | {runner} | {verdict} |")
     return "\n".join(out) + "\n"

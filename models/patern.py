@@ -113,6 +113,9 @@ def sample_triplets(labels: np.ndarray, n: int, rng: np.random.Generator) -> tup
 class PaternConfig:
     margin: float = 1.0  # triplet margin
     threshold: float = 1.0  # extrapolation: farthest f_pro centroid distance that still counts as "feels like"
+    # A cluster whose nearest known terrain is not clearly nearer than the nearest one ranked differently
+    # (distance ratio above this, Lowe's ratio test) feels like both: it is put to the operator, not guessed.
+    ambiguity_ratio: float = 0.8
     visual_steps: int = 600
     proprio_steps: int = 600
     batch: int = 64  # triplets per step
@@ -238,6 +241,10 @@ class Extrapolation:
     inherited: int | None  # the label it takes (nearest_known), or None: needs the operator
     visual_nearest: int  # label PATERN- would give it by look (nearest f_vis centroid of its mean)
     visual_agreement: float  # fraction of its samples whose nearest f_vis centroid is the inherited label
+    runner_up: int | None = None  # the nearest known terrain ranked differently from nearest_known
+    runner_up_distance: float | None = None
+    ambiguous: bool = False  # within the threshold, but the runner-up is about as near (the operator decides)
+    felt_alike: np.ndarray | None = None  # per member: its own feel is nearest a terrain ranked as the inherited one
 
     @property
     def needs_operator(self) -> bool:
@@ -249,41 +256,66 @@ class Extrapolation:
         return self.inherited is None or self.visual_agreement < 0.8
 
 
-def _nearest(point: np.ndarray, cents: dict[int, np.ndarray]) -> tuple[int, float]:
+def _distances(points: np.ndarray, cents: dict[int, np.ndarray]) -> tuple[list[int], np.ndarray]:
     keys = list(cents)
-    d = np.linalg.norm(np.stack([cents[k] for k in keys]) - point, axis=1)
+    return keys, np.linalg.norm(np.asarray(points)[..., None, :] - np.stack([cents[k] for k in keys]), axis=-1)
+
+
+def _nearest(point: np.ndarray, cents: dict[int, np.ndarray]) -> tuple[int, float]:
+    keys, d = _distances(point, cents)
     return keys[int(d.argmin())], float(d.min())
 
 
 def extrapolate(z_pro_known: np.ndarray, labels_known: np.ndarray, z_pro_new: np.ndarray,
-                z_vis_known: np.ndarray, z_vis_new: np.ndarray, config: PaternConfig) -> list[Extrapolation]:
-    """Cluster the adaptation set by feel and match each cluster to the nearest known terrain within the threshold."""
+                z_vis_known: np.ndarray, z_vis_new: np.ndarray, config: PaternConfig,
+                ranks: dict[int, int] | None = None) -> list[Extrapolation]:
+    """Cluster the adaptation set by feel and match each cluster to the nearest known terrain within the threshold.
+
+    ``ranks`` (known label -> the operator's rank, 0 best; default: every label its own rank) says which known
+    terrains differ in preference. A cluster about as near one known terrain as another ranked differently
+    (``ambiguity_ratio``) is ambiguous and put to the operator: in simulation bush's centroid lies 0.80 from
+    both grass and marble rocks (half its samples nearest each), and which one it inherited changed with the
+    recordings. Each member also records whether its own feel agrees with its cluster's (``felt_alike``)."""
     if len(z_pro_new) < 4:
         raise ValueError(f"the adaptation set has {len(z_pro_new)} samples; at least 4 are needed to cluster it")
     pro_c = centroids(z_pro_known, labels_known)
     vis_c = centroids(z_vis_known, labels_known)
+    rank = {k: k if ranks is None else ranks.get(k, -1 - k) for k in pro_c}  # an unranked label: a rank of its own
     clusters = select_k(z_pro_new, k_max=min(config.k_max, len(z_pro_new) - 1), seed=config.seed)
-    vis_keys = list(vis_c)
-    vis_mat = np.stack([vis_c[k] for k in vis_keys])
-    per_sample_vis = np.array(vis_keys)[np.linalg.norm(z_vis_new[:, None] - vis_mat[None], axis=2).argmin(1)]
+    vis_keys, vis_d = _distances(z_vis_new, vis_c)
+    per_sample_vis = np.array(vis_keys)[vis_d.argmin(1)]
+    pro_keys, pro_d = _distances(z_pro_new, pro_c)
+    per_sample_rank = np.array([rank[k] for k in pro_keys])[pro_d.argmin(1)]
     out = []
     for c in range(clusters.k):
         members = np.flatnonzero(clusters.labels == c)
-        nearest, dist = _nearest(z_pro_new[members].mean(axis=0), pro_c)
-        inherited = nearest if dist <= config.threshold else None
+        keys, d = _distances(z_pro_new[members].mean(axis=0), pro_c)
+        order = np.argsort(d)
+        nearest, dist = keys[order[0]], float(d[order[0]])
+        other = [i for i in order if rank[keys[i]] != rank[nearest]]
+        runner, runner_d = (keys[other[0]], float(d[other[0]])) if other else (None, None)
+        ambiguous = dist <= config.threshold and runner_d is not None and dist > config.ambiguity_ratio * runner_d
+        inherited = nearest if dist <= config.threshold and not ambiguous else None
         v_near, _ = _nearest(z_vis_new[members].mean(axis=0), vis_c)
         agree = float(np.mean(per_sample_vis[members] == (inherited if inherited is not None else -10**9)))
-        out.append(Extrapolation(c, members, nearest, dist, inherited, v_near, agree))
+        felt_alike = per_sample_rank[members] == rank[nearest]
+        out.append(Extrapolation(c, members, nearest, dist, inherited, v_near, agree, runner, runner_d, ambiguous,
+                                 felt_alike))
     return out
 
 
 def aggregate_labels(labels_known: np.ndarray, n_new: int, extrapolations: list[Extrapolation]) -> np.ndarray:
     """Labels of the aggregated set (known samples, then adaptation samples): inherited labels, -1 where the
-    operator must decide (those samples are left out of the retraining)."""
+    operator must decide (those samples are left out of the retraining).
+
+    A member whose own feel is nearest a terrain ranked differently from the one its cluster inherited is left
+    out too: clusters are coarse (k by silhouette), and in ``patern_bush`` the lawn band's samples fell into
+    cement's cluster, so at night, where the lawn looks new, it was taught to cost what cement does."""
     new = np.full(n_new, -1, dtype=np.int64)
     for e in extrapolations:
         if e.inherited is not None:
-            new[e.members] = e.inherited
+            keep = e.members if e.felt_alike is None else e.members[e.felt_alike]
+            new[keep] = e.inherited
     return np.concatenate([np.asarray(labels_known, dtype=np.int64), new])
 
 

@@ -113,6 +113,10 @@ class ExtrapolationOut(BaseModel):
     size: int
     nearest_known: int = Field(description="the known cluster it feels most like")
     distance: float = Field(description="f_pro distance between the centroids")
+    runner_up: int | None = Field(None, description="the nearest known cluster ranked differently from nearest_known")
+    runner_up_distance: float | None = None
+    ambiguous: bool = Field(False, description="within the threshold, but the runner-up feels about as near "
+                            "(distance ratio above the model config's ambiguity_ratio, 0.8): the operator decides")
     inherited: int | None = Field(description="the known cluster whose preference it takes; null: needs the operator")
     needs_operator: bool
     visual_nearest: int = Field(description="the known cluster PATERN- would have taken it for by its look")
@@ -135,6 +139,8 @@ class AdaptationOut(BaseModel):
     status: Literal["training", "failed", "needs_operator", "fitting_utility", "awaiting_approval", "deployed"]
     revision: int
     threshold: float | None = None
+    ambiguity_ratio: float | None = Field(None, description="a cluster nearer its nearest known terrain than this "
+                                          "fraction of the distance to a differently ranked one inherits; else ambiguous")
     adaptation_samples: int | None = None
     base_ranking: list[list[int]] | None = None
     needs_operator: list[int] = Field(default_factory=list, description="clusters the operator must rank")

@@ -124,6 +124,55 @@ def test_extrapolation_inherits_within_the_threshold_and_asks_beyond_it():
     assert all(e.needs_operator for e in strict)
 
 
+def test_a_cluster_that_feels_as_much_like_two_differently_ranked_terrains_is_put_to_the_operator():
+    rng = np.random.default_rng(1)
+    e = np.eye(8)
+    known_c = [0.0 * e[0], 2.0 * e[0], 2.0 * e[0] + 1.2 * e[1]]
+    z_known, labels = _blobs(rng, known_c, spread=0.03)
+    vis_known, _ = _blobs(rng, [c * 2 for c in known_c], spread=0.03)
+    # New ground: one terrain midway between known 1 and 2 (0.6 from each), one clearly like known 1.
+    z_new, truth = _blobs(rng, [2.0 * e[0] + 0.6 * e[1], 2.0 * e[0] + 0.1 * e[1] + 0.5 * e[2]], spread=0.03)
+    vis_new = rng.normal(10.0, 0.1, (len(z_new), 8))
+    config = PaternConfig(threshold=1.0, k_max=2)
+
+    def by_truth(ex):
+        return {int(np.bincount(truth[x.members]).argmax()): x for x in ex}
+
+    ex = by_truth(extrapolate(z_known, labels, z_new, vis_known, vis_new, config, ranks={0: 0, 1: 1, 2: 2}))
+    mid, clear = ex[0], ex[1]
+    assert mid.ambiguous and mid.needs_operator and mid.distance < config.threshold
+    assert {mid.nearest_known, mid.runner_up} == {1, 2}
+    assert mid.runner_up_distance == pytest.approx(mid.distance, abs=0.05)
+    assert clear.inherited == 1 and not clear.ambiguous and clear.runner_up == 2
+    assert clear.distance < config.ambiguity_ratio * clear.runner_up_distance
+    # Equally preferred, the two known terrains are one choice: nothing to ask.
+    same = by_truth(extrapolate(z_known, labels, z_new, vis_known, vis_new, config, ranks={0: 0, 1: 1, 2: 1}))
+    assert same[0].inherited in (1, 2) and not same[0].ambiguous and same[0].runner_up == 0
+    # The thesis's rule alone (no ratio test) guesses.
+    guess = by_truth(extrapolate(z_known, labels, z_new, vis_known, vis_new,
+                                 PaternConfig(threshold=1.0, k_max=2, ambiguity_ratio=1.0), ranks={0: 0, 1: 1, 2: 2}))
+    assert guess[0].inherited in (1, 2)
+
+
+def test_members_that_feel_unlike_their_clusters_inheritance_are_left_out_of_the_retraining():
+    rng = np.random.default_rng(2)
+    e = np.eye(8)
+    known_c = [0.0 * e[0], 3.0 * e[0]]
+    z_known, labels = _blobs(rng, known_c, spread=0.03)
+    vis_known, _ = _blobs(rng, known_c, spread=0.03)
+    # One cluster (k = 2: the other is far away): 60 samples that feel like known 0, and 10 that on their
+    # own lie nearer known 1 (1.2 away, against 1.8 from known 0); the cluster still inherits known 0.
+    z_new = np.concatenate([0.3 * e[0] + rng.normal(0, 0.03, (60, 8)), 1.8 * e[0] + rng.normal(0, 0.03, (10, 8)),
+                            5.0 * e[3] + rng.normal(0, 0.03, (60, 8))])
+    ex = extrapolate(z_known, labels, z_new, vis_known, rng.normal(0, 1, (len(z_new), 8)),
+                     PaternConfig(threshold=1.0, k_max=2))
+    like0 = next(x for x in ex if 0 in x.members)
+    assert like0.inherited == 0 and set(like0.members) == set(range(70))
+    assert like0.felt_alike.sum() == 60 and not like0.felt_alike[np.isin(like0.members, range(60, 70))].any()
+    new = aggregate_labels(labels, len(z_new), ex)[len(labels):]
+    assert (new[:60] == 0).all() and (new[60:70] == -1).all() and (new[70:] == -1).all()
+
+
 def test_extrapolation_refuses_a_tiny_adaptation_set():
     with pytest.raises(ValueError, match="at least 4"):
         extrapolate(np.zeros((10, 8)), np.repeat([0, 1], 5), np.zeros((3, 8)), np.zeros((10, 8)), np.zeros((3, 8)),

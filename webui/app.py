@@ -380,9 +380,13 @@ class OperatorUI:
 
     def draw_review_cluster(self, c: dict, images: dict, threshold: float):
         gui = self.server.gui
-        verdict = (f"feels like known cluster {c['nearest_known']} (distance {c['distance']:.2f} ≤ {threshold:g})"
-                   if not c["needs_operator"] else
-                   f"feels like nothing known (nearest: cluster {c['nearest_known']} at {c['distance']:.2f} > {threshold:g})")
+        if not c["needs_operator"]:
+            verdict = f"feels like known cluster {c['nearest_known']} (distance {c['distance']:.2f} ≤ {threshold:g})"
+        elif c.get("ambiguous"):
+            verdict = (f"feels as much like known cluster {c['nearest_known']} ({c['distance']:.2f}) as like "
+                       f"cluster {c['runner_up']} ({c['runner_up_distance']:.2f}), which you ranked differently")
+        else:
+            verdict = f"feels like nothing known (nearest: cluster {c['nearest_known']} at {c['distance']:.2f} > {threshold:g})"
         folder = gui.add_folder(f"New terrain {c['id']} · {c['size']} patches")
         with folder:
             gui.add_markdown(f"{verdict}; looks {'new' if c['visually_novel'] else 'familiar'} "

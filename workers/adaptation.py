@@ -111,7 +111,7 @@ def _adapt(service: Service, model, new_ds: OpenDataset, work: Path, report: Cal
     new_patches = representative_views(new_ds)
     extrapolations = extrapolate(encode_proprio(minus.proprio, base_ds.ipt), known, encode_proprio(minus.proprio, new_ipt),
                                  encode_visual(minus.visual, base_patches), encode_visual(minus.visual, new_patches),
-                                 config)
+                                 config, ranks={c: r for r, g in enumerate(base.ranking) for c in g})
     k_known = max(c["id"] for c in base.clusters) + 1
     labels = aggregate_labels(known, len(new_ds), extrapolations)
     cluster_of_new = np.full(len(new_ds), -1, dtype=np.int64)
@@ -158,7 +158,9 @@ def _adapt(service: Service, model, new_ds: OpenDataset, work: Path, report: Cal
         _draw_patch_grid(new_patches[rng.choice(e.members, min(36, len(e.members)), replace=False)], out / "clusters" / png)
         entry = {"id": cid, "size": len(e.members), "samples_png": png, "origin": "adaptation",
                  "adaptation": {"nearest_known": e.nearest_known, "distance": round(e.distance, 4),
-                                "inherited": e.inherited, "needs_operator": e.needs_operator,
+                                "runner_up": e.runner_up,
+                                "runner_up_distance": None if e.runner_up is None else round(e.runner_up_distance, 4),
+                                "ambiguous": e.ambiguous, "inherited": e.inherited, "needs_operator": e.needs_operator,
                                 "visual_nearest": e.visual_nearest, "visual_agreement": round(e.visual_agreement, 4),
                                 "visually_novel": e.visually_novel,
                                 "felt_utility": round(float(felt_utility[e.members].mean()), 4)}}
@@ -178,6 +180,7 @@ def _adapt(service: Service, model, new_ds: OpenDataset, work: Path, report: Cal
             group = next(g for g in ranking if c["adaptation"]["inherited"] in g)
             group.append(c["id"])
     summary = {"base_model_id": base.id, "base_ranking": base.ranking, "threshold": config.threshold,
+               "ambiguity_ratio": config.ambiguity_ratio,
                "adaptation_samples": len(new_ds), "needs_operator": needs, "ranking": ranking,
                "train_samples": int((labels >= 0).sum()),
                "clusters": [{"id": c["id"], "size": c["size"], **c["adaptation"]} for c in novel]}
