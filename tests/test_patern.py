@@ -192,17 +192,20 @@ def test_renormalise_puts_two_datasets_on_one_scale():
 def test_review_draft_keeps_the_inferred_places_until_the_operator_changes_one():
     base = [[2], [0, 3], [1]]
     novel = [{"id": 4, "inherited": 2, "needs_operator": False}, {"id": 5, "inherited": 1, "needs_operator": False},
-             {"id": 6, "inherited": None, "needs_operator": True}]
+             {"id": 6, "inherited": None, "needs_operator": True},
+             {"id": 7, "inherited": None, "needs_operator": True, "ambiguous": True, "nearest_known": 0, "runner_up": 1}]
     d = ReviewDraft(base, novel)
-    assert d.unplaced() == [6]
+    assert d.unplaced() == [6, 7]
     with pytest.raises(ValueError, match="need a place"):
         d.to_ranking()
-    assert "needs you" in d.describe_place(6)
+    assert "needs you" in d.describe_place(6) and "nothing known" in d.describe_place(6)
+    assert "as much like known cluster 0 as like 1" in d.describe_place(7)
+    d.set_place(7, 0)
     d.set_place(6, 3)  # below every known terrain
-    assert d.to_ranking() == [[2, 4], [0, 3], [1, 5], [6]]
+    assert d.to_ranking() == [[2, 4, 7], [0, 3], [1, 5], [6]]
     assert d.changed  # 6 had no proposal
     d.set_place(4, 1)
-    assert d.to_ranking() == [[2], [0, 3, 4], [1, 5], [6]]
+    assert d.to_ranking() == [[2, 7], [0, 3, 4], [1, 5], [6]]
     assert "your change" in d.describe_place(4) and "as PATERN inferred" in d.describe_place(5)
     with pytest.raises(KeyError):
         d.set_place(0, 1)  # a known cluster is not reviewed here

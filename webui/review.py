@@ -50,6 +50,10 @@ class ReviewDraft:
     def describe_place(self, cluster_id: int) -> str:
         p = self.place[cluster_id]
         if p is None:
+            c = self.novel[cluster_id]
+            if c.get("ambiguous"):
+                return (f"**needs you**: it feels as much like known cluster {c['nearest_known']} as like "
+                        f"{c['runner_up']}, which rank differently; pick its place")
             return "**needs you**: nothing known feels like it; pick its place"
         where = ("below every known terrain" if p == len(self.base)
                  else f"tied with known cluster{'s' if len(self.base[p]) > 1 else ''} "
