@@ -116,7 +116,7 @@ class ExtrapolationOut(BaseModel):
     runner_up: int | None = Field(None, description="the nearest known cluster ranked differently from nearest_known")
     runner_up_distance: float | None = None
     ambiguous: bool = Field(False, description="within the threshold, but the runner-up feels about as near "
-                            "(distance ratio above the model config's ambiguity_ratio, 0.8): the operator decides")
+                            "(distance ratio above the adaptation's ambiguity_ratio): the operator decides")
     inherited: int | None = Field(description="the known cluster whose preference it takes; null: needs the operator")
     needs_operator: bool
     visual_nearest: int = Field(description="the known cluster PATERN- would have taken it for by its look")
@@ -130,6 +130,10 @@ class AdaptationIn(BaseModel):
     recording_ids: list[str] = Field(min_length=1, max_length=100, description="recordings made on the new ground")
     threshold: float | None = Field(None, gt=0, le=100, description="feel distance within which a known terrain's "
                                     "preference is inherited (default: the server's ALIGNAV_PATERN_THRESHOLD, 1.0)")
+    ambiguity_ratio: float | None = Field(None, gt=0, le=1, description="a feel cluster inherits only if nearer its "
+                                          "nearest known terrain than this fraction of the distance to the nearest "
+                                          "one ranked differently; else the operator is asked (default: the "
+                                          "server's ALIGNAV_PATERN_AMBIGUITY, 0.8; 1 never asks)")
 
 
 class AdaptationOut(BaseModel):

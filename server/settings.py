@@ -9,6 +9,9 @@
     ALIGNAV_INFERENCE_LANES threads answering costmap/plan/stream queries (default: one per core)
     ALIGNAV_PATERN_THRESHOLD        PATERN: farthest feel distance (f_pro) at which a novel terrain inherits
                                     the nearest known terrain's preference (default 1.0, the thesis's)
+    ALIGNAV_PATERN_AMBIGUITY        PATERN: a novel terrain inherits only if it feels nearer its nearest known
+                                    terrain than this fraction of the distance to the nearest one ranked
+                                    differently; else the operator is asked (default 0.8; 1 never asks)
     ALIGNAV_PATERN_VISUAL_STEPS     PATERN: triplet training steps of the visual encoder (default 600)
     ALIGNAV_AUTO_DEPLOY_ADAPTATIONS deploy an adaptation that needs no operator answer at once (default: no,
                                     the operator approves it in the UI's Review tab)
@@ -52,6 +55,7 @@ class Settings(BaseSettings):
     max_job_attempts: int = Field(2, ge=1, le=10)
     inference_lanes: int = Field(0, ge=0, le=64)  # threads answering cost queries; 0: one per core
     patern_threshold: float = Field(1.0, gt=0, le=100)  # how near a known terrain a novel one must feel
+    patern_ambiguity: float = Field(0.8, gt=0, le=1)  # distance ratio (nearest / differently ranked runner-up)
     patern_visual_steps: int = Field(600, ge=1, le=100_000)
     auto_deploy_adaptations: bool = False  # deploy an adaptation that needs no operator answer without approval
 

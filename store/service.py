@@ -86,6 +86,7 @@ class AdaptationPolicy:
     threshold: float = 1.0  # f_pro centroid distance (the thesis: the triplet margin)
     auto_deploy: bool = False
     visual_steps: int = 600  # triplet steps of f_vis, for PATERN- and again for PATERN+
+    ambiguity_ratio: float = 0.8  # models.patern.PaternConfig.ambiguity_ratio: 1 never asks
 
 
 class Service:
@@ -237,7 +238,7 @@ class Service:
         return self._new_model_version(insert)
 
     def create_adaptation(self, base_model_id: str, recording_ids: list[str],
-                          threshold: float | None = None) -> tuple[Model, Job]:
+                          threshold: float | None = None, ambiguity_ratio: float | None = None) -> tuple[Model, Job]:
         """PATERN: a new model version adapted from a ranked base model with recordings of the new ground; one
         job builds their dataset, trains PATERN- on the base model's data and ranked clusters, extrapolates
         and retrains (PATERN+). The new model is not deployed (unless the policy says so)."""
@@ -246,6 +247,9 @@ class Service:
         threshold = self.adaptation.threshold if threshold is None else float(threshold)
         if not (np.isfinite(threshold) and threshold > 0):
             raise InvalidRequest(f"threshold must be a positive number, got {threshold}")
+        ratio = self.adaptation.ambiguity_ratio if ambiguity_ratio is None else float(ambiguity_ratio)
+        if not (np.isfinite(ratio) and 0 < ratio <= 1):
+            raise InvalidRequest(f"ambiguity_ratio must be in (0, 1], got {ratio}")
 
         def insert(s, version: int) -> tuple[Model, Job]:
             base = self._get(s, Model, base_model_id, "model")
@@ -266,7 +270,7 @@ class Service:
             model = Model(id=new_id("mdl"), version=version, dataset_id=ds.id, parent_id=base.id,
                           method="patern", state="pending", revision=0,
                           config={"base_model_id": base.id, "base_dataset_id": base.dataset_id,
-                                  "base_revision": base.revision, "threshold": threshold,
+                                  "base_revision": base.revision, "threshold": threshold, "ambiguity_ratio": ratio,
                                   "visual_steps": self.adaptation.visual_steps})
             s.add(model)
             job = self._new_job(s, "adapt_model", model.id, {"dataset_id": ds.id})

@@ -35,9 +35,10 @@ def service(tmp_path_factory, short_bag):
     srv.stop()
 
 
-def _adapt(service, threshold: float | None) -> dict:
+def _adapt(service, threshold: float | None, ambiguity_ratio: float | None = None) -> dict:
     c, base = service.client, service.pipeline["model"]["id"]
     body = {"recording_ids": [service.adapt_recording]} | ({} if threshold is None else {"threshold": threshold})
+    body |= {} if ambiguity_ratio is None else {"ambiguity_ratio": ambiguity_ratio}
     r = c.post(f"/v1/models/{base}/adaptations", json=body, headers=auth("operator"))
     assert r.status_code == 202, r.text
     out = r.json()
@@ -52,8 +53,8 @@ def _adapt(service, threshold: float | None) -> dict:
 
 @pytest.fixture(scope="module")
 def lenient(service):
-    """Every feel cluster within reach: all inherit."""
-    return _adapt(service, 100.0)
+    """Every feel cluster within reach and none ambiguous (a ratio of 1 never asks): all inherit."""
+    return _adapt(service, 100.0, ambiguity_ratio=1.0)
 
 
 @pytest.fixture(scope="module")
@@ -65,11 +66,15 @@ def strict(service, lenient):
 def test_the_report_follows_the_threshold_rule(service, lenient):
     rep, base = lenient["report"], service.pipeline["model"]
     assert rep["base_model_id"] == base["id"] and rep["threshold"] == 100.0 and rep["adaptation_samples"] > 20
+    assert rep["ambiguity_ratio"] == 1.0
     known = {c["id"] for c in service.pipeline["clusters"]}
     assert rep["clusters"], rep
     for c in rep["clusters"]:
         assert c["nearest_known"] in known and 0.0 <= c["distance"] <= 2.0  # unit vectors: at most 2 apart
-        assert c["inherited"] == c["nearest_known"] and not c["needs_operator"]
+        assert c["inherited"] == c["nearest_known"] and not c["needs_operator"] and not c["ambiguous"]
+        ranks = {k: r for r, g in enumerate(rep["base_ranking"]) for k in g}
+        if c["runner_up"] is not None:  # the nearest known cluster of another rank, and no nearer
+            assert ranks[c["runner_up"]] != ranks[c["nearest_known"]] and c["runner_up_distance"] >= c["distance"]
         assert 0.0 <= c["visual_agreement"] <= 1.0
     assert rep["needs_operator"] == [] and rep["status"] == "awaiting_approval"
     # The adapted model: the base clusters (ids kept) and one per feel cluster, each new one tied with the
@@ -138,7 +143,8 @@ def test_bad_adaptation_requests_get_clear_errors(service, lenient):
     models_before = len(c.get("/v1/models", headers=auth("operator")).json())
     r = c.post(f"/v1/models/{base}/adaptations", json={"recording_ids": ["rec_nope"]}, headers=auth("operator"))
     assert r.status_code == 404 and "rec_nope" in r.json()["detail"]
-    for bad in ({"recording_ids": []}, ok | {"threshold": -1}, ok | {"threshold": 0}, ok | {"extra": 1}):
+    for bad in ({"recording_ids": []}, ok | {"threshold": -1}, ok | {"threshold": 0}, ok | {"extra": 1},
+                ok | {"ambiguity_ratio": 0}, ok | {"ambiguity_ratio": 1.5}):
         assert c.post(f"/v1/models/{base}/adaptations", json=bad, headers=auth("operator")).status_code == 422, bad
     r = c.post(f"/v1/models/{lenient['id']}/adaptations", json=ok, headers=auth("operator"))
     assert r.status_code == 409 and "itself an adaptation" in r.json()["detail"]

@@ -335,7 +335,8 @@ def test_before_any_deployment_cost_queries_get_409_and_tokens_are_checked(tmp_p
 @pytest.mark.parametrize("env, word", [({"ALIGNAV_TOKENS": "boss:secret-token-1"}, "ALIGNAV_TOKENS"),
                                        ({"ALIGNAV_TOKENS": "robot:short"}, "at least 8"),
                                        ({"ALIGNAV_QUEUE_URL": "amqp://x"}, "queue_url"),
-                                       ({"ALIGNAV_MAX_UPLOAD_MB": "-1"}, "max_upload_mb")])
+                                       ({"ALIGNAV_MAX_UPLOAD_MB": "-1"}, "max_upload_mb"),
+                                       ({"ALIGNAV_PATERN_AMBIGUITY": "1.5"}, "patern_ambiguity")])
 def test_bad_settings_stop_the_server_at_start_up_with_one_line(tmp_path, env, word):
     import os
     r = subprocess.run([sys.executable, "-m", "server.cli", "serve", "--port", "9", "--data-dir", str(tmp_path)],

@@ -68,7 +68,7 @@ def create_adaptation(model_id: str, body: AdaptationIn, service: ServiceDep, _:
     version (``id``) whose report (``GET /v1/models/{id}/adaptation``) says, per feel cluster of the
     recordings, the nearest known terrain, the distance and the inherited preference, or that the operator
     must rank it. It is not deployed until the operator approves (``POST /v1/deployments``)."""
-    model, job = service.create_adaptation(model_id, body.recording_ids, body.threshold)
+    model, job = service.create_adaptation(model_id, body.recording_ids, body.threshold, body.ambiguity_ratio)
     return Accepted(id=model.id, job_id=job.id)
 
 
