@@ -116,3 +116,43 @@ def test_the_utility_table_shows_the_planners_cost_of_each_rank():
     # A utility fitted before rank_costs were stored: the two ends only (the middle rank at 0.16).
     old = utility_table({"revision": 1, "clusters": clusters, "calibration": {"best_cost": c[0], "worst_cost": c[2]}})
     assert "| 5 | 2 | 0.16 |" in old
+
+
+def _live_robot(last: dict):
+    from webui.app import LiveRobot
+    return LiveRobot("r0", "marble_detour", (0.0, 0.0), (255, 0, 0), process=None, commands=None, last=last)
+
+
+def test_the_costmap_rate_is_read_while_the_report_thread_appends():
+    # Iterating a deque that another thread appends to raises RuntimeError; that once stopped the status thread.
+    import threading
+    import time
+    robot = _live_robot({})
+    stop = threading.Event()
+
+    def report_thread():
+        while not stop.is_set():
+            robot.updates.append(time.time())
+
+    t = threading.Thread(target=report_thread)
+    t.start()
+    try:
+        rates = [robot.rate_hz() for _ in range(20_000)]
+    finally:
+        stop.set()
+        t.join()
+    assert max(rates) > 0
+
+
+def test_the_status_line_names_the_rate_while_driving_and_at_the_goal():
+    from webui.app import status_line
+    plan = {"kind": "plan", "latency_ms": 41.0, "round_trip_ms": 60.0, "command": {"v": 0.5}, "model_version": 3,
+            "terrain": "cement"}
+    robot = _live_robot(plan)
+    robot.updates.extend([100.0, 100.5, 101.0])
+    line = status_line(robot)
+    assert "costmap updates/s" in line and "plan 41 ms (round trip 60 ms)" in line and "on cement" in line
+    robot.last = {"kind": "reached"}
+    assert "reached the goal" in status_line(robot) and "costmap updates/s" in status_line(robot)
+    robot.last = {"kind": "error", "status": 409, "detail": "nothing deployed"}
+    assert status_line(robot) == "**r0** · marble_detour · waiting: nothing deployed (HTTP 409)"

@@ -66,7 +66,8 @@ class LiveRobot:
 
     def rate_hz(self, window_s: float = 5.0) -> float:
         now = time.time()
-        recent = [t for t in self.updates if now - t <= window_s]
+        # A copy first: the report thread appends while this runs, and iterating a deque that changes raises.
+        recent = [t for t in tuple(self.updates) if now - t <= window_s]
         return (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) >= 2 and recent[-1] > recent[0] else 0.0
 
 
@@ -609,18 +610,12 @@ class OperatorUI:
     def _refresh_status(self) -> None:
         while not self._stop.wait(1.0):
             for r in list(self.robots.values()):
-                m = r.last
-                if not m or r.status is None:
+                if not r.last or r.status is None:
                     continue
-                if m["kind"] == "plan":
-                    text = (f"**{r.name}** · {r.world} · **{r.rate_hz():.1f} costmap updates/s** · "
-                            f"plan {m['latency_ms']:.0f} ms (round trip {m['round_trip_ms']:.0f} ms) · "
-                            f"v {m['command']['v']:.2f} m/s · model v{m['model_version']} · on {m['terrain']}")
-                elif m["kind"] == "error":
-                    text = f"**{r.name}** · {r.world} · waiting: {m['detail']} (HTTP {m['status']})"
-                else:
-                    text = f"**{r.name}** · {r.world} · {m['kind']}"
-                r.status.content = text
+                try:
+                    r.status.content = status_line(r)
+                except Exception as err:  # noqa: BLE001 - one odd report must not stop every robot's status line
+                    print(f"robot {r.name}: status not updated: {type(err).__name__}: {err}", file=sys.stderr)
             n = len(self.robots)
             if n:
                 self.robots_md.content = f"{n} robot{'s' if n > 1 else ''} driving by `/v1/stream`."
@@ -629,6 +624,20 @@ class OperatorUI:
         self._stop.set()
         self.stop_robots()
         self.server.stop()
+
+
+def status_line(r: LiveRobot) -> str:
+    """Markdown: what a robot is doing, from its newest report."""
+    m, head = r.last, f"**{r.name}** · {r.world}"
+    rate = f"**{r.rate_hz():.1f} costmap updates/s**"
+    if m["kind"] == "plan":
+        return (f"{head} · {rate} · plan {m['latency_ms']:.0f} ms (round trip {m['round_trip_ms']:.0f} ms) · "
+                f"v {m['command']['v']:.2f} m/s · model v{m['model_version']} · on {m['terrain']}")
+    if m["kind"] == "error":
+        return f"{head} · waiting: {m['detail']} (HTTP {m['status']})"
+    if m["kind"] == "reached":
+        return f"{head} · reached the goal · {rate}"
+    return f"{head} · {m['kind']}"
 
 
 def utility_table(utility: dict) -> str:
