@@ -50,6 +50,7 @@ from models.patern import (
 from models.planner import PlannerSettings
 from models.spectra import renormalise
 from models.supervised import predict, train_patch_head, vibration_energy
+from models.utility import groups_of, rank_of
 from sim.worlds import WorldSpec, load_world
 from store.datasets import Dataset, open_dataset
 from workers.clustering import representative_views
@@ -92,8 +93,25 @@ class Samples:
                        np.concatenate([self.tags, other.tags]))
 
 
-def ranked_groups(labels_rank: dict[int, int]) -> list[list[int]]:
-    return [[c for c in labels_rank if labels_rank[c] == r] for r in sorted(set(labels_rank.values()))]
+def scripted_operator_rank(tag: str | None, world_rank: dict[str, int], known: dict[str, int]) -> float:
+    """Where the scripted operator ranks a novel terrain it is asked about, on the known ranking's scale.
+
+    It knows the world's order (``world_rank``: tag -> rank there) and the known terrains' ranks (``known``:
+    tag -> label rank). A tag the world ranks with a known terrain ties with it. One the world ranks below
+    every known terrain in it is as bad as the worst known terrain: tied with it, so the ranks the planner
+    already prices keep their costs (a new group below them would re-price grass from 0.5 to 0.33 of the
+    cost scale). Between two known terrains it gets a rank of its own between theirs."""
+    rank = world_rank.get(tag, max(world_rank.values()))
+    present = {world_rank[t]: known[t] for t in known if t in world_rank}
+    if rank in present:
+        return present[rank]
+    above = [r for w, r in present.items() if w < rank]
+    below = [r for w, r in present.items() if w > rank]
+    if not below:
+        return max(known.values())
+    if not above:
+        return min(known.values())
+    return (max(above) + min(below)) / 2
 
 
 def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, shape: str = "rank"):
@@ -119,7 +137,7 @@ class Methods:
         pref = load_world(PRE_WORLD).preference_rank()
         self.label_names = sorted(set(map(str, self.pre.tags)))
         self.labels = np.array([self.label_names.index(t) for t in self.pre.tags])
-        self.groups = ranked_groups({i: pref[t] for i, t in enumerate(self.label_names)})
+        self.groups = groups_of({i: pref[t] for i, t in enumerate(self.label_names)})
         cached = cache / "models" / (f"{pre_ds.root.name}-patern-minus-rank-v{config.visual_steps}"
                                      f"-p{config.proprio_steps}-s{seed}.pt")
         if cached.exists():
@@ -185,7 +203,7 @@ class Methods:
         bags = recordings(spec.source or spec.name, [11, 12], 60.0, self.cache)
         ds = open_dataset(dataset_for(bags, f"patern-adapt-{spec.name}-2x60s", self.cache))
         new = Samples.of(ds, scale=self.pre_ds)
-        ranks = {c: r for r, g in enumerate(self.groups) for c in g}
+        ranks = rank_of(self.groups)
         ex = extrapolate(encode_proprio(self.minus.proprio, self.pre.ipt), self.labels,
                          encode_proprio(self.minus.proprio, new.ipt), encode_visual(self.minus.visual, self.pre.patches),
                          encode_visual(self.minus.visual, new.patches), self.config, ranks)
@@ -193,7 +211,7 @@ class Methods:
         n_known = len(self.label_names)
         world_rank = terrain_ranks(spec)
         major = majority_tags(_cluster_of(ex, len(new.tags)), new.tags)  # evaluation only: the report's 'mostly'
-        known_at = {world_rank.get(self.label_names[c], 99): ranks[c] for c in ranks}  # world rank -> label rank
+        known = {self.label_names[c]: ranks[c] for c in ranks}
         report, queries = [], 0
         for e in ex:
             names, counts = np.unique(new.tags[e.members], return_counts=True)
@@ -202,17 +220,15 @@ class Methods:
                      "nearest_known": self.label_names[e.nearest_known], "distance": round(e.distance, 3),
                      "runner_up": None if e.runner_up is None else self.label_names[e.runner_up],
                      "runner_up_distance": None if e.runner_up is None else round(e.runner_up_distance, 3),
-                     "ambiguous": e.ambiguous, "felt_alike": int(e.felt_alike.sum()),
+                     "ambiguous": e.ambiguous,
                      "visual_nearest": self.label_names[e.visual_nearest],
                      "visual_agreement": round(e.visual_agreement, 3), "visually_novel": e.visually_novel}
             if e.needs_operator:
-                # The scripted operator answers: the cluster becomes its own label, ranked by its majority tag
-                # against the known terrains (ties with a known terrain of that rank).
+                # The scripted operator answers: the cluster becomes its own label, ranked by its majority tag.
                 queries += 1
                 label = n_known + queries - 1
                 labels[len(self.labels) + e.members] = label
-                tag_rank = world_rank.get(major.get(e.cluster), max(world_rank.values()))
-                ranks[label] = known_at.get(tag_rank, max(ranks.values()) + 1)
+                ranks[label] = scripted_operator_rank(major.get(e.cluster), world_rank, known)
                 entry |= {"inherited": None, "needs_operator": True,
                           "operator_rank": ranks[label]}
             else:
@@ -220,13 +236,13 @@ class Methods:
             report.append(entry)
         agg = self.pre + new
         plus = train_patern_plus(self.minus, agg.views, agg.offsets, agg.patches, agg.ipt, labels,
-                                 ranked_groups(ranks), self.config)
+                                 groups_of(ranks), self.config)
         self.reports[spec.name] = {"clusters": report, "operator_queries": queries, "adaptation_samples": len(new.tags),
                                    "threshold": self.config.threshold}
         for r in report:
             print(f"  {spec.name}: feel cluster {r['cluster']} ({r['size']} samples, mostly {r['majority_tag']}): "
                   f"nearest {r['nearest_known']} at {r['distance']:.2f} (then {r['runner_up']} at "
-                  f"{r['runner_up_distance'] or float('nan'):.2f}) -> "
+                  f"{float('nan') if r['runner_up_distance'] is None else r['runner_up_distance']:.2f}) -> "
                   f"{r['inherited'] or 'needs the operator'}", flush=True)
         return plus, new.patches
 

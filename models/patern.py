@@ -244,7 +244,6 @@ class Extrapolation:
     runner_up: int | None = None  # the nearest known terrain ranked differently from nearest_known
     runner_up_distance: float | None = None
     ambiguous: bool = False  # within the threshold, but the runner-up is about as near (the operator decides)
-    felt_alike: np.ndarray | None = None  # per member: its own feel is nearest a terrain ranked as the inherited one
 
     @property
     def needs_operator(self) -> bool:
@@ -275,7 +274,7 @@ def extrapolate(z_pro_known: np.ndarray, labels_known: np.ndarray, z_pro_new: np
     terrains differ in preference. A cluster about as near one known terrain as another ranked differently
     (``ambiguity_ratio``) is ambiguous and put to the operator: in simulation bush's centroid lies 0.80 from
     both grass and marble rocks (half its samples nearest each), and which one it inherited changed with the
-    recordings. Each member also records whether its own feel agrees with its cluster's (``felt_alike``)."""
+    recordings."""
     if len(z_pro_new) < 4:
         raise ValueError(f"the adaptation set has {len(z_pro_new)} samples; at least 4 are needed to cluster it")
     pro_c = centroids(z_pro_known, labels_known)
@@ -284,8 +283,6 @@ def extrapolate(z_pro_known: np.ndarray, labels_known: np.ndarray, z_pro_new: np
     clusters = select_k(z_pro_new, k_max=min(config.k_max, len(z_pro_new) - 1), seed=config.seed)
     vis_keys, vis_d = _distances(z_vis_new, vis_c)
     per_sample_vis = np.array(vis_keys)[vis_d.argmin(1)]
-    pro_keys, pro_d = _distances(z_pro_new, pro_c)
-    per_sample_rank = np.array([rank[k] for k in pro_keys])[pro_d.argmin(1)]
     out = []
     for c in range(clusters.k):
         members = np.flatnonzero(clusters.labels == c)
@@ -298,24 +295,19 @@ def extrapolate(z_pro_known: np.ndarray, labels_known: np.ndarray, z_pro_new: np
         inherited = nearest if dist <= config.threshold and not ambiguous else None
         v_near, _ = _nearest(z_vis_new[members].mean(axis=0), vis_c)
         agree = float(np.mean(per_sample_vis[members] == (inherited if inherited is not None else -10**9)))
-        felt_alike = per_sample_rank[members] == rank[nearest]
-        out.append(Extrapolation(c, members, nearest, dist, inherited, v_near, agree, runner, runner_d, ambiguous,
-                                 felt_alike))
+        out.append(Extrapolation(c, members, nearest, dist, inherited, v_near, agree, runner, runner_d, ambiguous))
     return out
 
 
 def aggregate_labels(labels_known: np.ndarray, n_new: int, extrapolations: list[Extrapolation]) -> np.ndarray:
     """Labels of the aggregated set (known samples, then adaptation samples): inherited labels, -1 where the
-    operator must decide (those samples are left out of the retraining).
-
-    A member whose own feel is nearest a terrain ranked differently from the one its cluster inherited is left
-    out too: clusters are coarse (k by silhouette), and in ``patern_bush`` the lawn band's samples fell into
-    cement's cluster, so at night, where the lawn looks new, it was taught to cost what cement does."""
+    operator must decide (those samples are left out of the retraining). Every member of an inherited cluster
+    takes its label, as in the thesis: leaving out the members whose own feel was nearest a terrain ranked
+    differently was measured (bench/patern.py) and cost the pebble night 99.4 -> 97.5 % aligned."""
     new = np.full(n_new, -1, dtype=np.int64)
     for e in extrapolations:
         if e.inherited is not None:
-            keep = e.members if e.felt_alike is None else e.members[e.felt_alike]
-            new[keep] = e.inherited
+            new[e.members] = e.inherited
     return np.concatenate([np.asarray(labels_known, dtype=np.int64), new])
 
 

@@ -70,6 +70,11 @@ def rank_of(groups: list[list[int]]) -> dict[int, int]:
     return {c: r for r, g in enumerate(groups) for c in g}
 
 
+def groups_of(ranks: dict[int, float]) -> list[list[int]]:
+    """The inverse of ``rank_of``: ranked groups, best first (any sortable ranks; equal ranks are one group)."""
+    return [[c for c in ranks if ranks[c] == r] for r in sorted(set(ranks.values()))]
+
+
 class UtilityMLP(nn.Module):
     """u(z) >= 0 from a 64-d representation: Linear - ReLU - Linear - softplus."""
 

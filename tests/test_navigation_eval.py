@@ -59,3 +59,18 @@ def test_the_scripted_operator_places_terrains_a_world_lacks_by_its_general_orde
     tie = parse_world({"size_m": [4, 4], "ground": "cement", "regions": [{"terrain": "dirt", "rect": [2, 0, 4, 4]}],
                        "goal": {"center": [3, 2]}, "preference": [["cement"], ["dirt"]]})
     assert operator_ranks(tie, general)["red_bricks"] == 1
+
+
+def test_the_patern_benchs_scripted_operator_places_a_novel_terrain_on_the_known_scale():
+    from bench.patern import scripted_operator_rank
+    from models.utility import groups_of, rank_of
+    known = {"cement": 0, "grass": 1, "marble_rocks": 2}  # the pre-adaptation ranking
+    bush_world = terrain_ranks(load_world("patern_bush"))  # cement > grass > bush; no marble rocks there
+    # Worse than every known terrain in the world: as bad as the worst known, so grass keeps its 0.5.
+    assert scripted_operator_rank("bush", bush_world, known) == 2
+    assert scripted_operator_rank("grass", bush_world, known) == 1  # a tag the world ranks with a known one
+    between = {"cement": 0, "pebble_pavement": 1, "marble_rocks": 2}
+    assert scripted_operator_rank("pebble_pavement", between, {"cement": 0, "marble_rocks": 1}) == 0.5
+    assert scripted_operator_rank("moss", {"moss": 0, "grass": 1}, known) == 0  # better than all: ties the best
+    ranks = {0: 0, 1: 1, 2: 2, 3: 2}
+    assert groups_of(ranks) == [[0], [1], [2, 3]] and rank_of(groups_of(ranks)) == ranks

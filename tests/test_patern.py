@@ -154,23 +154,26 @@ def test_a_cluster_that_feels_as_much_like_two_differently_ranked_terrains_is_pu
     assert guess[0].inherited in (1, 2)
 
 
-def test_members_that_feel_unlike_their_clusters_inheritance_are_left_out_of_the_retraining():
+def test_every_member_of_an_inherited_cluster_is_retrained_with_its_label():
+    # As in the thesis, the cluster's verdict is its members': leaving out the members whose own feel lay
+    # nearer another terrain was tried and measured worse at the pebble night (README, PATERN).
     rng = np.random.default_rng(2)
     e = np.eye(8)
     known_c = [0.0 * e[0], 3.0 * e[0]]
     z_known, labels = _blobs(rng, known_c, spread=0.03)
     vis_known, _ = _blobs(rng, known_c, spread=0.03)
     # One cluster (k = 2: the other is far away): 60 samples that feel like known 0, and 10 that on their
-    # own lie nearer known 1 (1.2 away, against 1.8 from known 0); the cluster still inherits known 0.
+    # own lie nearer known 1 (1.2 away, against 1.8 from known 0); the cluster inherits known 0.
     z_new = np.concatenate([0.3 * e[0] + rng.normal(0, 0.03, (60, 8)), 1.8 * e[0] + rng.normal(0, 0.03, (10, 8)),
                             5.0 * e[3] + rng.normal(0, 0.03, (60, 8))])
     ex = extrapolate(z_known, labels, z_new, vis_known, rng.normal(0, 1, (len(z_new), 8)),
                      PaternConfig(threshold=1.0, k_max=2))
     like0 = next(x for x in ex if 0 in x.members)
     assert like0.inherited == 0 and set(like0.members) == set(range(70))
-    assert like0.felt_alike.sum() == 60 and not like0.felt_alike[np.isin(like0.members, range(60, 70))].any()
+    far = next(x for x in ex if 70 in x.members)
+    assert far.needs_operator  # 5 away from both
     new = aggregate_labels(labels, len(z_new), ex)[len(labels):]
-    assert (new[:60] == 0).all() and (new[60:70] == -1).all() and (new[70:] == -1).all()
+    assert (new[:70] == 0).all() and (new[70:] == -1).all()
 
 
 def test_extrapolation_refuses_a_tiny_adaptation_set():

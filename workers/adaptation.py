@@ -26,7 +26,7 @@ from models.patern import (PATERN_VISUAL_ARCH, PaternConfig, PaternNetworks, agg
                            encode_proprio, encode_visual, extrapolate, fit_proprio_utility, train_patern_minus,
                            train_visual_encoder)
 from models.spectra import renormalise
-from models.utility import utility_of
+from models.utility import rank_of, utility_of
 from store.datasets import Dataset as OpenDataset, build_dataset, open_dataset
 from store.db import Job
 from store.service import Service
@@ -112,7 +112,7 @@ def _adapt(service: Service, model, new_ds: OpenDataset, work: Path, report: Cal
     new_patches = representative_views(new_ds)
     extrapolations = extrapolate(encode_proprio(minus.proprio, base_ds.ipt), known, encode_proprio(minus.proprio, new_ipt),
                                  encode_visual(minus.visual, base_patches), encode_visual(minus.visual, new_patches),
-                                 config, ranks={c: r for r, g in enumerate(base.ranking) for c in g})
+                                 config, ranks=rank_of(base.ranking))
     k_known = max(c["id"] for c in base.clusters) + 1
     labels = aggregate_labels(known, len(new_ds), extrapolations)
     cluster_of_new = np.full(len(new_ds), -1, dtype=np.int64)
