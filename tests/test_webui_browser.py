@@ -119,7 +119,9 @@ def test_the_live_view_receives_costmap_updates_of_a_robot_started_in_the_page(s
     page.get_by_role("button", name="Start robot").click()
     start = time.monotonic()
     _wait_for(lambda: page.scene.count("/costmaps/r0") >= 10, 90, page, "10 costmap updates in the page")
-    page.get_by_text("costmap updates/s").wait_for(timeout=10_000)
+    # Generous: with software WebGL drawing two costmap textures a second, the page's first query of a
+    # status line that is already shown took over 10 s here (2 cores), a second one under 3 s.
+    page.get_by_text("costmap updates/s").wait_for(timeout=45_000)
     page.wait_for_timeout(3000)
     screenshot(page, SHOTS / "live.png")
     assert page.scene.count("/costmaps/r0", since=start) >= 10
@@ -138,6 +140,9 @@ def test_the_live_view_receives_costmap_updates_of_a_robot_started_in_the_page(s
     marker = page.scene.last["/paths/r0/goal"]
     position = marker["position"]
     assert abs(position[0] - x) < 0.06 and abs(position[1] - y) < 0.06, (position, x, y)
+    # Stopped from the page: the robot's process ends and the view says so (and the next tests run without it).
+    page.get_by_role("button", name="Stop all robots").click()
+    page.get_by_text("No robots.").wait_for(timeout=30_000)
 
 
 def test_the_review_tab_places_new_terrain_and_approves_the_adaptation(server, page, tmp_path):
