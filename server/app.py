@@ -29,8 +29,9 @@ def make_service(settings: Settings) -> Service:
     """The service layer on the settings' data directory, metadata DB and limits (API and workers alike)."""
     limits = Limits(max_upload_bytes=settings.max_upload_bytes, stale_after_s=settings.stale_job_s,
                     max_attempts=settings.max_job_attempts)
-    policy = AdaptationPolicy(settings.patern_threshold, settings.auto_deploy_adaptations, settings.patern_visual_steps,
-                              settings.patern_ambiguity)
+    policy = AdaptationPolicy(threshold=settings.patern_threshold, auto_deploy=settings.auto_deploy_adaptations,
+                              visual_steps=settings.patern_visual_steps, proprio_steps=settings.patern_proprio_steps,
+                              ambiguity_ratio=settings.patern_ambiguity)
     return Service(settings.data_dir, settings.db_url or None, limits, adaptation=policy)
 
 

@@ -13,6 +13,7 @@
                                     terrain than this fraction of the distance to the nearest one ranked
                                     differently; else the operator is asked (default 0.8; 1 never asks)
     ALIGNAV_PATERN_VISUAL_STEPS     PATERN: triplet training steps of the visual encoder (default 600)
+    ALIGNAV_PATERN_PROPRIO_STEPS    PATERN: triplet training steps of the proprioceptive encoder (default 600)
     ALIGNAV_AUTO_DEPLOY_ADAPTATIONS deploy an adaptation that needs no operator answer at once (default: no,
                                     the operator approves it in the UI's Review tab)
 """
@@ -56,7 +57,8 @@ class Settings(BaseSettings):
     inference_lanes: int = Field(0, ge=0, le=64)  # threads answering cost queries; 0: one per core
     patern_threshold: float = Field(1.0, gt=0, le=100)  # how near a known terrain a novel one must feel
     patern_ambiguity: float = Field(0.8, gt=0, le=1)  # distance ratio (nearest / differently ranked runner-up)
-    patern_visual_steps: int = Field(600, ge=1, le=100_000)
+    patern_visual_steps: int = Field(600, ge=1, le=100_000)  # triplet steps of f_vis (PATERN- and PATERN+)
+    patern_proprio_steps: int = Field(600, ge=1, le=100_000)  # triplet steps of f_pro
     auto_deploy_adaptations: bool = False  # deploy an adaptation that needs no operator answer without approval
 
     @field_validator("tokens")

@@ -78,7 +78,7 @@ def decode_frame(data: bytes, profile: RobotProfile) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)  # by name only: five numbers in a row are easy to misplace
 class AdaptationPolicy:
     """PATERN in the service: how near a known terrain must feel to inherit its preference, and whether an
     adaptation that needs nobody's answer is deployed without the operator's approval."""
@@ -86,6 +86,7 @@ class AdaptationPolicy:
     threshold: float = 1.0  # f_pro centroid distance (the thesis: the triplet margin)
     auto_deploy: bool = False
     visual_steps: int = 600  # triplet steps of f_vis, for PATERN- and again for PATERN+
+    proprio_steps: int = 600  # triplet steps of f_pro (PATERN- only: PATERN+ keeps it)
     ambiguity_ratio: float = 0.8  # models.patern.PaternConfig.ambiguity_ratio: 1 never asks
 
 
@@ -271,7 +272,8 @@ class Service:
                           method="patern", state="pending", revision=0,
                           config={"base_model_id": base.id, "base_dataset_id": base.dataset_id,
                                   "base_revision": base.revision, "threshold": threshold, "ambiguity_ratio": ratio,
-                                  "visual_steps": self.adaptation.visual_steps})
+                                  "visual_steps": self.adaptation.visual_steps,
+                                  "proprio_steps": self.adaptation.proprio_steps})
             s.add(model)
             job = self._new_job(s, "adapt_model", model.id, {"dataset_id": ds.id})
             model.job_id = ds.job_id = job.id

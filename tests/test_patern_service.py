@@ -21,7 +21,7 @@ from tests.conftest import run_cli
 @pytest.fixture(scope="module")
 def service(tmp_path_factory, short_bag):
     tmp = tmp_path_factory.mktemp("patern")
-    srv = Server(tmp / "data", workers=1, ALIGNAV_PATERN_VISUAL_STEPS=20)
+    srv = Server(tmp / "data", workers=1, ALIGNAV_PATERN_VISUAL_STEPS=20, ALIGNAV_PATERN_PROPRIO_STEPS=150)
     srv.pipeline = run_pipeline(srv, next(short_bag.glob("*.mcap")), epochs=3)
     bag = tmp / "pebble.mcap"
     r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "20", "--seed", "6", "--out", str(bag),

@@ -20,7 +20,8 @@ SHOTS = Path(os.environ.get("ALIGNAV_TEST_OUTPUT", REPO / "test-output")) / "web
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory, short_bag):
-    srv = Server(tmp_path_factory.mktemp("ui") / "data", workers=1, ALIGNAV_PATERN_VISUAL_STEPS=20)
+    srv = Server(tmp_path_factory.mktemp("ui") / "data", workers=1, ALIGNAV_PATERN_VISUAL_STEPS=20,
+                 ALIGNAV_PATERN_PROPRIO_STEPS=150)
     srv.pipeline = run_pipeline(srv, next(short_bag.glob("*.mcap")), epochs=3)
     yield srv
     srv.stop()

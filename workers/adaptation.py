@@ -102,6 +102,7 @@ def _adapt(service: Service, model, new_ds: OpenDataset, work: Path, report: Cal
     known_all = np.load(base_dir / "clusters" / "clustering.npz")["labels"].astype(np.int64)
     known = drop_small_labels(known_all)  # a cluster of a few odd patches is not a terrain to match against
     config = PaternConfig(threshold=float(cfg["threshold"]), visual_steps=int(cfg["visual_steps"]),
+                          proprio_steps=int(cfg.get("proprio_steps", PaternConfig.proprio_steps)),
                           ambiguity_ratio=float(cfg.get("ambiguity_ratio", PaternConfig.ambiguity_ratio)))
     base_patches = representative_views(base_ds)
 
