@@ -15,6 +15,7 @@ from __future__ import annotations
 import pytest
 
 from bench.live import Server, auth, run_pipeline
+from models.utility import rank_of
 from tests.conftest import run_cli
 
 
@@ -68,11 +69,11 @@ def test_the_report_follows_the_threshold_rule(service, lenient):
     assert rep["base_model_id"] == base["id"] and rep["threshold"] == 100.0 and rep["adaptation_samples"] > 20
     assert rep["ambiguity_ratio"] == 1.0
     known = {c["id"] for c in service.pipeline["clusters"]}
+    ranks = rank_of(rep["base_ranking"])
     assert rep["clusters"], rep
     for c in rep["clusters"]:
         assert c["nearest_known"] in known and 0.0 <= c["distance"] <= 2.0  # unit vectors: at most 2 apart
         assert c["inherited"] == c["nearest_known"] and not c["needs_operator"] and not c["ambiguous"]
-        ranks = {k: r for r, g in enumerate(rep["base_ranking"]) for k in g}
         if c["runner_up"] is not None:  # the nearest known cluster of another rank, and no nearer
             assert ranks[c["runner_up"]] != ranks[c["nearest_known"]] and c["runner_up_distance"] >= c["distance"]
         assert 0.0 <= c["visual_agreement"] <= 1.0
