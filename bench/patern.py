@@ -326,13 +326,16 @@ def markdown(r: dict) -> str:
                      if m in r["worlds"][w] else "-" for w in worlds]
             out.append(f"| {m} | " + " | ".join(cells) + " |")
         out.append("")
+    if not r.get("extrapolation"):  # PATERN+ was not among the methods run
+        return "\n".join(out)
     out += ["PATERN+ extrapolation (feel clusters of each adaptation set):", "",
             "| world | cluster | samples | mostly | nearest known | distance | runner-up (distance) | inherited |",
             "| --- " * 8 + "|"]
-    for w, rep in r.get("extrapolation", {}).items():
+    for w, rep in r["extrapolation"].items():
         for c in rep["clusters"]:
-            runner = f"{c['runner_up']} ({c['runner_up_distance']:.2f})" if c.get("runner_up") else "-"
-            verdict = c["inherited"] or ("needs the operator: ambiguous" if c.get("ambiguous") else "needs the operator")
+            runner = f"{c['runner_up']} ({c['runner_up_distance']:.2f})" if c.get("runner_up") is not None else "-"
+            verdict = (c["inherited"] if c["inherited"] is not None else
+                       "needs the operator: ambiguous" if c.get("ambiguous") else "needs the operator")
             out.append(f"| {w} | {c['cluster']} | {c['size']} | {c['majority_tag']} | {c['nearest_known']} | "
                        f"{c['distance']:.2f} | {runner} | {verdict} |")
     return "\n".join(out) + "\n"

@@ -74,3 +74,19 @@ def test_the_patern_benchs_scripted_operator_places_a_novel_terrain_on_the_known
     assert scripted_operator_rank("moss", {"moss": 0, "grass": 1}, known) == 0  # better than all: ties the best
     ranks = {0: 0, 1: 1, 2: 2, 3: 2}
     assert groups_of(ranks) == [[0], [1], [2, 3]] and rank_of(groups_of(ranks)) == ranks
+
+
+def test_the_patern_tables_list_the_extrapolation_only_where_patern_plus_ran():
+    from bench.patern import markdown
+    cell = {"successes": 4, "trials": 5, "hausdorff_m": 2.5, "aligned_pct": 99.6}
+    baselines = {"worlds": {"patern_pebble": {"geometric": cell}}, "extrapolation": {}}
+    text = markdown(baselines)
+    assert "| geometric | 99.6% |" in text and "| geometric | 4/5 |" in text and "extrapolation" not in text
+    report = {"clusters": [  # known terrains named by cluster id, as where they are STERLING clusters: 0 is one
+        {"cluster": 3, "size": 80, "majority_tag": "pebble_pavement", "nearest_known": 0, "distance": 0.46,
+         "runner_up": 1, "runner_up_distance": 1.02, "inherited": 0},
+        {"cluster": 4, "size": 60, "majority_tag": "bush", "nearest_known": 1, "distance": 0.79, "runner_up": 2,
+         "runner_up_distance": 0.82, "inherited": None, "ambiguous": True}]}
+    text = markdown({"worlds": {"patern_pebble": {"patern_plus": cell}}, "extrapolation": {"patern_pebble": report}})
+    assert "| patern_pebble | 3 | 80 | pebble_pavement | 0 | 0.46 | 1 (1.02) | 0 |" in text
+    assert "| patern_pebble | 4 | 60 | bush | 1 | 0.79 | 2 (0.82) | needs the operator: ambiguous |" in text
