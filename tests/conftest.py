@@ -1,7 +1,10 @@
-"""Shared fixtures: the repository's paths, and one short simulated recording reused by many tests."""
+"""Shared fixtures: the repository's paths, one short simulated recording reused by many tests, and one service
+data directory with a model made from it and deployed, which HTTP-level tests copy and serve."""
 
 from __future__ import annotations
 
+import copy
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -33,3 +36,29 @@ def short_dataset(short_bag, tmp_path_factory) -> Path:
     r = run_cli("dataset", "build", str(short_bag), "--profile", "husky-sim", "--out", str(out), "--quiet")
     assert r.returncode == 0, r.stderr
     return out
+
+
+@pytest.fixture(scope="session")
+def deployed_data(short_bag, tmp_path_factory) -> tuple[Path, dict]:
+    """A data directory in which a real ``alignav serve`` took ``short_bag`` through the whole API
+    (``bench.live.run_pipeline``: upload, dataset, a 3-epoch STERLING model, a ranking in cluster-id order,
+    deployment), and that server's answers. Made once per session; tests serve a copy (``serve_copy``)."""
+    from bench.live import Server, run_pipeline
+    data = tmp_path_factory.mktemp("deployed") / "data"
+    srv = Server(data, workers=1)
+    try:
+        pipeline = run_pipeline(srv, next(short_bag.glob("*.mcap")), epochs=3)
+    finally:
+        srv.stop()  # a clean stop: the sqlite database is whole on disk before it is copied
+    return data, pipeline
+
+
+def serve_copy(deployed_data: tuple[Path, dict], data_dir: Path, **env):
+    """A new server on a copy of ``deployed_data``: a service whose model is already deployed, as after a
+    restart. Its ``pipeline`` holds the answers that made it; what a test changes stays in its copy."""
+    from bench.live import Server
+    source, pipeline = deployed_data
+    shutil.copytree(source, data_dir)
+    srv = Server(data_dir, workers=1, **env)
+    srv.pipeline = copy.deepcopy(pipeline)
+    return srv

@@ -39,7 +39,7 @@ def _plans_streamed(api: httpx.Client) -> float:
 
 def test_the_demo_serves_a_deployed_model_the_ui_and_a_driving_robot(tmp_path):
     port, ui_port = free_port(), free_port()
-    proc = _demo(tmp_path / "demo", port, ui_port, exit_after=20)
+    proc = _demo(tmp_path / "demo", port, ui_port, exit_after=600)
     try:
         out = _read_until(proc, "Ctrl-C stops everything", 600)
         assert "first run: making a first model" in out and "terrain clusters; first ranking" in out, out
@@ -54,25 +54,20 @@ def test_the_demo_serves_a_deployed_model_the_ui_and_a_driving_robot(tmp_path):
         while _plans_streamed(api) < 5 and time.monotonic() < deadline:
             time.sleep(1)
         assert _plans_streamed(api) >= 5
-        assert proc.wait(120) == 0
-    finally:
-        proc.kill()
-    again = _demo(tmp_path / "demo", port, ui_port, exit_after=1)
-    out = again.communicate(timeout=180)[0]
-    assert again.returncode == 0, out
-    assert "first run" not in out and f"deployed: model {active['model_id']}" in out
-    # Stopped by SIGTERM (a service manager, `timeout`), it stops the server and the UI too.
-    third = _demo(tmp_path / "demo", port, ui_port, exit_after=600)
-    try:
-        assert "Ctrl-C stops everything" in _read_until(third, "Ctrl-C stops everything", 180)
-        third.terminate()
-        assert third.wait(60) == 0
+        # Stopped by SIGTERM (a service manager, `timeout`), it stops the server and the UI too.
+        proc.terminate()
+        assert proc.wait(60) == 0
         deadline = time.monotonic() + 20
         while not (port_is_free("127.0.0.1", port) and port_is_free("127.0.0.1", ui_port)) and time.monotonic() < deadline:
             time.sleep(0.5)
         assert port_is_free("127.0.0.1", port) and port_is_free("127.0.0.1", ui_port)
     finally:
-        third.kill()
+        proc.kill()
+    # A second run reuses the model, and --exit-after ends it by itself.
+    again = _demo(tmp_path / "demo", port, ui_port, exit_after=1)
+    out = again.communicate(timeout=180)[0]
+    assert again.returncode == 0, out
+    assert "first run" not in out and f"deployed: model {active['model_id']}" in out
 
 
 def test_the_scripted_first_ranking_orders_clusters_by_their_majority_terrain():

@@ -1,6 +1,7 @@
 """PATERN through the service, as its users drive it: a real ``alignav serve`` (uvicorn, in-process worker);
-a STERLING model made, ranked and deployed through the API (``run_pipeline``); then a recording of new
-ground (``patern_pebble``: pebble pavement, cement, grass, marble rocks) posted as adaptations.
+a STERLING model made, ranked and deployed through the API (the session's ``deployed_data``, served from a
+copy); then a recording of new ground (``patern_pebble``: pebble pavement, cement, grass, marble rocks)
+posted as adaptations.
 
 Checked here: 202 {id, job_id}; the report (per feel cluster: nearest known cluster, distance, inherited
 preference, or needing the operator) follows the threshold rule, and a request's threshold decides it;
@@ -14,16 +15,15 @@ from __future__ import annotations
 
 import pytest
 
-from bench.live import Server, auth, run_pipeline
+from bench.live import auth
 from models.utility import rank_of
-from tests.conftest import run_cli
+from tests.conftest import run_cli, serve_copy
 
 
 @pytest.fixture(scope="module")
-def service(tmp_path_factory, short_bag):
+def service(tmp_path_factory, deployed_data):
     tmp = tmp_path_factory.mktemp("patern")
-    srv = Server(tmp / "data", workers=1, ALIGNAV_PATERN_VISUAL_STEPS=20, ALIGNAV_PATERN_PROPRIO_STEPS=150)
-    srv.pipeline = run_pipeline(srv, next(short_bag.glob("*.mcap")), epochs=3)
+    srv = serve_copy(deployed_data, tmp / "data", ALIGNAV_PATERN_VISUAL_STEPS=20, ALIGNAV_PATERN_PROPRIO_STEPS=150)
     bag = tmp / "pebble.mcap"
     r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "20", "--seed", "6", "--out", str(bag),
                 "--quiet")

@@ -1,8 +1,9 @@
 """The service over real HTTP: ``alignav serve`` under uvicorn on a free port, driven like a robot and an operator.
 
-One module-wide server runs the whole pipeline once (upload a simulated bag, build its dataset, train and
-cluster a small STERLING model, rank, deploy); the tests then plan on it, break it with bad input, and
-check that nothing stored changed.
+A real server took a simulated bag through the whole pipeline once per session (upload, build its dataset,
+train and cluster a small STERLING model, rank, deploy: ``deployed_data``); this module's server serves a
+copy of that data directory. The tests check those answers, plan on it, break it with bad input, and check
+that nothing stored changed.
 """
 
 from __future__ import annotations
@@ -24,15 +25,16 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from bench.live import Server, auth, run_pipeline
+from bench.live import Server, auth
+from tests.conftest import serve_copy
 
 JPEG = {"content-type": "image/jpeg"}
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    srv = Server(tmp_path_factory.mktemp("svc") / "data", workers=1, ALIGNAV_MAX_UPLOAD_MB=20,
-                 ALIGNAV_STALE_JOB_S=5)
+def server(tmp_path_factory, deployed_data):
+    srv = serve_copy(deployed_data, tmp_path_factory.mktemp("svc") / "data", ALIGNAV_MAX_UPLOAD_MB=20,
+                     ALIGNAV_STALE_JOB_S=5)
     yield srv
     srv.stop()
 
@@ -49,8 +51,9 @@ def _mcap_file(bag_dir: Path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def pipeline(server, short_bag) -> dict:
-    return run_pipeline(server, _mcap_file(short_bag), epochs=3)
+def pipeline(server) -> dict:
+    """The API's answers while ``short_bag`` became the deployed model this server serves (``deployed_data``)."""
+    return server.pipeline
 
 
 def test_whole_flow_from_a_simulated_bag_to_a_plan(server, pipeline, frames):

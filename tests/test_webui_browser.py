@@ -13,16 +13,16 @@ import pytest
 from playwright.sync_api import expect
 
 from bench.browser import SceneMessages, browser_page, screenshot
-from bench.live import REPO, TOKENS, UI, Server, auth, run_pipeline
+from bench.live import REPO, TOKENS, UI, auth
+from tests.conftest import serve_copy
 
 SHOTS = Path(os.environ.get("ALIGNAV_TEST_OUTPUT", REPO / "test-output")) / "webui"
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory, short_bag):
-    srv = Server(tmp_path_factory.mktemp("ui") / "data", workers=1, ALIGNAV_PATERN_VISUAL_STEPS=20,
-                 ALIGNAV_PATERN_PROPRIO_STEPS=150)
-    srv.pipeline = run_pipeline(srv, next(short_bag.glob("*.mcap")), epochs=3)
+def server(tmp_path_factory, deployed_data):
+    srv = serve_copy(deployed_data, tmp_path_factory.mktemp("ui") / "data", ALIGNAV_PATERN_VISUAL_STEPS=20,
+                     ALIGNAV_PATERN_PROPRIO_STEPS=150)
     yield srv
     srv.stop()
 
