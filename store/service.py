@@ -27,6 +27,7 @@ from sqlalchemy.exc import IntegrityError
 from models.costmap import CostmapProjector, CostmapSpec, terrain_cost_grid
 from models.costmodel import TerrainCostModel, costmap_message, plan_frame
 from models.errors import AlignavError, BagError, ProfileError
+from models.patern import PaternConfig
 from models.planner import PlannerSettings
 from models.profile import RobotProfile
 from models.sterling import TRAINED_METHODS, TrainConfig
@@ -83,11 +84,12 @@ class AdaptationPolicy:
     """PATERN in the service: how near a known terrain must feel to inherit its preference, and whether an
     adaptation that needs nobody's answer is deployed without the operator's approval."""
 
-    threshold: float = 1.0  # f_pro centroid distance (the thesis: the triplet margin)
+    # The defaults are the model's own (models.patern.PaternConfig), so the two cannot drift apart.
+    threshold: float = PaternConfig.threshold  # f_pro centroid distance (the thesis: the triplet margin)
     auto_deploy: bool = False
-    visual_steps: int = 600  # triplet steps of f_vis, for PATERN- and again for PATERN+
-    proprio_steps: int = 600  # triplet steps of f_pro (PATERN- only: PATERN+ keeps it)
-    ambiguity_ratio: float = 0.8  # models.patern.PaternConfig.ambiguity_ratio: 1 never asks
+    visual_steps: int = PaternConfig.visual_steps  # triplet steps of f_vis, for PATERN- and again for PATERN+
+    proprio_steps: int = PaternConfig.proprio_steps  # triplet steps of f_pro (PATERN- only: PATERN+ keeps it)
+    ambiguity_ratio: float = PaternConfig.ambiguity_ratio  # 1 never asks
 
 
 class Service:

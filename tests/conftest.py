@@ -13,6 +13,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
+# Adaptations in tests train briefly: they check the job's structure; how well PATERN extrapolates is
+# measured by `alignav bench patern` at the defaults (600 steps each).
+SMALL_PATERN = {"ALIGNAV_PATERN_VISUAL_STEPS": 20, "ALIGNAV_PATERN_PROPRIO_STEPS": 150}
 
 
 def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:

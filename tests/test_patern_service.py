@@ -17,13 +17,13 @@ import pytest
 
 from bench.live import auth
 from models.utility import rank_of
-from tests.conftest import run_cli, serve_copy
+from tests.conftest import SMALL_PATERN, run_cli, serve_copy
 
 
 @pytest.fixture(scope="module")
 def service(tmp_path_factory, deployed_data):
     tmp = tmp_path_factory.mktemp("patern")
-    srv = serve_copy(deployed_data, tmp / "data", ALIGNAV_PATERN_VISUAL_STEPS=20, ALIGNAV_PATERN_PROPRIO_STEPS=150)
+    srv = serve_copy(deployed_data, tmp / "data", **SMALL_PATERN)
     bag = tmp / "pebble.mcap"
     r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "20", "--seed", "6", "--out", str(bag),
                 "--quiet")

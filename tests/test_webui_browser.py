@@ -14,15 +14,14 @@ from playwright.sync_api import expect
 
 from bench.browser import SceneMessages, browser_page, screenshot
 from bench.live import REPO, TOKENS, UI, auth
-from tests.conftest import serve_copy
+from tests.conftest import SMALL_PATERN, serve_copy
 
 SHOTS = Path(os.environ.get("ALIGNAV_TEST_OUTPUT", REPO / "test-output")) / "webui"
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory, deployed_data):
-    srv = serve_copy(deployed_data, tmp_path_factory.mktemp("ui") / "data", ALIGNAV_PATERN_VISUAL_STEPS=20,
-                     ALIGNAV_PATERN_PROPRIO_STEPS=150)
+    srv = serve_copy(deployed_data, tmp_path_factory.mktemp("ui") / "data", **SMALL_PATERN)
     yield srv
     srv.stop()
 
