@@ -1,5 +1,5 @@
-# The two commands of the README. Each sets up what it needs first (scripts/setup.sh is idempotent).
-.PHONY: demo test setup bench
+# The README's commands. Each sets up what it needs first (scripts/setup.sh is idempotent).
+.PHONY: demo test test-fast lint setup bench
 
 setup:
 	./scripts/setup.sh
@@ -9,6 +9,14 @@ demo: setup
 
 test: setup
 	.venv/bin/python -m pytest -q
+
+# The edit loop: everything but the tests marked slow (closed loops, real browsers, whole pipelines).
+test-fast: setup
+	.venv/bin/python -m pytest -q -m "not slow"
+
+lint: setup
+	.venv/bin/ruff check .
+	.venv/bin/mypy models store
 
 bench: setup
 	.venv/bin/alignav bench foundation --out bench/results/foundation.json

@@ -20,15 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.report import save
-from models.patches import view_agreement_ratio
-from sim.robot import HuskyRobot
-from sim.record import record
-from sim.scene import Scene
-from sim.worlds import load_world
-from store.bags import read_streams
-from store.datasets import build_dataset, open_dataset
-from store.profiles import load_profile
+from alignav.bench.report import save
+from alignav.models.patches import view_agreement_ratio
+from alignav.sim.record import record
+from alignav.sim.robot import HuskyRobot
+from alignav.sim.scene import Scene
+from alignav.sim.worlds import load_world
+from alignav.store.bags import read_streams
+from alignav.store.datasets import build_dataset, open_dataset
+from alignav.store.profiles import load_profile
 
 
 def render_ms(renderer: str, frames: int = 30) -> dict:
@@ -155,5 +155,6 @@ def markdown(r: dict) -> str:
                        ("ipt_all_terrains", "IPT logistic regression, all terrains")):
         if key in r:
             e = r[key]
-            lines.append(f"| {label} (train run 1, test run 2, single-terrain windows) | {e['accuracy']:.3f} ({e['train']} / {e['test']} samples) |")
+            lines.append(f"| {label} (train run 1, test run 2, single-terrain windows) | {e['accuracy']:.3f} "
+                         f"({e['train']} / {e['test']} samples) |")
     return "\n".join(lines) + "\n"

@@ -26,12 +26,12 @@ from sklearn.model_selection import GroupKFold
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from bench.report import save
-from models.clustering import kmeans, matched_accuracy
-from models.encoders import ipt_modalities
-from models.ipt_ssl import IptSslConfig, encode_ipt, run_windows, train_ipt_ssl
-from models.spectra import minmax_normalise, minmax_statistics
-from store.borealtc import read_runs
+from alignav.bench.report import save
+from alignav.models.clustering import kmeans, matched_accuracy
+from alignav.models.encoders import ipt_modalities
+from alignav.models.ipt_ssl import IptSslConfig, encode_ipt, run_windows, train_ipt_ssl
+from alignav.models.spectra import minmax_normalise, minmax_statistics
+from alignav.store.borealtc import read_runs
 
 IMU_RATE_HZ = 100.0
 PRO_RATE_HZ = 6.5
@@ -120,7 +120,8 @@ def main(data: str, out: str, test_data: str | None = None, window_s: float = 2.
               "classes": classes, "confusion": confusion.tolist(),
               "baselines": {"psd_linear": psd_linear, "psd_kmeans": matched_accuracy(psd_km, test["terrain"])},
               "windows": {"train": int(len(xtr)), "test": int(len(xte)), "window_s": window_s, "hop_s": hop_s},
-              "chosen_C": {"probe": probe_c, "psd_linear": psd_c}, "split": split, "train_seconds": train_seconds, "epochs": epochs, "loss_history": history,
+              "chosen_C": {"probe": probe_c, "psd_linear": psd_c}, "split": split, "train_seconds": train_seconds,
+              "epochs": epochs, "loss_history": history,
               "seconds": time.perf_counter() - t0}
     return save(out, result, markdown)
 

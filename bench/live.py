@@ -39,7 +39,7 @@ class Process:
     def __init__(self, args: list[str], env: dict, log: Path):
         self.log = log
         self._f = open(log, "wb")
-        self.proc = subprocess.Popen([sys.executable, "-m", "server.cli", *args], cwd=REPO, env=env,
+        self.proc = subprocess.Popen([sys.executable, "-m", "alignav", *args], cwd=REPO, env=env,
                                      stdout=self._f, stderr=subprocess.STDOUT, start_new_session=True)
 
     def wait_until_up(self, url: str, what: str, timeout_s: float = 60) -> None:
@@ -120,7 +120,7 @@ class Redis:
                     break
             except OSError:
                 if time.monotonic() > deadline:
-                    raise RuntimeError("redis-server did not start")
+                    raise RuntimeError("redis-server did not start") from None
                 time.sleep(0.1)
 
     def stop(self) -> None:

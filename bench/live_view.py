@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.browser import SceneMessages, browser_page, screenshot
-from bench.live import UI, Server, run_pipeline
-from bench.report import save
+from alignav.bench.browser import SceneMessages, browser_page, screenshot
+from alignav.bench.live import UI, Server, run_pipeline
+from alignav.bench.report import save
 
 WORLDS = ("marble_detour", "trail_narrow", "grass_bush", "sidewalk_lawn")
 
@@ -63,8 +63,8 @@ def measure(server: Server, work: Path, robots: int, physics_hz: float, seconds:
 
 def main(out: str, robots: int = 2, seconds: float = 30.0, warmup_s: float = 10.0,
          physics_rates: tuple[float, ...] = (200.0,)) -> int:
-    from sim.record import record
-    from sim.worlds import load_world
+    from alignav.sim.record import record
+    from alignav.sim.worlds import load_world
     with tempfile.TemporaryDirectory(prefix="alignav-live-view-") as tmp:
         tmp = Path(tmp)
         record(load_world("collection"), 30.0, 3, tmp / "run.mcap")

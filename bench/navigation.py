@@ -23,26 +23,26 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.distance import directed_hausdorff
 
-from bench.report import save
-from bench.representation import dataset_for, recordings
-from models.costmodel import TerrainCostModel
-from models.encoders import VISUAL_ARCH, calibration_sample
-from models.clustering import majority_tags, select_k
-from models.planner import PlannerSettings
-from models.sterling import encode_patches
-from models.supervised import predict, train_patch_head, vibration_energy
-from models.utility import UtilityConfig, fit_utility, group_costs, utility_of
-from sim.navigate import navigate
-from sim.record import start_pose
-from sim.robot import HuskyRobot
-from sim.scene import Scene
-from sim.worlds import WorldSpec, load_world
-from store.datasets import open_dataset
-from workers.clustering import representative_views
-from store.registry import load_model
+from alignav.bench.report import save
+from alignav.bench.representation import dataset_for, recordings
+from alignav.models.clustering import majority_tags, select_k
+from alignav.models.costmodel import TerrainCostModel
+from alignav.models.encoders import VISUAL_ARCH, calibration_sample
+from alignav.models.planner import PlannerSettings
+from alignav.models.sterling import encode_patches
+from alignav.models.supervised import predict, train_patch_head, vibration_energy
+from alignav.models.utility import UtilityConfig, fit_utility, group_costs, utility_of
+from alignav.sim.navigate import navigate
+from alignav.sim.record import start_pose
+from alignav.sim.robot import HuskyRobot
+from alignav.sim.scene import Scene
+from alignav.sim.worlds import WorldSpec, load_world
+from alignav.store.datasets import open_dataset
+from alignav.store.registry import load_model
+from alignav.workers.clustering import representative_views
 
-METHODS = ("geometric", "rca", "supervised", "sterling")
-NAV_WORLDS = ("trail_narrow", "marble_detour", "grass_bush", "equal_bricks", "sidewalk_straight", "sidewalk_lawn")
+from .catalog import NAV_METHODS
+
 GRID_M = 0.1
 ROBOT_CLEARANCE_M = 0.6
 
@@ -133,8 +133,8 @@ class CostModels:
         self.ds = open_dataset(dataset_for(train_bags, "collection-train-4x60s", cache))
         model_dir = cache / "models" / f"{self.ds.root.name}-sterling-{VISUAL_ARCH}-e{epochs}-s{seed}"
         if not model_dir.exists():
-            from models.sterling import TrainConfig
-            from workers.training import train_model
+            from alignav.models.sterling import TrainConfig
+            from alignav.workers.training import train_model
             train_model(self.ds.root, model_dir, TrainConfig(epochs=epochs, seed=seed))
         self.visual = load_model(model_dir).visual
         views = representative_views(self.ds)
@@ -211,7 +211,7 @@ def run_trial(spec: WorldSpec, method_cost, seed: int, settings: PlannerSettings
 
 
 def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, methods: list[str], seed: int = 0) -> int:
-    from bench.plots import draw_world_map
+    from alignav.bench.plots import draw_world_map
     models = CostModels(Path(cache), epochs, seed)
     settings = PlannerSettings()
     results = {"worlds": {}, "settings": settings.to_dict(), "trials": trials}
@@ -224,7 +224,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
         timeout = 3.0 * straight / 0.9 + 20.0
         results["worlds"][spec.name] = {}
         paths = {"reference": ref}
-        for method in [m for m in METHODS if m in methods]:
+        for method in [m for m in NAV_METHODS if m in methods]:
             cost = models.cost_function(method, spec)
             per = []
             for t in range(trials):
@@ -244,7 +244,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
 
 
 def markdown(r: dict) -> str:
-    methods = [m for m in METHODS if any(m in w for w in r["worlds"].values())]
+    methods = [m for m in NAV_METHODS if any(m in w for w in r["worlds"].values())]
     lines = [f"Successes out of {r['trials']} trials (mean aligned %, mean Hausdorff m) per world.", "",
              "| world | " + " | ".join(methods) + " |", "| --- " * (len(methods) + 1) + "|"]
     for name, w in r["worlds"].items():

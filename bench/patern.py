@@ -31,13 +31,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from bench.navigation import path_metrics, rca_cost, reference_path, run_trial, supervised_cost, terrain_ranks
-from bench.report import save
-from bench.representation import dataset_for, recordings
-from models.clustering import majority_tags
-from models.costmodel import TerrainCostModel
-from models.encoders import calibration_sample
-from models.patern import (
+from alignav.bench.navigation import path_metrics, rca_cost, reference_path, run_trial, supervised_cost, terrain_ranks
+from alignav.bench.report import save
+from alignav.bench.representation import dataset_for, recordings
+from alignav.models.clustering import majority_tags
+from alignav.models.costmodel import TerrainCostModel
+from alignav.models.encoders import calibration_sample
+from alignav.models.patern import (
     PaternConfig,
     PaternModel,
     aggregate_labels,
@@ -47,16 +47,16 @@ from models.patern import (
     train_patern_minus,
     train_patern_plus,
 )
-from models.planner import PlannerSettings
-from models.spectra import renormalise
-from models.supervised import predict, train_patch_head, vibration_energy
-from models.utility import groups_of, rank_of
-from sim.worlds import WorldSpec, load_world
-from store.datasets import Dataset, open_dataset
-from workers.clustering import representative_views
+from alignav.models.planner import PlannerSettings
+from alignav.models.spectra import renormalise
+from alignav.models.supervised import predict, train_patch_head, vibration_energy
+from alignav.models.utility import groups_of, rank_of
+from alignav.sim.worlds import WorldSpec, load_world
+from alignav.store.datasets import Dataset, open_dataset
+from alignav.workers.clustering import representative_views
 
-METHODS = ("geometric", "rca", "supervised", "patern_minus", "patern_plus")
-PATERN_WORLDS = ("patern_known", "patern_pebble", "patern_bush", "patern_pebble_night", "patern_bush_night")
+from .catalog import PATERN_METHODS
+
 PRE_WORLD, NOVEL_WORLD = "patern_collection", "patern_novel_collection"
 KNOWN_TERRAINS = ("cement", "grass", "marble_rocks")
 THESIS_ENV = {"patern_known": "1", "patern_pebble": "2-D", "patern_pebble_night": "2-N", "patern_bush": "3-D",
@@ -268,7 +268,7 @@ def _cluster_of(ex, n: int) -> np.ndarray:
 
 def main(out: str, worlds: list[str], trials: int, cache: str, methods: list[str], seed: int = 0,
          visual_steps: int = 600, cost_shape: str = "rank") -> int:
-    from bench.plots import draw_world_map
+    from alignav.bench.plots import draw_world_map
     config = PaternConfig(seed=seed, visual_steps=visual_steps)
     models = Methods(Path(cache), config, seed, cost_shape)
     settings = PlannerSettings()
@@ -286,7 +286,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, methods: list[str
         straight = float(np.hypot(*(np.array(spec.goal.center) - spec.start.center)))
         timeout = 3.0 * straight / 0.9 + 20.0
         paths = {"reference": reference_path(spec, spec.start.center)}
-        for method in [m for m in METHODS if m in methods]:
+        for method in [m for m in PATERN_METHODS if m in methods]:
             if method == "patern_plus" and not (kind["novel"] or kind["night"]):
                 continue  # as in the thesis: nothing to adapt to in environment 1
             cost = models.cost_function(method, spec)
@@ -310,7 +310,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, methods: list[str
 
 def markdown(r: dict) -> str:
     worlds = list(r["worlds"])
-    methods = [m for m in METHODS if any(m in r["worlds"][w] for w in worlds)]
+    methods = [m for m in PATERN_METHODS if any(m in r["worlds"][w] for w in worlds)]
     head = "| approach | " + " | ".join(f"{THESIS_ENV.get(w, w)} ({w})" for w in worlds) + " |"
     rule = "| --- " * (len(worlds) + 1) + "|"
     shape = r.get("patern_cost_shape", "rank")

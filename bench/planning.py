@@ -19,15 +19,15 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from bench.report import save
-from models.costmap import CostmapProjector, CostmapSpec
-from models.costmodel import TerrainCostModel, plan_frame
-from models.encoders import VISUAL_ARCH, VisualEncoder, count_parameters, prepare_patches
-from models.planner import PlannerSettings, scan_to_points
-from models.utility import UtilityMLP
-from sim.robot import HuskyRobot, laser_angles
-from sim.scene import Scene
-from sim.worlds import load_world
+from alignav.bench.report import save
+from alignav.models.costmap import CostmapProjector, CostmapSpec
+from alignav.models.costmodel import TerrainCostModel, plan_frame
+from alignav.models.encoders import VISUAL_ARCH, VisualEncoder, count_parameters, prepare_patches
+from alignav.models.planner import PlannerSettings, scan_to_points
+from alignav.models.utility import UtilityMLP
+from alignav.sim.robot import HuskyRobot, laser_angles
+from alignav.sim.scene import Scene
+from alignav.sim.worlds import load_world
 
 
 def matmul_gflops(n: int = 2048, repeats: int = 10) -> float:
@@ -58,7 +58,7 @@ def sample_frames(n: int = 40) -> tuple[list[bytes], list[np.ndarray]]:
 
 def main(out: str, frames: int = 40) -> int:
     torch.set_num_threads(2)
-    from sim.robot import husky_camera
+    from alignav.sim.robot import husky_camera
     camera = husky_camera()
     spec = CostmapSpec()
     projector = CostmapProjector(camera, spec)

@@ -11,8 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
-from sim.scene import draw_ground_texture  # noqa: E402
-from sim.worlds import WorldSpec  # noqa: E402
+from alignav.sim.scene import draw_ground_texture  # noqa: E402
+from alignav.sim.worlds import WorldSpec  # noqa: E402
 
 
 def draw_world_map(spec: WorldSpec, out: str | Path, paths: dict[str, np.ndarray] | None = None) -> None:

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 
 def save(out: str | Path, results: dict, markdown: Callable[[dict], str]) -> int:

@@ -22,18 +22,19 @@ from pathlib import Path
 import numpy as np
 from sklearn.preprocessing import StandardScaler
 
-from bench.report import save
-from models.encoders import VISUAL_ARCH
-from models.clustering import kmeans, majority_tags, matched_accuracy, nmi, select_k
-from models.sterling import TRAINED_METHODS, TrainConfig, encode_patches, pixel_features
-from models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
-from sim.record import record
-from sim.worlds import load_world
-from store.datasets import build_dataset, open_dataset
-from store.profiles import builtin_profiles, load_profile
-from workers.clustering import representative_views
-from store.registry import load_model
-from workers.training import train_model
+from alignav.bench.report import save
+from alignav.models.clustering import kmeans, majority_tags, matched_accuracy, nmi, select_k
+from alignav.models.config import TRAINED_METHODS, TrainConfig
+from alignav.models.encoders import VISUAL_ARCH
+from alignav.models.sterling import encode_patches, pixel_features
+from alignav.models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
+from alignav.sim.record import record
+from alignav.sim.worlds import load_world
+from alignav.store.datasets import build_dataset, open_dataset
+from alignav.store.profiles import builtin_profiles, load_profile
+from alignav.store.registry import load_model
+from alignav.workers.clustering import representative_views
+from alignav.workers.training import train_model
 
 METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 

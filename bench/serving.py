@@ -22,9 +22,9 @@ import numpy as np
 from tqdm import tqdm
 from websockets.sync.client import connect
 
-from bench.live import Server, auth, run_pipeline
-from bench.planning import sample_frames
-from bench.report import save
+from alignav.bench.live import Server, auth, run_pipeline
+from alignav.bench.planning import sample_frames
+from alignav.bench.report import save
 
 PLAN = "/v1/plan?goal_x=5.0&goal_y=0.5"
 HEADERS = auth("robot") | {"content-type": "image/jpeg"}
@@ -97,8 +97,8 @@ def websocket_fps(server: Server, frames: list[bytes], seconds: float) -> float:
 
 
 def main(out: str, seconds: float = 60.0, clients: int = 4, rate_hz: float = 10.0, requests: int = 300) -> int:
-    from sim.record import record
-    from sim.worlds import load_world
+    from alignav.sim.record import record
+    from alignav.sim.worlds import load_world
     with tempfile.TemporaryDirectory(prefix="alignav-serving-") as tmp:
         tmp = Path(tmp)
         record(load_world("collection"), 16.0, 3, tmp / "run.mcap")

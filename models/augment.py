@@ -5,22 +5,11 @@ cut within 2 m, but the costmap reaches 6 m, where a patch keeps its colour and 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from torch import Tensor
 from torch.nn import functional as F
 
-
-@dataclass(frozen=True)
-class AugmentSettings:
-    flip_p: float = 0.5  # each of horizontal and vertical
-    max_rotate_deg: float = 15.0
-    max_scale: float = 0.1  # scale in [1 - s, 1 + s]
-    max_shift: float = 0.06  # fraction of the patch side
-    max_perspective: float = 0.06  # corner displacement, fraction of the side
-    blur_p: float = 0.5  # chance that a patch loses resolution
-    max_blur: int = 8  # down-sampling factor along one axis, 2 to this (powers of two)
+from .config import AugmentSettings
 
 
 def random_homographies(n: int, s: AugmentSettings, generator: torch.Generator) -> Tensor:

@@ -12,8 +12,8 @@ column 0 at minimum x; values as Nav2's costmap_2d: 0 free .. 252 costly, 255 un
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 

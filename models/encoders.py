@@ -58,6 +58,7 @@ class VisualEncoder(nn.Module):
 def fold_batchnorm(module: nn.Module) -> nn.Module:
     """Inference copy of ``module`` with every eval-mode BatchNorm2d that follows a Conv2d folded into it."""
     import copy
+
     from torch.nn.utils.fusion import fuse_conv_bn_eval
     out = copy.deepcopy(module).eval()
     for seq in [m for m in out.modules() if isinstance(m, nn.Sequential)]:
@@ -85,6 +86,7 @@ def quantize_int8(visual: VisualEncoder, calibration: np.ndarray) -> nn.Module:
     float32). Same inputs and outputs."""
     import copy
     import warnings
+
     from torch.ao.quantization import get_default_qconfig_mapping
     from torch.ao.quantization.quantize_fx import convert_fx, prepare_fx
     float_model = copy.deepcopy(visual).eval()

@@ -58,7 +58,7 @@ class CameraModel:
     base_from_optical: np.ndarray
 
     @staticmethod
-    def from_mount(K: np.ndarray, width: int, height: int, xyz_m: list[float], rpy_rad: list[float]) -> "CameraModel":
+    def from_mount(K: np.ndarray, width: int, height: int, xyz_m: list[float], rpy_rad: list[float]) -> CameraModel:
         """Camera whose body frame sits at ``xyz_m`` with orientation ``rpy_rad`` in the base frame."""
         body = rotation_rpy(*rpy_rad)
         return CameraModel(np.asarray(K, dtype=float), int(width), int(height), transform(body @ OPTICAL_IN_BODY, xyz_m))

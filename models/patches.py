@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import CameraModel, pose2d_matrix, project_points, patch_to_ground, patch_homography, warp_patch
+from .geometry import CameraModel, patch_homography, patch_to_ground, pose2d_matrix, project_points, warp_patch
 
 
 @dataclass(frozen=True)

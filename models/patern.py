@@ -17,15 +17,16 @@ retrained on the lot; u_vis is refitted from the ranking.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-from .augment import AugmentSettings, augment
+from .augment import augment
 from .clustering import select_k
+from .config import PaternConfig
 from .encoders import prepare_patches
 from .sterling import encode_patches
 
@@ -107,34 +108,6 @@ def sample_triplets(labels: np.ndarray, n: int, rng: np.random.Generator) -> tup
     positive = np.array([rng.choice(members[c]) for c in a_cls])
     negative = np.array([rng.choice(members[c]) for c in n_cls])
     return anchor, positive, negative
-
-
-@dataclass(frozen=True)
-class PaternConfig:
-    margin: float = 1.0  # triplet margin
-    threshold: float = 1.0  # extrapolation: farthest f_pro centroid distance that still counts as "feels like"
-    # A cluster whose nearest known terrain is not clearly nearer than the nearest one ranked differently
-    # (distance ratio above this, Lowe's ratio test) feels like both: it is put to the operator, not guessed.
-    ambiguity_ratio: float = 0.8
-    visual_steps: int = 600
-    proprio_steps: int = 600
-    batch: int = 64  # triplets per step
-    lr: float = 1e-3
-    weight_decay: float = 1e-4
-    k_max: int = 6  # adaptation-set clusters considered (k = 2..k_max by silhouette)
-    seed: int = 0
-    # No range blur: STERLING's encoder has it since it was measured to fix far costs; PATERN's has not been
-    # measured with it yet.
-    augment: AugmentSettings = field(default_factory=lambda: AugmentSettings(blur_p=0.0))
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @staticmethod
-    def from_dict(d: dict) -> PaternConfig:
-        d = dict(d)
-        d["augment"] = AugmentSettings(**{"blur_p": 0.0, **d.get("augment", {})})
-        return PaternConfig(**d)
 
 
 def train_visual_encoder(views: np.ndarray, offsets: np.ndarray, labels: np.ndarray, config: PaternConfig,

@@ -25,8 +25,8 @@ Units: metres, seconds, radians; costs in [0, 1].
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -269,8 +269,9 @@ def best_rotation(pts: np.ndarray, k: np.ndarray, goal_xy: np.ndarray, obstacles
                   cost_at: Callable[[np.ndarray], np.ndarray] | None, s: PlannerSettings,
                   distance_at: Callable[[np.ndarray], np.ndarray] | None, forward_total: float) -> float | None:
     """The turn in place (rad, + left) whose arcs ``pts`` (``sample_arcs``) from the new heading, plus
-    ``rotation_cost_per_rad`` per radian, beat the best arc from this one; None if none does. A robot cornered between a fence and unwanted ground has
-    no arc but through that ground (the tightest turns hit the fence), where a skid-steer can turn on the spot."""
+    ``rotation_cost_per_rad`` per radian, beat the best arc from this one; None if none does. A robot cornered
+    between a fence and unwanted ground has no arc but through that ground (the tightest turns hit the fence),
+    where a skid-steer can turn on the spot."""
     if s.rotations <= 0 or cost_at is None or s.alpha >= 1.0 or forward_total <= s.rotate_above:
         return None
     best, best_j = None, forward_total

@@ -10,58 +10,23 @@ Methods (one code path, so the baselines are trained and evaluated identically):
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
-
 import numpy as np
 import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-from .augment import AugmentSettings, augment
+from .augment import augment
+from .config import TrainConfig
 from .encoders import IptEncoder, PatchDecoder, Projector, VisualEncoder, prepare_patches
 from .vicreg import SterlingWeights, VICRegWeights, sterling_loss
 
-TRAINED_METHODS = ("sterling", "vi_only", "mm_only", "autoencoder")
-METHODS = TRAINED_METHODS + ("pixels",)
 
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Hyper-parameters (DESIGN.md numbers; the thesis trains 50 epochs)."""
-
-    method: str = "sterling"
-    epochs: int = 50
-    batch_size: int = 128
-    lr: float = 3e-4
-    weight_decay: float = 5e-5
-    seed: int = 0
-    w_vi: float = 1.0
-    w_mm: float = 1.0
-    vicreg_invariance: float = 25.0
-    vicreg_variance: float = 25.0
-    vicreg_covariance: float = 1.0
-    augment: AugmentSettings = field(default_factory=AugmentSettings)
-    checkpoint_every: int = 5  # epochs
-
-    def __post_init__(self):
-        if self.method not in TRAINED_METHODS:
-            raise ValueError(f"method must be one of {TRAINED_METHODS}, got {self.method!r}")
-        if self.epochs < 1 or self.batch_size < 2 or not self.lr > 0:
-            raise ValueError("epochs >= 1, batch_size >= 2 and lr > 0 are required")
-
-    def sterling_weights(self) -> SterlingWeights:
-        vi = 0.0 if self.method == "mm_only" else self.w_vi
-        mm = 0.0 if self.method == "vi_only" else self.w_mm
-        return SterlingWeights(vi, mm, VICRegWeights(self.vicreg_invariance, self.vicreg_variance, self.vicreg_covariance))
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @staticmethod
-    def from_dict(d: dict) -> "TrainConfig":
-        d = dict(d)
-        d["augment"] = AugmentSettings(**d.get("augment", {}))
-        return TrainConfig(**d)
+def sterling_weights(config: TrainConfig) -> SterlingWeights:
+    """The loss weights of ``config.method``: an ablation drops its term."""
+    vi = 0.0 if config.method == "mm_only" else config.w_vi
+    mm = 0.0 if config.method == "vi_only" else config.w_mm
+    return SterlingWeights(vi, mm, VICRegWeights(config.vicreg_invariance, config.vicreg_variance,
+                                                 config.vicreg_covariance))
 
 
 class TerrainModel(nn.Module):
@@ -94,7 +59,7 @@ def training_loss(model: TerrainModel, v1: Tensor, v2: Tensor, ipt: Tensor, conf
     z1, z2 = model.visual(a1), model.visual(a2)
     p1, p2 = model.projector(z1), model.projector(z2)
     p_i = model.projector(model.ipt(ipt)) if model.ipt is not None else None
-    return sterling_loss(p1, p2, p_i, config.sterling_weights())
+    return sterling_loss(p1, p2, p_i, sterling_weights(config))
 
 
 @torch.no_grad()

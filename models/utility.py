@@ -14,16 +14,13 @@ Bradley-Terry (logistic) loss as a setting. Ties are pulled together.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import numpy as np
 import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
+from .config import UtilityConfig
 from .errors import AlignavError
-
-UTILITY_LOSSES = ("margin", "bradley_terry")
 
 
 class RankingError(AlignavError):
@@ -137,24 +134,6 @@ def group_costs(u: np.ndarray, labels: np.ndarray, groups: list[list[int]]) -> l
     """Mean C = exp(-u) of each ranked group's samples, best first (groups without samples are skipped)."""
     c = cost_from_utility(np.asarray(u, dtype=np.float64))
     return [float(c[np.isin(labels, g)].mean()) for g in groups if np.isin(labels, g).any()]
-
-
-@dataclass(frozen=True)
-class UtilityConfig:
-    loss: str = "margin"
-    margin: float = 0.5  # per rank step: 7 ranks span u of about 3, costs of about 0.05 to 1
-    steps: int = 600
-    pairs_per_step: int = 256
-    lr: float = 1e-2
-    tie_weight: float = 0.5
-    seed: int = 0
-
-    def __post_init__(self):
-        if self.loss not in UTILITY_LOSSES:
-            raise ValueError(f"loss must be one of {UTILITY_LOSSES}")
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 def pair_loss(u_better: Tensor, u_worse: Tensor, config: UtilityConfig) -> Tensor:

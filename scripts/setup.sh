@@ -26,6 +26,6 @@ if [ ! -x .venv/bin/python ]; then
 fi
 stamp=.venv/.alignav-installed
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
-  .venv/bin/pip install -q -e '.[test]'
+  .venv/bin/pip install -q -e '.[all,test]'
   touch "$stamp"
 fi

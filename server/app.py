@@ -9,9 +9,9 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 
-from models.errors import AlignavError
-from store.service import AdaptationPolicy, Limits, Service
-from workers.queue import JobQueue, start_reaper
+from alignav.models.errors import AlignavError
+from alignav.store.service import AdaptationPolicy, Limits, Service
+from alignav.workers.queue import JobQueue, start_reaper
 
 from .errors import alignav_error_handler, validation_error_handler
 from .inference import InferencePool

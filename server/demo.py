@@ -27,9 +27,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from sim.record import record
-from sim.worlds import load_world
-from webui.api import ApiClient, ApiError
+from alignav.sim.record import record
+from alignav.sim.worlds import load_world
+from alignav.webui.api import ApiClient, ApiError
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -51,7 +51,7 @@ def port_is_free(host: str, port: int) -> bool:
 
 
 def _start(args: list[str], env: dict, log: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "server.cli", *args], cwd=REPO, env=env, start_new_session=True,
+    return subprocess.Popen([sys.executable, "-m", "alignav", *args], cwd=REPO, env=env, start_new_session=True,
                             stdout=open(log, "ab"), stderr=subprocess.STDOUT)
 
 
@@ -63,7 +63,7 @@ def _wait_healthy(api: ApiClient, proc: subprocess.Popen, log: Path, timeout_s: 
             return
         except ApiError:
             if proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"the server did not start; see {log}:\n{log.read_text()[-2000:]}")
+                raise RuntimeError(f"the server did not start; see {log}:\n{log.read_text()[-2000:]}") from None
             time.sleep(0.3)
 
 

@@ -8,8 +8,8 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from store.errors import TooLarge
-from store.service import Service
+from alignav.store.errors import TooLarge
+from alignav.store.service import Service
 
 from .auth import allow
 

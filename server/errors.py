@@ -6,10 +6,18 @@ from fastapi import Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-from models.errors import AlignavError, BagError, DatasetError, ModelError, ProfileError
-from models.utility import RankingError
-from store.errors import (BadInput, Conflict, InvalidRequest, NotFound, PreconditionFailed, PreconditionRequired,
-                          QueueUnavailable, TooLarge)
+from alignav.models.errors import AlignavError, BagError, DatasetError, ModelError, ProfileError
+from alignav.models.utility import RankingError
+from alignav.store.errors import (
+    BadInput,
+    Conflict,
+    InvalidRequest,
+    NotFound,
+    PreconditionFailed,
+    PreconditionRequired,
+    QueueUnavailable,
+    TooLarge,
+)
 
 STATUS: list[tuple[type, int]] = [
     (NotFound, 404), (Conflict, 409), (PreconditionFailed, 412), (PreconditionRequired, 428), (TooLarge, 413),

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import secrets
-import sys
 import threading
 from pathlib import Path
 
 from pydantic import ValidationError
 
-from models.errors import AlignavError
+from alignav.models.errors import AlignavError
 
 from .settings import Settings
 
+log = logging.getLogger(__name__)
 WS_MAX_BYTES = 16 << 20  # frames over 8 MiB are refused with a message; far larger ones close the socket
 
 
@@ -37,7 +38,7 @@ def ensure_tokens(settings: Settings) -> Settings:
         with os.fdopen(fd, "w") as f:
             f.write(secrets.token_urlsafe(24))
     token = path.read_text().strip()
-    print(f"ALIGNAV_TOKENS is not set: using the admin token in {path}", file=sys.stderr)
+    log.warning("ALIGNAV_TOKENS is not set: using the admin token in %s", path)
     return settings.model_copy(update={"tokens": f"admin:{token}"})
 
 
@@ -47,21 +48,21 @@ def serve(host: str, port: int, **overrides) -> int:
     from .app import create_app
     settings = ensure_tokens(load_settings(**overrides))
     app = create_app(settings)
-    print(f"alignav API on http://{host}:{port} (docs: /docs), data in {settings.data_dir}, "
-          f"{settings.workers} in-process worker(s), queue {settings.queue_url or 'sqlite (embedded)'}", flush=True)
+    log.info("alignav API on http://%s:%d (docs: /docs), data in %s, %d in-process worker(s), queue %s", host, port,
+             settings.data_dir, settings.workers, settings.queue_url or "sqlite (embedded)")
     uvicorn.run(app, host=host, port=port, log_level="warning", ws_max_size=WS_MAX_BYTES)
     return 0
 
 
 def worker(threads: int, **overrides) -> int:
-    from workers.queue import JobQueue, start_reaper
+    from alignav.workers.queue import JobQueue, start_reaper
 
     from .app import make_service
     settings = load_settings(**overrides)
     service = make_service(settings)
     queue = JobQueue(service, settings.queue_url)
     start_reaper(service, threading.Event())
-    print(f"alignav worker {queue.worker_name}: {threads} thread(s), queue {settings.queue_url or 'sqlite (embedded)'}, "
-          f"data in {settings.data_dir}", flush=True)
+    log.info("alignav worker %s: %d thread(s), queue %s, data in %s", queue.worker_name, threads,
+             settings.queue_url or "sqlite (embedded)", settings.data_dir)
     queue.run_consumer(threads)
     return 0

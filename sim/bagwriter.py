@@ -7,6 +7,7 @@ killed recording leaves no half bag behind.
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 from pathlib import Path
@@ -14,6 +15,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
+
+log = logging.getLogger(__name__)
 
 TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
 T = TYPESTORE.types
@@ -56,7 +59,7 @@ class BagWriter:
         self._topics = topics
         self._conn = {}
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         self._writer.open()
         for topic, msgtype in self._topics.items():
             self._conn[topic] = self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
@@ -74,8 +77,8 @@ class BagWriter:
         else:
             try:
                 self._writer.close()
-            except Exception:
-                pass
+            except Exception:  # the recording failed already; its error is the one to raise
+                log.warning("%s: could not close the partial bag", self._tmp, exc_info=True)
             shutil.rmtree(self._tmp, ignore_errors=True)
 
     def _write(self, topic: str, stamp_ns: int, msg) -> None:

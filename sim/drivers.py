@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.geometry import wrap_angle
+from alignav.models.geometry import wrap_angle
 
 from .worlds import WorldSpec
 

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from models.costmap import to_base
+from alignav.models.costmap import to_base
 
 from .base_control import BaseController
-from .robot import HuskyRobot, LASER_RANGE_M, laser_angles
+from .robot import LASER_RANGE_M, HuskyRobot, laser_angles
 from .scene import Scene
 from .worlds import load_world
 

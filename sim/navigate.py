@@ -10,13 +10,13 @@ the arcs it planned. It stops within the goal radius or on the timeout.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
-from models.costmap import CostMemory, CostmapProjector, CostmapSpec, terrain_cost_grid, to_base
-from models.planner import PlannerSettings, choose_arc, clearance_penalty, cost_to_go, scan_to_points
+from alignav.models.costmap import CostmapProjector, CostmapSpec, CostMemory, terrain_cost_grid, to_base
+from alignav.models.planner import PlannerSettings, choose_arc, clearance_penalty, cost_to_go, scan_to_points
 
 from .base_control import BaseController
 from .robot import HuskyRobot, laser_angles

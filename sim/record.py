@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from models.errors import WorldSpecError
+from alignav.models.errors import WorldSpecError
 
 from .bagwriter import BagWriter
 from .drivers import ExploreDriver, WaypointDriver

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.geometry import CameraModel, transform, wrap_angle
+from alignav.models.geometry import CameraModel, transform, wrap_angle
 
 from .scene import Scene, pybullet
 

@@ -10,19 +10,18 @@ from __future__ import annotations
 
 import os
 import pkgutil
-import sys
-from contextlib import contextmanager
 import shutil
+import sys
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from models.geometry import CameraModel
+from alignav.models.geometry import CameraModel
 
-
-from .terrains import Feel, LIBRARY, bump_field, draw_tile
+from .terrains import LIBRARY, Feel, bump_field, draw_tile
 from .worlds import WorldSpec
 
 
@@ -285,7 +284,7 @@ class Scene:
             self.client = -1
         shutil.rmtree(self._workdir, ignore_errors=True)
 
-    def __enter__(self) -> "Scene":
+    def __enter__(self) -> Scene:
         return self
 
     def __exit__(self, *exc) -> None:

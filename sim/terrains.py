@@ -16,7 +16,7 @@ photographs, close tints) but feel very different (bush is rough and drags), and
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import cv2
@@ -102,7 +102,7 @@ def terrain(name: str) -> Terrain:
         raise KeyError(f"unknown terrain {name!r}; known: {', '.join(sorted(LIBRARY))}") from None
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_photo(source: str) -> np.ndarray | None:
     """RGB uint8 image of a photo source, or None where it is not installed."""
     kind, _, name = source.partition(":")

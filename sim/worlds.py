@@ -35,7 +35,7 @@ import numpy as np
 import yaml
 from matplotlib.path import Path as PolygonPath
 
-from models.errors import WorldSpecError
+from alignav.models.errors import WorldSpecError
 
 from .terrains import LIBRARY
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 import os
 import shutil
 import uuid
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 KINDS = ("recordings", "datasets", "models", "utilities")
 

@@ -7,18 +7,21 @@ memory decoded. Every rosbags failure (truncated file, corrupt chunk) becomes a 
 
 from __future__ import annotations
 
+import logging
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 import cv2
 import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from models.errors import BagError
-from models.profile import RobotProfile
+from alignav.models.errors import BagError
+from alignav.models.profile import RobotProfile
+
+log = logging.getLogger(__name__)
 
 IMAGE_TYPES = ("sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/Image")
 _DEFAULT_TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
@@ -40,8 +43,8 @@ def open_bag(path: str | Path):
     finally:
         try:
             reader.close()
-        except Exception:
-            pass
+        except Exception:  # the data was read; a failing close leaks a handle, not a result
+            log.warning("%s: could not close the reader", path, exc_info=True)
 
 
 def _why(err: Exception) -> str:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.errors import DatasetError
+from alignav.models.errors import DatasetError
 
 IMU_COLUMNS = ("wx", "wy", "wz", "ax", "ay", "az")
 PRO_COLUMNS = ("curL", "curR", "velL", "velR")

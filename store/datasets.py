@@ -21,18 +21,25 @@ import csv
 import json
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from tqdm import tqdm
 
-from models.errors import BagError, DatasetError
-from models.patches import cut_view, samples_by_distance, select_views
-from models.profile import RobotProfile, check_camera_sees_ground
-from models.spectra import (frequency_grid, log_power, minmax_normalise, minmax_statistics, power_spectrum,
-                            resample_window, valid_bins)
+from alignav.models.errors import BagError, DatasetError
+from alignav.models.patches import cut_view, samples_by_distance, select_views
+from alignav.models.profile import RobotProfile, check_camera_sees_ground
+from alignav.models.spectra import (
+    frequency_grid,
+    log_power,
+    minmax_normalise,
+    minmax_statistics,
+    power_spectrum,
+    resample_window,
+    valid_bins,
+)
 
 from .bags import Streams, iter_images, read_streams
 

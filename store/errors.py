@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from models.errors import AlignavError
+from alignav.models.errors import AlignavError
 
 
 class NotFound(AlignavError):

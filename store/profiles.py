@@ -6,8 +6,8 @@ from pathlib import Path
 
 import yaml
 
-from models.errors import ProfileError
-from models.profile import RobotProfile, profile_from_dict
+from alignav.models.errors import ProfileError
+from alignav.models.profile import RobotProfile, profile_from_dict
 
 BUILTIN_DIR = Path(__file__).parent / "profiles"
 

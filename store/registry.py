@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from models.costmodel import TerrainCostModel
-from models.encoders import VISUAL_ARCH
-from models.errors import ModelError
-from models.patern import PATERN_VISUAL_ARCH, PaternNetworks
-from models.sterling import TerrainModel
-from models.utility import UtilityMLP, rank_costs_of
+from alignav.models.costmodel import TerrainCostModel
+from alignav.models.encoders import VISUAL_ARCH
+from alignav.models.errors import ModelError
+from alignav.models.patern import PATERN_VISUAL_ARCH, PaternNetworks
+from alignav.models.sterling import TerrainModel
+from alignav.models.utility import UtilityMLP, rank_costs_of
 
 
 def load_model(model_dir: str | Path) -> TerrainModel | PaternNetworks:

@@ -15,29 +15,37 @@ import socket
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import cv2
 import numpy as np
 from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 
-from models.costmap import CostmapProjector, CostmapSpec, terrain_cost_grid
-from models.costmodel import TerrainCostModel, costmap_message, plan_frame
-from models.errors import AlignavError, BagError, ProfileError
-from models.patern import PaternConfig
-from models.planner import PlannerSettings
-from models.profile import RobotProfile
-from models.sterling import TRAINED_METHODS, TrainConfig
-from models.utility import RankingError, validate_ranking
+from alignav.models.config import TRAINED_METHODS, PaternConfig, TrainConfig
+from alignav.models.costmap import CostmapProjector, CostmapSpec, terrain_cost_grid
+from alignav.models.costmodel import TerrainCostModel, costmap_message, plan_frame
+from alignav.models.errors import AlignavError, BagError, ProfileError
+from alignav.models.planner import PlannerSettings
+from alignav.models.profile import RobotProfile
+from alignav.models.utility import RankingError, validate_ranking
 
 from .artifacts import ArtifactStore
 from .bags import topic_summary
 from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_sessions, new_id, now
-from .errors import (BadInput, Conflict, InvalidRequest, JobCancelled, JobLost, NotFound, PreconditionFailed,
-                     PreconditionRequired, QueueUnavailable)
+from .errors import (
+    BadInput,
+    Conflict,
+    InvalidRequest,
+    JobCancelled,
+    JobLost,
+    NotFound,
+    PreconditionFailed,
+    PreconditionRequired,
+    QueueUnavailable,
+)
 from .profiles import builtin_profiles, load_profile
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")

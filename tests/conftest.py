@@ -20,7 +20,7 @@ SMALL_PATERN = {"ALIGNAV_PATERN_VISUAL_STEPS": 20, "ALIGNAV_PATERN_PROPRIO_STEPS
 
 def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     """Run ``alignav ARGS`` in a fresh interpreter, as a user would."""
-    return subprocess.run([sys.executable, "-m", "server.cli", *args], cwd=REPO, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "alignav", *args], cwd=REPO, capture_output=True, text=True,
                           timeout=timeout)
 
 
@@ -46,7 +46,7 @@ def deployed_data(short_bag, tmp_path_factory) -> tuple[Path, dict]:
     """A data directory in which a real ``alignav serve`` took ``short_bag`` through the whole API
     (``bench.live.run_pipeline``: upload, dataset, a 3-epoch STERLING model, a ranking in cluster-id order,
     deployment), and that server's answers. Made once per session; tests serve a copy (``serve_copy``)."""
-    from bench.live import Server, run_pipeline
+    from alignav.bench.live import Server, run_pipeline
     data = tmp_path_factory.mktemp("deployed") / "data"
     srv = Server(data, workers=1)
     try:
@@ -59,7 +59,7 @@ def deployed_data(short_bag, tmp_path_factory) -> tuple[Path, dict]:
 def serve_copy(deployed_data: tuple[Path, dict], data_dir: Path, **env):
     """A new server on a copy of ``deployed_data``: a service whose model is already deployed, as after a
     restart. Its ``pipeline`` holds the answers that made it; what a test changes stays in its copy."""
-    from bench.live import Server
+    from alignav.bench.live import Server
     source, pipeline = deployed_data
     shutil.copytree(source, data_dir)
     srv = Server(data_dir, workers=1, **env)

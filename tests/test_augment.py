@@ -3,7 +3,7 @@
 import numpy as np
 import torch
 
-from models.augment import AugmentSettings, augment, range_blur
+from alignav.models.augment import AugmentSettings, augment, range_blur
 
 
 def _stripes(n: int = 64) -> torch.Tensor:

@@ -7,9 +7,9 @@ import pytest
 import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from sim.bagwriter import TYPESTORE
-from store.datasets import open_dataset
-from store.profiles import load_profile
+from alignav.sim.bagwriter import TYPESTORE
+from alignav.store.datasets import open_dataset
+from alignav.store.profiles import load_profile
 
 from .conftest import SHARED, run_cli
 
@@ -77,7 +77,7 @@ def test_unknown_profile_and_world_names(tmp_path):
 
 def test_nan_odometry_is_dropped_and_counted(tmp_path, short_bag):
     """A bag whose odometry has NaN poses still builds: those messages are dropped, and the manifest says how many."""
-    from store.bags import open_bag
+    from alignav.store.bags import open_bag
     out = tmp_path / "nan.mcap"
     odom_seen = 0
     writer = Writer(out, version=8, storage_plugin=StoragePlugin.MCAP)

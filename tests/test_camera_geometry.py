@@ -1,13 +1,12 @@
 """The flat-ground homography agrees with what pybullet renders."""
 
 import numpy as np
-from sim.scene import pybullet
 import pytest
 
-from models.geometry import ground_homography, project_points
-from sim.robot import HuskyRobot
-from sim.scene import Scene
-from sim.worlds import parse_world
+from alignav.models.geometry import ground_homography, project_points
+from alignav.sim.robot import HuskyRobot
+from alignav.sim.scene import Scene, pybullet
+from alignav.sim.worlds import parse_world
 
 FLAT = parse_world({"size_m": [8, 8], "ground": "cement"}, "flat")
 

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import httpx
 
-from bench.live import REPO, free_port
-from server.demo import load_or_make_tokens, port_is_free, scripted_ranking
+from alignav.bench.live import REPO, free_port
+from alignav.server.demo import load_or_make_tokens, port_is_free, scripted_ranking
 
 
 def _demo(data_dir: Path, port: int, ui_port: int, exit_after: float) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "server.cli", "demo", "--data-dir", str(data_dir), "--port", str(port),
+    return subprocess.Popen([sys.executable, "-m", "alignav", "demo", "--data-dir", str(data_dir), "--port", str(port),
                              "--ui-port", str(ui_port), "--duration", "12", "--epochs", "2", "--exit-after",
                              str(exit_after)], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 

@@ -10,8 +10,8 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from bench.foundation import single_terrain_windows
-from store.datasets import open_dataset
+from alignav.bench.foundation import single_terrain_windows
+from alignav.store.datasets import open_dataset
 
 from .conftest import run_cli
 

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from models.errors import DatasetError
-from store.borealtc import read_runs
+from alignav.models.errors import DatasetError
+from alignav.store.borealtc import read_runs
 
 from .conftest import SHARED, run_cli
 

@@ -2,8 +2,9 @@
 
 import numpy as np
 
-from bench.navigation import NAV_WORLDS, operator_ranks, path_metrics, reference_path, terrain_ranks
-from sim.worlds import load_world, parse_world
+from alignav.bench.catalog import NAV_WORLDS
+from alignav.bench.navigation import operator_ranks, path_metrics, reference_path, terrain_ranks
+from alignav.sim.worlds import load_world, parse_world
 
 
 def test_navigation_worlds_load_and_have_goals_and_preferences():
@@ -62,8 +63,8 @@ def test_the_scripted_operator_places_terrains_a_world_lacks_by_its_general_orde
 
 
 def test_the_patern_benchs_scripted_operator_places_a_novel_terrain_on_the_known_scale():
-    from bench.patern import scripted_operator_rank
-    from models.utility import groups_of, rank_of
+    from alignav.bench.patern import scripted_operator_rank
+    from alignav.models.utility import groups_of, rank_of
     known = {"cement": 0, "grass": 1, "marble_rocks": 2}  # the pre-adaptation ranking
     bush_world = terrain_ranks(load_world("patern_bush"))  # cement > grass > bush; no marble rocks there
     # Worse than every known terrain in the world: as bad as the worst known, so grass keeps its 0.5.
@@ -77,7 +78,7 @@ def test_the_patern_benchs_scripted_operator_places_a_novel_terrain_on_the_known
 
 
 def test_the_patern_tables_list_the_extrapolation_only_where_patern_plus_ran():
-    from bench.patern import markdown
+    from alignav.bench.patern import markdown
     cell = {"successes": 4, "trials": 5, "hausdorff_m": 2.5, "aligned_pct": 99.6}
     baselines = {"worlds": {"patern_pebble": {"geometric": cell}}, "extrapolation": {}}
     text = markdown(baselines)

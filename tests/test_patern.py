@@ -8,12 +8,22 @@ import pytest
 import torch
 from torch.nn import functional as F
 
-from models.errors import ModelError
-from models.patern import (GAIN_FLOOR, PaternConfig, PaternNetworks, PaternVisualEncoder, ProprioEncoder,
-                           aggregate_labels, drop_small_labels, extrapolate, lift_dark_patches, sample_triplets,
-                           triplet_loss)
-from models.spectra import minmax_normalise, minmax_statistics, renormalise
-from webui.review import ReviewDraft
+from alignav.models.errors import ModelError
+from alignav.models.patern import (
+    GAIN_FLOOR,
+    PaternConfig,
+    PaternNetworks,
+    PaternVisualEncoder,
+    ProprioEncoder,
+    aggregate_labels,
+    drop_small_labels,
+    extrapolate,
+    lift_dark_patches,
+    sample_triplets,
+    triplet_loss,
+)
+from alignav.models.spectra import minmax_normalise, minmax_statistics, renormalise
+from alignav.webui.review import ReviewDraft
 
 
 def test_triplet_loss_matches_torchs_reference():
@@ -81,7 +91,7 @@ def test_the_visual_encoder_sees_dark_ground_alike_at_any_light_and_keeps_daylig
 
 
 def test_an_adapted_model_from_before_the_dark_patch_lift_is_refused(tmp_path):
-    from store.registry import load_model
+    from alignav.store.registry import load_model
     nets = PaternNetworks(12)
     torch.save({"method": "patern", "proprio_in": 12, "state": nets.state_dict()}, tmp_path / "weights.pt")
     with pytest.raises(ModelError, match="adapt its base again"):

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import pytest
 
-from bench.live import auth
-from models.utility import rank_of
+from alignav.bench.live import auth
+from alignav.models.utility import rank_of
 from tests.conftest import SMALL_PATERN, run_cli, serve_copy
 
 
@@ -97,8 +97,9 @@ def test_the_adapted_encoder_is_calibrated_on_the_ground_it_will_serve(service, 
     """Its int8 activation ranges come from the new recordings, not the base model's data (calibrated mostly
     on daytime patches, a night adaptation loses most of its contrast: models.encoders.calibration_sample)."""
     import numpy as np
-    from store.datasets import open_dataset
-    from workers.clustering import representative_views
+
+    from alignav.store.datasets import open_dataset
+    from alignav.workers.clustering import representative_views
     artifacts = service.data_dir / "artifacts"
     calibration = np.load(artifacts / "models" / lenient["id"] / "calibration_views.npy")
     base_dataset = service.pipeline["model"]["dataset_id"]
@@ -132,7 +133,7 @@ def test_the_operator_places_approves_and_the_adapted_model_serves(service, stri
     assert c.get("/v1/deployments/active", headers=auth("operator")).json()["model_id"] == service.pipeline["model"]["id"]
     assert c.post("/v1/deployments", json={"model_id": strict["id"]}, headers=auth("operator")).status_code == 201
     assert c.get(f"/v1/models/{strict['id']}/adaptation", headers=auth("operator")).json()["status"] == "deployed"
-    from bench.planning import sample_frames
+    from alignav.bench.planning import sample_frames
     r = c.post("/v1/costmap?profile=husky-sim", content=sample_frames(1)[0][0],
                headers=auth("robot") | {"content-type": "image/jpeg"})
     assert r.status_code == 200 and r.json()["model_id"] == strict["id"], r.text

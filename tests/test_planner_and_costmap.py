@@ -3,13 +3,27 @@
 import numpy as np
 import pytest
 
-from models.costmap import NAV2_UNKNOWN, CostMemory, CostmapProjector, CostmapSpec, terrain_cost_grid, to_base, to_nav2
-from models.planner import (PlannerSettings, arc_clearance, choose_arc, sample_arcs, terrain_term,
-                            time_optimal_command)
-from sim.navigate import navigate
-from sim.robot import HuskyRobot, husky_camera
-from sim.scene import Scene
-from sim.worlds import parse_world
+from alignav.models.costmap import (
+    NAV2_UNKNOWN,
+    CostmapProjector,
+    CostmapSpec,
+    CostMemory,
+    terrain_cost_grid,
+    to_base,
+    to_nav2,
+)
+from alignav.models.planner import (
+    PlannerSettings,
+    arc_clearance,
+    choose_arc,
+    sample_arcs,
+    terrain_term,
+    time_optimal_command,
+)
+from alignav.sim.navigate import navigate
+from alignav.sim.robot import HuskyRobot, husky_camera
+from alignav.sim.scene import Scene
+from alignav.sim.worlds import parse_world
 
 
 def test_costmap_contract_and_one_batched_call():
@@ -97,7 +111,7 @@ def test_a_near_goal_beside_the_robot_is_turned_to_not_orbited():
 
 
 def test_cost_to_go_goes_round_costly_ground_and_steers_the_progress_term():
-    from models.planner import cost_to_go
+    from alignav.models.planner import cost_to_go
     res = 0.5
     grid = np.zeros((20, 20), np.float32)  # rows along y, columns along x, 0.5 m cells
     grid[4:20, 8:12] = 1.0  # a costly wall of terrain with a free gap at rows 0..3 (low y)
@@ -178,7 +192,7 @@ def test_commitment_keeps_the_side_it_chose_when_two_ways_round_tie():
 
 
 def test_clearance_penalty_makes_the_way_round_beside_a_wall_dearer():
-    from models.planner import clearance_penalty, cost_to_go
+    from alignav.models.planner import clearance_penalty, cost_to_go
     res = 0.5
     s = PlannerSettings(cost_to_go_clearance=1.0)
     hits = np.zeros((20, 20), bool)
@@ -202,7 +216,7 @@ def test_clearance_penalty_makes_the_way_round_beside_a_wall_dearer():
 
 def _driven_radius(ground: str, closed_loop: bool, v: float = 0.9, k: float = 0.6) -> float:
     """Radius (m) the robot drives, seconds 1.5 to 5 of a steady command of speed v and curvature k."""
-    from sim.base_control import BaseController
+    from alignav.sim.base_control import BaseController
     world = parse_world({"size_m": [20, 20], "ground": ground, "goal": {"center": [18.0, 10.0]}})
     with Scene(world, seed=0, renderer="tiny", photos=False) as scene:
         robot = HuskyRobot(scene, (10.0, 5.0), 0.0, np.random.default_rng(0))

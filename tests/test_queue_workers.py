@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from store.artifacts import ArtifactStore
-from bench.live import Redis, Server, Worker, auth
+from alignav.bench.live import Redis, Server, Worker, auth
+from alignav.store.artifacts import ArtifactStore
 
 
 @pytest.fixture(scope="module")

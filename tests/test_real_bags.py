@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 
-from models.errors import BagError
-from models.profile import profile_from_dict
-from store.bags import open_bag, read_streams, topic_summary
+from alignav.models.errors import BagError
+from alignav.models.profile import profile_from_dict
+from alignav.store.bags import open_bag, read_streams, topic_summary
 
 from .conftest import SHARED
 

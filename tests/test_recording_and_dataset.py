@@ -7,13 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from models.patches import view_agreement_ratio
-from sim.robot import husky_camera
-from sim.record import record
-from sim.worlds import parse_world
-from store.bags import open_bag, topic_summary
-from store.datasets import open_dataset
-from store.profiles import load_profile
+from alignav.models.patches import view_agreement_ratio
+from alignav.sim.record import record
+from alignav.sim.robot import husky_camera
+from alignav.sim.worlds import parse_world
+from alignav.store.bags import open_bag, topic_summary
+from alignav.store.datasets import open_dataset
+from alignav.store.profiles import load_profile
 
 from .conftest import run_cli
 
@@ -62,7 +62,7 @@ def test_same_seed_same_bag(tmp_path):
 
 
 def test_the_benchmarks_record_again_when_the_world_changes_and_reuse_otherwise(tmp_path):
-    from bench.representation import recordings
+    from alignav.bench.representation import recordings
     world = {"name": "w", "size_m": [8, 6], "ground": "grass", "regions": [{"terrain": "cement", "rect": [0, 2, 8, 4]}],
              "start": {"center": [2, 3]}}
     path = tmp_path / "w.json"
@@ -77,8 +77,8 @@ def test_the_benchmarks_record_again_when_the_world_changes_and_reuse_otherwise(
 
 
 @pytest.mark.parametrize("product, entry", [
-    ("recorder", "sim.record"),
-    ("training", "store.datasets, workers.training, models.sterling, models.patern"),
+    ("recorder", "alignav.sim.record"),
+    ("training", "alignav.store.datasets, alignav.workers.training, alignav.models.sterling, alignav.models.patern"),
 ])
 def test_the_cache_keys_cover_exactly_the_code_that_records_and_trains(product, entry):
     # A cached bag or dataset is reused while its key is unchanged, so its key must cover every module of
@@ -87,7 +87,8 @@ def test_the_cache_keys_cover_exactly_the_code_that_records_and_trains(product, 
     import subprocess
     import sys
     from pathlib import Path
-    import bench.representation as br
+
+    import alignav.bench.representation as br
     sources, excluded = {"recorder": (br.RECORDER_SOURCES, br.NOT_RECORDER),
                          "training": (br.TRAINING_SOURCES, br.NOT_TRAINING)}[product]
     root = Path(br.__file__).resolve().parent.parent
@@ -164,8 +165,8 @@ def test_dataset_refuses_to_overwrite(short_bag, short_dataset):
 
 @pytest.mark.parametrize("renderer", ["tiny"])
 def test_night_lighting_is_darker(tmp_path, renderer):
-    from sim.robot import HuskyRobot
-    from sim.scene import Scene
+    from alignav.sim.robot import HuskyRobot
+    from alignav.sim.scene import Scene
     means = {}
     for lighting in ("day", "night"):
         w = parse_world({"size_m": [6, 6], "ground": "cement", "lighting": lighting})
@@ -180,9 +181,9 @@ def test_odometry_keeps_its_heading_on_rocks_that_tilt_the_chassis():
     for it. Integrating the chassis-frame gyro z rate (the flat-ground model) turned the heading by 1 to
     1.5 degrees in these 10 s and put the estimate 0.17 m off; a real fused estimator integrates the
     3-D attitude, so only the gyro noise remains."""
-    from sim.robot import HuskyRobot
-    from sim.scene import Scene
-    from models.geometry import wrap_angle
+    from alignav.models.geometry import wrap_angle
+    from alignav.sim.robot import HuskyRobot
+    from alignav.sim.scene import Scene
     world = parse_world({"size_m": [24, 24], "ground": "marble_rocks", "goal": {"center": [22, 12]}})
     with Scene(world, seed=0, renderer="tiny", photos=False) as scene:
         robot = HuskyRobot(scene, (2.0, 12.0), 0.0, np.random.default_rng(0))

@@ -25,7 +25,7 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from bench.live import Server, auth
+from alignav.bench.live import Server, auth
 from tests.conftest import serve_copy
 
 JPEG = {"content-type": "image/jpeg"}
@@ -42,7 +42,7 @@ def server(tmp_path_factory, deployed_data):
 @pytest.fixture(scope="module")
 def frames() -> list[bytes]:
     """Real 640x480 simulator JPEGs (a drive through trail_narrow)."""
-    from bench.planning import sample_frames
+    from alignav.bench.planning import sample_frames
     return sample_frames(6)[0]
 
 
@@ -138,7 +138,7 @@ def test_bad_recordings_get_400_or_413_and_store_nothing(server, pipeline, short
 
 
 def _artifact_files(server) -> dict:
-    from store.artifacts import ArtifactStore
+    from alignav.store.artifacts import ArtifactStore
     return ArtifactStore(server.data_dir / "artifacts").listing()
 
 
@@ -160,9 +160,9 @@ def test_non_finite_numbers_and_unknown_fields_in_json_get_422(server, pipeline)
     c, h = server.client, auth("admin") | {"content-type": "application/json"}
     ds = pipeline["dataset"]["id"]
     n_models = len(c.get("/v1/models", headers=h).json())
-    for body in ('{"dataset_id": "%s", "config": {"lr": NaN}}' % ds, '{"dataset_id": "%s", "config": {"lr": Infinity}}' % ds,
-                 '{"dataset_id": "%s", "config": {"epochs": 0}}' % ds, '{"dataset_id": "%s", "method": "magic"}' % ds,
-                 '{"dataset_id": "%s", "config": {"warp": 9}}' % ds):
+    for rest in ('"config": {"lr": NaN}', '"config": {"lr": Infinity}', '"config": {"epochs": 0}', '"method": "magic"',
+                 '"config": {"warp": 9}'):
+        body = f'{{"dataset_id": "{ds}", {rest}}}'
         r = c.post("/v1/models", content=body, headers=h)
         assert r.status_code == 422, (body, r.text)
     assert len(c.get("/v1/models", headers=h).json()) == n_models
@@ -342,7 +342,7 @@ def test_before_any_deployment_cost_queries_get_409_and_tokens_are_checked(tmp_p
                                        ({"ALIGNAV_PATERN_AMBIGUITY": "1.5"}, "patern_ambiguity")])
 def test_bad_settings_stop_the_server_at_start_up_with_one_line(tmp_path, env, word):
     import os
-    r = subprocess.run([sys.executable, "-m", "server.cli", "serve", "--port", "9", "--data-dir", str(tmp_path)],
+    r = subprocess.run([sys.executable, "-m", "alignav", "serve", "--port", "9", "--data-dir", str(tmp_path)],
                        cwd=Path(__file__).resolve().parents[1], env=os.environ | env, capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2 and r.stderr.startswith("error: invalid settings") and word in r.stderr, r.stderr

@@ -1,8 +1,16 @@
 import numpy as np
 import pytest
 
-from models.spectra import (frequency_grid, log_power, minmax_normalise, minmax_statistics, power_spectrum,
-                            resample_window, spectrum_bins, valid_bins)
+from alignav.models.spectra import (
+    frequency_grid,
+    log_power,
+    minmax_normalise,
+    minmax_statistics,
+    power_spectrum,
+    resample_window,
+    spectrum_bins,
+    valid_bins,
+)
 
 
 @pytest.mark.parametrize("freq_hz", [3.0, 17.5, 42.0])

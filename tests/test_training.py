@@ -10,12 +10,12 @@ import time
 import numpy as np
 import torch
 
-from models.encoders import VisualEncoder, calibration_sample, count_parameters, prepare_patches, quantize_int8
-from models.sterling import TrainConfig
-from store.datasets import open_dataset
-from store.registry import load_model
-from workers.clustering import cluster, fit_ranking_utility
-from workers.training import train_model
+from alignav.models.encoders import VisualEncoder, calibration_sample, count_parameters, prepare_patches, quantize_int8
+from alignav.models.sterling import TrainConfig
+from alignav.store.datasets import open_dataset
+from alignav.store.registry import load_model
+from alignav.workers.clustering import cluster, fit_ranking_utility
+from alignav.workers.training import train_model
 
 from .conftest import REPO, run_cli
 
@@ -31,7 +31,7 @@ def test_visual_encoder_shape_and_size():
 
 def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
     killed = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "server.cli", "train", "sterling", str(short_dataset), "--out", str(killed), *SMALL]
+    cmd = [sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out", str(killed), *SMALL]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / "killed.partial" / "checkpoint.pt"
     deadline = time.time() + 240

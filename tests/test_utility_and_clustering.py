@@ -1,8 +1,15 @@
 import numpy as np
 import pytest
 
-from models.clustering import matched_accuracy, select_k
-from models.utility import RankingError, UtilityConfig, cost_from_utility, fit_utility, utility_of, validate_ranking
+from alignav.models.clustering import matched_accuracy, select_k
+from alignav.models.utility import (
+    RankingError,
+    UtilityConfig,
+    cost_from_utility,
+    fit_utility,
+    utility_of,
+    validate_ranking,
+)
 
 from .conftest import run_cli
 
@@ -60,7 +67,7 @@ def test_cli_rejects_a_ranking_that_is_not_json(tmp_path):
 
 
 def test_calibrated_cost_is_the_rescaled_cost_and_survives_large_utilities():
-    from models.utility import calibrated_cost
+    from alignav.models.utility import calibrated_cost
     u = np.array([0.5, 1.0, 2.0, 3.0, 5.0])
     best, worst = np.exp(-3.0), np.exp(-1.0)  # best-ranked terrain has the higher utility
     reference = np.clip((np.exp(-u) - best) / (worst - best), 0, 1)
@@ -74,7 +81,7 @@ def test_calibrated_cost_is_the_rescaled_cost_and_survives_large_utilities():
 
 
 def test_rank_calibration_gives_each_rank_its_place():
-    from models.utility import calibrated_cost, group_costs, rank_calibrated_cost
+    from alignav.models.utility import calibrated_cost, group_costs, rank_calibrated_cost
     u = np.linspace(-1.0, 6.0, 57)
     # Two groups: the plain rescaling of C between the best and worst groups' means.
     two = (np.exp(-3.0), np.exp(-1.0))

@@ -4,8 +4,16 @@ import numpy as np
 import pytest
 import torch
 
-from models.vicreg import (SterlingWeights, VICRegLoss, VICRegWeights, covariance_term, invariance_term,
-                           sterling_loss, variance_term, vicreg_loss)
+from alignav.models.vicreg import (
+    SterlingWeights,
+    VICRegLoss,
+    VICRegWeights,
+    covariance_term,
+    invariance_term,
+    sterling_loss,
+    variance_term,
+    vicreg_loss,
+)
 
 
 def reference_vicreg(z1: np.ndarray, z2: np.ndarray, lam=25.0, mu=25.0, nu=1.0, gamma=1.0, eps=1e-4) -> float:

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import expect
 
-from bench.browser import SceneMessages, browser_page, screenshot
-from bench.live import REPO, TOKENS, UI, auth
+from alignav.bench.browser import SceneMessages, browser_page, screenshot
+from alignav.bench.live import REPO, TOKENS, UI, auth
 from tests.conftest import SMALL_PATERN, serve_copy
 
 SHOTS = Path(os.environ.get("ALIGNAV_TEST_OUTPUT", REPO / "test-output")) / "webui"

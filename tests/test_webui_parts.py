@@ -8,9 +8,9 @@ import base64
 import numpy as np
 import pytest
 
-from models.planner import PlannerSettings, sample_arcs
-from webui.draw import arc_points, arcs_segments, costmap_cells, costmap_image, ground_under_costmap
-from webui.ranking import RankingDraft
+from alignav.models.planner import PlannerSettings, sample_arcs
+from alignav.webui.draw import arc_points, arcs_segments, costmap_cells, costmap_image, ground_under_costmap
+from alignav.webui.ranking import RankingDraft
 
 
 def test_one_click_per_cluster_ranks_eight_clusters_with_ties():
@@ -105,7 +105,7 @@ def test_the_ground_under_a_costmap_is_the_ground_the_robot_stands_on():
 
 
 def test_the_utility_table_shows_the_planners_cost_of_each_rank():
-    from webui.app import utility_table
+    from alignav.webui.app import utility_table
     c = [float(np.exp(-u)) for u in (3.48, 2.09, 0.50)]  # PATERN-'s mean utilities per rank
     clusters = [{"id": 7, "rank": 2, "mean_cost": c[2]}, {"id": 4, "rank": 0, "mean_cost": c[0]},
                 {"id": 5, "rank": 1, "mean_cost": c[1]}]
@@ -119,7 +119,7 @@ def test_the_utility_table_shows_the_planners_cost_of_each_rank():
 
 
 def _live_robot(last: dict):
-    from webui.app import LiveRobot
+    from alignav.webui.app import LiveRobot
     return LiveRobot("r0", "marble_detour", (0.0, 0.0), (255, 0, 0), process=None, commands=None, last=last)
 
 
@@ -145,7 +145,7 @@ def test_the_costmap_rate_is_read_while_the_report_thread_appends():
 
 
 def test_the_status_line_names_the_rate_while_driving_and_at_the_goal():
-    from webui.app import status_line
+    from alignav.webui.app import status_line
     plan = {"kind": "plan", "latency_ms": 41.0, "round_trip_ms": 60.0, "command": {"v": 0.5}, "model_version": 3,
             "terrain": "cement"}
     robot = _live_robot(plan)

@@ -3,9 +3,9 @@ import json
 import numpy as np
 import pytest
 
-from models.errors import WorldSpecError
-from sim.terrains import LIBRARY, draw_tile
-from sim.worlds import builtin_worlds, load_world, parse_world
+from alignav.models.errors import WorldSpecError
+from alignav.sim.terrains import LIBRARY, draw_tile
+from alignav.sim.worlds import builtin_worlds, load_world, parse_world
 
 from .conftest import run_cli
 
@@ -118,8 +118,8 @@ def test_the_two_hard_cases_are_expressed():
 
 
 def test_a_fenced_world_walls_its_border_so_the_laser_sees_it():
-    from sim.robot import HuskyRobot
-    from sim.scene import Scene
+    from alignav.sim.robot import HuskyRobot
+    from alignav.sim.scene import Scene
     data = {"size_m": [6, 4], "ground": "grass", "goal": {"center": [5, 2]}}
     for fence, expect_walls in ((True, True), (False, False)):
         spec = parse_world({**data, "fence": fence})
@@ -133,7 +133,7 @@ def test_a_fenced_world_walls_its_border_so_the_laser_sees_it():
 
 
 def test_tree_shadows_darken_the_ground_they_cover_and_change_no_feel():
-    from sim.scene import draw_ground_texture, shadow_light
+    from alignav.sim.scene import draw_ground_texture, shadow_light
     base = {"size_m": [6, 4], "ground": "cement", "regions": [{"terrain": "grass", "rect": [3, 0, 6, 4]}]}
     plain = parse_world(base)
     shaded = parse_world(base | {"shadows": [{"center": [1.5, 2.0], "radius_m": 1.0, "darkness": 0.5}]})

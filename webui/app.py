@@ -20,9 +20,9 @@ Tabs:
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import queue
-import sys
 import threading
 import time
 from collections import deque
@@ -32,14 +32,16 @@ import cv2
 import numpy as np
 import viser
 
-from models.utility import rank_calibrated_cost, rank_costs_of
-from sim.live import LiveRobotConfig, run_live_robot
-from sim.worlds import builtin_worlds, load_world
+from alignav.models.utility import rank_calibrated_cost, rank_costs_of
+from alignav.sim.live import LiveRobotConfig, run_live_robot
+from alignav.sim.worlds import builtin_worlds, load_world
 
 from . import draw
 from .api import ApiClient, ApiError, ModelSnapshot
 from .ranking import RankingDraft
 from .review import ReviewDraft
+
+log = logging.getLogger(__name__)
 
 ROBOT_COLOURS = [(250, 190, 30), (40, 200, 240), (240, 90, 60), (150, 230, 90)]
 WORLD_GAP_M = 3.0
@@ -285,8 +287,8 @@ class OperatorUI:
     def _sample_frames(self, world_name: str, n: int = 4) -> list[bytes]:
         """Camera frames from a few fixed poses in a world (seeded), rendered once per UI."""
         if world_name not in self._preview_frames:
-            from sim.robot import HuskyRobot
-            from sim.scene import Scene
+            from alignav.sim.robot import HuskyRobot
+            from alignav.sim.scene import Scene
             world = load_world(world_name)
             rng = np.random.default_rng(0)
             frames = []
@@ -478,7 +480,7 @@ class OperatorUI:
         if world_name not in self.world_offsets:
             x = sum(load_world(w).size_m[0] + WORLD_GAP_M for w in self.world_offsets)
             self.world_offsets[world_name] = (x, 0.0)
-            from sim.scene import draw_ground_texture
+            from alignav.sim.scene import draw_ground_texture
             world = load_world(world_name)
             texture = draw_ground_texture(world, np.random.default_rng(0), px_per_m=GROUND_PX_PER_M)
             self.world_textures[world_name] = texture
@@ -614,8 +616,8 @@ class OperatorUI:
                     continue
                 try:
                     r.status.content = status_line(r)
-                except Exception as err:  # noqa: BLE001 - one odd report must not stop every robot's status line
-                    print(f"robot {r.name}: status not updated: {type(err).__name__}: {err}", file=sys.stderr)
+                except Exception:  # one odd report must not stop every robot's status line
+                    log.warning("robot %s: status not updated", r.name, exc_info=True)
             n = len(self.robots)
             if n:
                 self.robots_md.content = f"{n} robot{'s' if n > 1 else ''} driving by `/v1/stream`."
@@ -652,7 +654,7 @@ def utility_table(utility: dict) -> str:
 
 
 def pybullet_remove(scene, robot) -> None:
-    from sim.scene import pybullet
+    from alignav.sim.scene import pybullet
     pybullet.removeBody(robot.body, physicsClientId=scene.client)
 
 
@@ -671,25 +673,23 @@ def preview_image(jpeg: bytes, costmap: dict, height_px: int = 240) -> np.ndarra
 def run(server_url: str, token: str, robot_token: str | None = None, host: str = "127.0.0.1", port: int = 8080,
         robots: list[str] = (), renderer: str = "auto", physics_hz: float = 200.0) -> int:
     """``alignav ui``: serve the UI until interrupted."""
-    from models.errors import WorldSpecError
+    from alignav.models.errors import AlignavError, WorldSpecError
     try:
         for world in robots:
             load_world(world)
     except WorldSpecError as err:
-        print(f"error: --robot: {err}", file=sys.stderr)
-        return 2
+        raise WorldSpecError(f"--robot: {err}") from None
     api = ApiClient(server_url, token)
     try:
         api.health()
         api.models()  # the token is checked here, not at the first click
     except ApiError as err:
-        print(f"error: {server_url}: {err.detail}" + (" (is --token one of the server's tokens?)"
-                                                      if err.status in (401, 403) else ""), file=sys.stderr)
-        return 2
+        raise AlignavError(f"{server_url}: {err.detail}" + (" (is --token one of the server's tokens?)"
+                                                            if err.status in (401, 403) else "")) from None
     ui = OperatorUI(api, robot_token or token, host, port, renderer, physics_hz)
     for world in robots:
         ui.start_robot(world)
-    print(f"alignav UI at {ui.url} (API {server_url})", flush=True)
+    log.info("alignav UI at %s (API %s)", ui.url, server_url)
     try:
         while True:
             time.sleep(3600)

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 import viser
 
-from sim.robot import CHASSIS_SIZE_M, CHASSIS_Z_M
+from alignav.sim.robot import CHASSIS_SIZE_M, CHASSIS_Z_M
 
 GROUND_MAX_PX = 1400  # the ground image's long side sent to the browser
 COST_LUT = np.zeros((256, 4), dtype=np.uint8)

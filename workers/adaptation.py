@@ -20,16 +20,27 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from models.encoders import calibration_sample
-from models.errors import AlignavError
-from models.patern import (PATERN_VISUAL_ARCH, PaternConfig, PaternNetworks, aggregate_labels, drop_small_labels,
-                           encode_proprio, encode_visual, extrapolate, fit_proprio_utility, train_patern_minus,
-                           train_visual_encoder)
-from models.spectra import renormalise
-from models.utility import rank_of, utility_of
-from store.datasets import Dataset as OpenDataset, build_dataset, open_dataset
-from store.db import Job
-from store.service import Service
+from alignav.models.encoders import calibration_sample
+from alignav.models.errors import AlignavError
+from alignav.models.patern import (
+    PATERN_VISUAL_ARCH,
+    PaternConfig,
+    PaternNetworks,
+    aggregate_labels,
+    drop_small_labels,
+    encode_proprio,
+    encode_visual,
+    extrapolate,
+    fit_proprio_utility,
+    train_patern_minus,
+    train_visual_encoder,
+)
+from alignav.models.spectra import renormalise
+from alignav.models.utility import rank_of, utility_of
+from alignav.store.datasets import Dataset as OpenDataset
+from alignav.store.datasets import build_dataset, open_dataset
+from alignav.store.db import Job
+from alignav.store.service import Service
 
 from .clustering import _draw_patch_grid, fit_ranking_utility, representative_views
 

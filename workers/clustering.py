@@ -21,14 +21,20 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from models.clustering import select_k
-from models.sterling import encode_patches
-from models.utility import (UtilityConfig, cost_from_utility, fit_utility, group_costs, rank_of, utility_of,
-                            validate_ranking)
-from store.datasets import Dataset, open_dataset
-
-from models.errors import ModelError
-from store.registry import load_model
+from alignav.models.clustering import select_k
+from alignav.models.config import UtilityConfig
+from alignav.models.errors import ModelError
+from alignav.models.sterling import encode_patches
+from alignav.models.utility import (
+    cost_from_utility,
+    fit_utility,
+    group_costs,
+    rank_of,
+    utility_of,
+    validate_ranking,
+)
+from alignav.store.datasets import Dataset, open_dataset
+from alignav.store.registry import load_model
 
 
 def representative_views(ds: Dataset) -> np.ndarray:

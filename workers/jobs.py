@@ -10,21 +10,25 @@ run leaves no artifact and changes no row; a re-queued training run resumes from
 from __future__ import annotations
 
 import json
+import logging
 import shutil
 import threading
 import traceback
-from typing import Callable
+from collections.abc import Callable
 
-from models.errors import AlignavError
-from models.sterling import TrainConfig
-from store.datasets import build_dataset
-from store.db import Job
-from store.errors import JobCancelled, JobLost
-from store.service import Service
+from alignav.models.errors import AlignavError
+from alignav.models.sterling import TrainConfig
+from alignav.store.background import record_background_error
+from alignav.store.datasets import build_dataset
+from alignav.store.db import Job
+from alignav.store.errors import JobCancelled, JobLost
+from alignav.store.service import Service
 
 from .adaptation import adapt_model_job
 from .clustering import cluster, fit_ranking_utility
 from .training import train_model
+
+log = logging.getLogger(__name__)
 
 HEARTBEAT_S = 3.0
 
@@ -111,8 +115,8 @@ class _Heartbeat:
             except JobLost:
                 self.lost.set()
                 return
-            except Exception:
-                pass  # a locked DB for a moment: try again at the next beat
+            except Exception:  # a locked DB for a moment: try again at the next beat
+                record_background_error("heartbeat", log)
 
     def report(self, progress: float, message: str) -> None:
         if self.lost.is_set():
@@ -142,6 +146,7 @@ def run_job(service: Service, job_id: str, worker: str | None = None) -> str | N
         state, message = "failed", str(err)
         _discard_work(service, job)
     except Exception as err:  # a bug: keep the trace in the job, do not take the worker down
+        record_background_error(f"job {job.kind}", log)
         state, message = "failed", f"internal error: {err.__class__.__name__}: {err}\n{traceback.format_exc(limit=5)}"
         _discard_work(service, job)
     finally:

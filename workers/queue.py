@@ -12,6 +12,7 @@ killed worker is found by the reaper through its stopped heartbeat and enqueued 
 
 from __future__ import annotations
 
+import logging
 import os
 import socket
 import threading
@@ -19,9 +20,12 @@ from pathlib import Path
 
 from huey import RedisHuey, SqliteHuey
 
-from store.service import Service
+from alignav.store.background import record_background_error
+from alignav.store.service import Service
 
 from .jobs import run_job
+
+log = logging.getLogger(__name__)
 
 TASK_NAME = "alignav.run_job"
 
@@ -64,8 +68,9 @@ class JobQueue:
         while not stop.is_set():
             try:
                 task = self.huey.dequeue()
-            except Exception:
-                stop.wait(1.0)  # queue backend unreachable for a moment
+            except Exception:  # queue backend unreachable for a moment
+                record_background_error("queue consumer", log)
+                stop.wait(1.0)
                 continue
             if task is None:
                 stop.wait(0.3)
@@ -83,8 +88,8 @@ def start_reaper(service: Service, stop: threading.Event, every_s: float = 5.0) 
         while not stop.wait(every_s):
             try:
                 service.reap_stale_jobs()
-            except Exception:
-                pass  # DB busy: next round
+            except Exception:  # DB busy: next round
+                record_background_error("reaper", log)
     t = threading.Thread(target=loop, daemon=True, name="alignav-reaper")
     t.start()
     return t

@@ -14,17 +14,17 @@ import json
 import os
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from models.encoders import VISUAL_ARCH, count_parameters, ipt_modalities, prepare_patches
-from models.errors import DatasetError, ModelError
-from models.sterling import TerrainModel, TrainConfig, training_loss, view_pairs
-from store.datasets import Dataset, open_dataset
+from alignav.models.encoders import VISUAL_ARCH, count_parameters, ipt_modalities, prepare_patches
+from alignav.models.errors import DatasetError, ModelError
+from alignav.models.sterling import TerrainModel, TrainConfig, training_loss, view_pairs
+from alignav.store.datasets import Dataset, open_dataset
 
 CHECKPOINT = "checkpoint.pt"
 CALIBRATION_VIEWS = 256

@@ -10,8 +10,8 @@ from typing import Annotated
 import numpy as np
 from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
 
-from models.errors import AlignavError
-from models.planner import scan_to_points
+from alignav.models.errors import AlignavError
+from alignav.models.planner import scan_to_points
 
 from ..auth import websocket_role
 from ..deps import ReaderRole, RobotRole, ServiceDep, read_body_limited, run_inference

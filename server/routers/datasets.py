@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, status
 
-from store.db import Dataset
+from alignav.store.db import Dataset
 
 from ..deps import AdminRole, ReaderRole, ServiceDep
 from ..schemas import Accepted, DatasetIn, DatasetOut

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, status
 
-from store.db import Deployment
+from alignav.store.db import Deployment
 
 from ..deps import OperatorRole, ReaderRole, ServiceDep
 from ..schemas import DeploymentIn, DeploymentOut

@@ -6,7 +6,7 @@ from typing import Literal
 
 from fastapi import APIRouter
 
-from store.db import Job
+from alignav.store.db import Job
 
 from ..deps import ReaderRole, ServiceDep
 from ..schemas import JobOut

@@ -7,13 +7,22 @@ from typing import Annotated
 from fastapi import APIRouter, Header, Response, status
 from fastapi.responses import FileResponse
 
-from store.db import Model
-from store.errors import Conflict
-from store.service import etag
+from alignav.store.db import Model
+from alignav.store.errors import Conflict
+from alignav.store.service import etag
 
 from ..deps import AdminRole, OperatorRole, ReaderRole, ServiceDep
-from ..schemas import (Accepted, AdaptationIn, AdaptationOut, ClusterOut, ExtrapolationOut, JobRef, ModelIn, ModelOut,
-                       RankingIn)
+from ..schemas import (
+    Accepted,
+    AdaptationIn,
+    AdaptationOut,
+    ClusterOut,
+    ExtrapolationOut,
+    JobRef,
+    ModelIn,
+    ModelOut,
+    RankingIn,
+)
 
 router = APIRouter(prefix="/v1/models", tags=["models"])
 

@@ -8,8 +8,8 @@ from fastapi import APIRouter, Request, Response, status
 from starlette.concurrency import run_in_threadpool
 from starlette.requests import Request as StarletteRequest
 
-from store.db import Recording
-from store.errors import BadInput
+from alignav.store.db import Recording
+from alignav.store.errors import BadInput
 
 from ..deps import ReaderRole, RobotRole, ServiceDep, spool_body_limited
 from ..schemas import RecordingOut

@@ -1,0 +1,7 @@
+"""``python -m alignav`` is the ``alignav`` command."""
+
+import sys
+
+from alignav.cli import main
+
+sys.exit(main())

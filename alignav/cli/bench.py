@@ -1,0 +1,138 @@
+"""``alignav bench``: each benchmark prints its figures and saves JSON plus a Markdown table."""
+
+from __future__ import annotations
+
+import argparse
+
+from alignav.bench.catalog import NAV_METHODS, NAV_WORLDS, PATERN_METHODS, PATERN_WORLDS, REPRESENTATION_METHODS
+from alignav.models.config import PaternConfig, TrainConfig
+
+from .common import OUT_HELP, SEED_HELP
+
+CACHE = "runs/bench-cache"
+
+
+def foundation(args: argparse.Namespace) -> int:
+    from alignav.bench.foundation import main
+    return main(out=args.out, duration_s=args.duration, renderers=args.renderers)
+
+
+def representation(args: argparse.Namespace) -> int:
+    from alignav.bench.representation import main
+    return main(args.out, args.world, args.train_seeds, args.test_seeds, args.duration, args.epochs, args.cache,
+                args.methods, args.seed)
+
+
+def ipt(args: argparse.Namespace) -> int:
+    from alignav.bench.ipt import main
+    return main(args.data, args.out, args.test_data, epochs=args.epochs, seed=args.seed)
+
+
+def navigation(args: argparse.Namespace) -> int:
+    from alignav.bench.navigation import main
+    return main(args.out, args.world, args.trials, args.cache, args.epochs, args.methods, args.seed)
+
+
+def patern(args: argparse.Namespace) -> int:
+    from alignav.bench.patern import main
+    return main(args.out, args.world, args.trials, args.cache, args.methods, args.seed, args.visual_steps,
+                args.cost_shape)
+
+
+def planning(args: argparse.Namespace) -> int:
+    from alignav.bench.planning import main
+    return main(args.out, args.frames)
+
+
+def serving(args: argparse.Namespace) -> int:
+    from alignav.bench.serving import main
+    return main(args.out, seconds=args.seconds, clients=args.clients, rate_hz=args.rate, requests=args.requests)
+
+
+def live_view(args: argparse.Namespace) -> int:
+    from alignav.bench.live_view import main
+    return main(args.out, robots=args.robots, seconds=args.seconds, physics_rates=tuple(args.physics_hz or (200.0,)))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    bench = sub.add_parser("bench", help="benchmarks (print and save JSON + Markdown)").add_subparsers(
+        dest="bench_command", required=True)
+    bf = bench.add_parser("foundation", help="render frames/s (TinyRenderer, EGL), sim s per wall s, dataset samples/s")
+    bf.add_argument("--out", default="bench/results/foundation.json", help=OUT_HELP)
+    bf.add_argument("--duration", type=float, default=60.0, help="sim seconds of the recording measured")
+    bf.add_argument("--renderers", nargs="+", default=["tiny", "egl"], choices=("tiny", "egl"),
+                    help="renderers timed (default both)")
+    bf.set_defaults(func=foundation)
+
+    br = bench.add_parser("representation", help="k-means accuracy of STERLING and its baselines on held-out runs")
+    br.add_argument("--out", default="bench/results/representation.json", help=OUT_HELP)
+    br.add_argument("--world", nargs="+", default=["collection"], help="worlds to record in (names or files)")
+    br.add_argument("--train-seeds", nargs="+", type=int, default=[1, 2, 3, 4], help="recording seeds trained on")
+    br.add_argument("--test-seeds", nargs="+", type=int, default=[101, 102], help="recording seeds held out and scored")
+    br.add_argument("--duration", type=float, default=60.0, help="sim seconds per run")
+    br.add_argument("--epochs", type=int, default=TrainConfig.epochs,
+                    help="training epochs per method (default %(default)s, as the thesis)")
+    br.add_argument("--cache", default=CACHE, help="recordings, datasets and models are reused from here")
+    br.add_argument("--methods", nargs="+", default=list(REPRESENTATION_METHODS),
+                    help="representations compared (default all five)")
+    br.add_argument("--seed", type=int, default=0, help=SEED_HELP)
+    br.set_defaults(func=representation)
+
+    bi = bench.add_parser("ipt", help="self-supervised IPT features on real BorealTC-layout data, runs held out whole")
+    bi.add_argument("--data", required=True, help="folder of <TERRAIN>/imu_XX.csv and pro_XX.csv")
+    bi.add_argument("--test-data", help="train on all of --data and test on this folder instead")
+    bi.add_argument("--out", default="bench/results/ipt.json", help=OUT_HELP)
+    bi.add_argument("--epochs", type=int, default=60, help="self-supervised training epochs")
+    bi.add_argument("--seed", type=int, default=0, help=SEED_HELP)
+    bi.set_defaults(func=ipt)
+
+    bn = bench.add_parser("navigation", help="closed-loop success, Hausdorff distance and aligned %% per world "
+                          "and method")
+    bn.add_argument("--out", default="bench/results/navigation.json", help=OUT_HELP + "; a PNG per world too")
+    bn.add_argument("--world", nargs="+", default=list(NAV_WORLDS), help="world names or files")
+    bn.add_argument("--trials", type=int, default=5, help="trials per world and method, random start poses")
+    bn.add_argument("--methods", nargs="+", default=list(NAV_METHODS), choices=NAV_METHODS, help="default all")
+    bn.add_argument("--cache", default=CACHE, help="the representation benchmark's recordings and models")
+    bn.add_argument("--epochs", type=int, default=TrainConfig.epochs, help="STERLING epochs (a cached model is reused)")
+    bn.add_argument("--seed", type=int, default=0, help=SEED_HELP)
+    bn.set_defaults(func=navigation)
+
+    bpt = bench.add_parser("patern", help="PATERN's tables: Hausdorff distance and aligned %% on novel terrain and "
+                           "at night",
+                           description="Pre-adaptation data on cement, grass and marble rocks (day); evaluation worlds "
+                                       "with known terrains only, pebble pavement, bush and tree shadows, and those two "
+                                       "at night; methods geometric, rca, supervised, patern_minus, patern_plus.")
+    bpt.add_argument("--out", default="bench/results/patern.json", help=OUT_HELP + "; a PNG per world too")
+    bpt.add_argument("--world", nargs="+", default=list(PATERN_WORLDS), help="world names or files")
+    bpt.add_argument("--trials", type=int, default=5, help="trials per world and method, random start poses")
+    bpt.add_argument("--methods", nargs="+", default=list(PATERN_METHODS), choices=PATERN_METHODS, help="default all")
+    bpt.add_argument("--cache", default=CACHE, help="recordings and datasets are cached here")
+    bpt.add_argument("--visual-steps", type=int, default=PaternConfig.visual_steps,
+                     help="triplet training steps of f_vis, 64 triplets each (default %(default)s)")
+    bpt.add_argument("--cost-shape", choices=("rank", "exp"), default="rank",
+                     help="PATERN's patch cost: rank (as served: each ranked group's mean C = exp(-u) costs "
+                          "rank / (groups - 1)) or exp (for comparison: C rescaled between the best and worst "
+                          "groups only, which leaves a middle rank nearly free)")
+    bpt.add_argument("--seed", type=int, default=0, help=SEED_HELP)
+    bpt.set_defaults(func=patern)
+
+    bp = bench.add_parser("planning", help="one planning step from a 640x480 JPEG: p50, p99, FLOPs, CPU GFLOP/s")
+    bp.add_argument("--out", default="bench/results/planning.json", help=OUT_HELP)
+    bp.add_argument("--frames", type=int, default=40, help="distinct JPEG frames cycled through")
+    bp.set_defaults(func=planning)
+
+    bsv = bench.add_parser("serving", help="/v1/plan latency (1 client; 4 clients at 10 Hz) and WebSocket plans/s "
+                           "against a real server")
+    bsv.add_argument("--out", default="bench/results/serving.json", help=OUT_HELP)
+    bsv.add_argument("--seconds", type=float, default=60.0, help="duration of the concurrent run")
+    bsv.add_argument("--clients", type=int, default=4, help="concurrent clients of the second run")
+    bsv.add_argument("--rate", type=float, default=10.0, help="requests per second per client")
+    bsv.add_argument("--requests", type=int, default=300, help="sequential requests of the single client")
+    bsv.set_defaults(func=serving)
+
+    blv = bench.add_parser("live-view", help="costmap updates per second per robot in a real browser, N robots")
+    blv.add_argument("--out", default="bench/results/live_view.json", help=OUT_HELP)
+    blv.add_argument("--robots", type=int, default=2, help="simulated robots streaming at once")
+    blv.add_argument("--seconds", type=float, default=30.0, help="measured window per configuration")
+    blv.add_argument("--physics-hz", type=float, action="append", help="robots' physics rate (repeat; default 200)")
+    blv.set_defaults(func=live_view)

@@ -1,0 +1,105 @@
+"""The algorithms' hyper-parameters, each default written once: the models use these dataclasses, and the
+API schemas, the service settings and the command line read their defaults from here. Plain dataclasses with
+no torch import, so that ``alignav --help`` and the API's schemas stay light."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+TRAINED_METHODS = ("sterling", "vi_only", "mm_only", "autoencoder")
+METHODS = TRAINED_METHODS + ("pixels",)
+UTILITY_LOSSES = ("margin", "bradley_terry")
+
+
+@dataclass(frozen=True)
+class AugmentSettings:
+    flip_p: float = 0.5  # each of horizontal and vertical
+    max_rotate_deg: float = 15.0
+    max_scale: float = 0.1  # scale in [1 - s, 1 + s]
+    max_shift: float = 0.06  # fraction of the patch side
+    max_perspective: float = 0.06  # corner displacement, fraction of the side
+    blur_p: float = 0.5  # chance that a patch loses resolution
+    max_blur: int = 8  # down-sampling factor along one axis, 2 to this (powers of two)
+
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyper-parameters (DESIGN.md numbers; the thesis trains 50 epochs)."""
+
+    method: str = "sterling"
+    epochs: int = 50
+    batch_size: int = 128
+    lr: float = 3e-4
+    weight_decay: float = 5e-5
+    seed: int = 0
+    w_vi: float = 1.0
+    w_mm: float = 1.0
+    vicreg_invariance: float = 25.0
+    vicreg_variance: float = 25.0
+    vicreg_covariance: float = 1.0
+    augment: AugmentSettings = field(default_factory=AugmentSettings)
+    checkpoint_every: int = 5  # epochs
+
+    def __post_init__(self):
+        if self.method not in TRAINED_METHODS:
+            raise ValueError(f"method must be one of {TRAINED_METHODS}, got {self.method!r}")
+        if self.epochs < 1 or self.batch_size < 2 or not self.lr > 0:
+            raise ValueError("epochs >= 1, batch_size >= 2 and lr > 0 are required")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> TrainConfig:
+        d = dict(d)
+        d["augment"] = AugmentSettings(**d.get("augment", {}))
+        return TrainConfig(**d)
+
+
+
+@dataclass(frozen=True)
+class PaternConfig:
+    margin: float = 1.0  # triplet margin
+    threshold: float = 1.0  # extrapolation: farthest f_pro centroid distance that still counts as "feels like"
+    # A cluster whose nearest known terrain is not clearly nearer than the nearest one ranked differently
+    # (distance ratio above this, Lowe's ratio test) feels like both: it is put to the operator, not guessed.
+    ambiguity_ratio: float = 0.8
+    visual_steps: int = 600
+    proprio_steps: int = 600
+    batch: int = 64  # triplets per step
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    k_max: int = 6  # adaptation-set clusters considered (k = 2..k_max by silhouette)
+    seed: int = 0
+    # No range blur: STERLING's encoder has it since it was measured to fix far costs; PATERN's has not been
+    # measured with it yet.
+    augment: AugmentSettings = field(default_factory=lambda: AugmentSettings(blur_p=0.0))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> PaternConfig:
+        d = dict(d)
+        d["augment"] = AugmentSettings(**{"blur_p": 0.0, **d.get("augment", {})})
+        return PaternConfig(**d)
+
+
+
+@dataclass(frozen=True)
+class UtilityConfig:
+    loss: str = "margin"
+    margin: float = 0.5  # per rank step: 7 ranks span u of about 3, costs of about 0.05 to 1
+    steps: int = 600
+    pairs_per_step: int = 256
+    lr: float = 1e-2
+    tie_weight: float = 0.5
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.loss not in UTILITY_LOSSES:
+            raise ValueError(f"loss must be one of {UTILITY_LOSSES}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
