@@ -9,6 +9,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 
+from alignav import __version__
 from alignav.models.errors import AlignavError
 from alignav.store.service import AdaptationPolicy, Limits, Service
 from alignav.workers.queue import JobQueue, start_reaper
@@ -52,7 +53,7 @@ def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
         for t in threads + [reaper]:
             t.join(timeout=2.0)  # a job still running is left to the reaper after exit
 
-    app = FastAPI(title="alignav", version="0.1.0", description=API_DESCRIPTION, lifespan=lifespan)
+    app = FastAPI(title="alignav", version=__version__, description=API_DESCRIPTION, lifespan=lifespan)
     app.state.settings, app.state.service, app.state.queue = settings, service, queue
     app.state.metrics = Metrics(service)
     app.state.inference = InferencePool(settings.inference_lanes or None)
