@@ -36,7 +36,7 @@ def select_k(z: np.ndarray, k_max: int = 10, k_min: int = 2, seed: int = 0) -> C
     for k in range(k_min, k_max + 1):
         fits[k] = kmeans(z, k, seed)
         scores[k] = float(silhouette_score(z, fits[k].labels_, random_state=seed))
-    best = max(scores, key=scores.get)
+    best = max(scores, key=scores.__getitem__)
     return Clustering(best, fits[best].labels_.copy(), fits[best].cluster_centers_.copy(), scores)
 
 

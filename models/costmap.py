@@ -118,7 +118,7 @@ class CostMemory:
 
     def _index(self, world_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ij = np.floor((world_xy - self.origin) / self.res).astype(int)
-        ok = (ij >= 0).all(1) & (ij < self.grid.shape[0]).all(1)
+        ok = np.logical_and((ij >= 0).all(1), (ij < self.grid.shape[0]).all(1))
         return ij[:, 1], ij[:, 0], ok
 
     def update(self, pose: tuple[float, float, float], cost: np.ndarray, spec: CostmapSpec) -> None:

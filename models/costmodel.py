@@ -12,9 +12,10 @@ from dataclasses import InitVar, dataclass
 
 import numpy as np
 import torch
+from torch import nn
 
 from .costmap import CostmapProjector, CostmapSpec, terrain_cost_grid, to_nav2
-from .encoders import VisualEncoder, fold_batchnorm, prepare_patches, quantize_int8
+from .encoders import fold_batchnorm, prepare_patches, quantize_int8
 from .planner import Plan, PlannerSettings, choose_arc
 from .utility import UtilityMLP, rank_calibrated_cost
 
@@ -23,7 +24,7 @@ from .utility import UtilityMLP, rank_calibrated_cost
 class TerrainCostModel:
     """calibration: uint8 patches to calibrate the int8 encoder on; None serves it in float32 (BatchNorm folded)."""
 
-    visual: VisualEncoder
+    visual: nn.Module  # a visual encoder; after __post_init__ its int8 (or BatchNorm-folded) inference copy
     utility: UtilityMLP
     rank_costs: tuple[float, ...]  # mean C of each ranked group of clusters, best first
     calibration: InitVar[np.ndarray | None] = None
@@ -32,7 +33,8 @@ class TerrainCostModel:
         if calibration is not None and len(calibration):
             self.visual = quantize_int8(self.visual, calibration)
         else:
-            self.visual = fold_batchnorm(self.visual.eval()).to(memory_format=torch.channels_last)
+            # torch's stubs give Module.to no memory_format keyword; Module.to takes it (and converts 4-d parameters)
+            self.visual = fold_batchnorm(self.visual.eval()).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.utility.eval()
 
     @torch.no_grad()

@@ -63,8 +63,9 @@ def fold_batchnorm(module: nn.Module) -> nn.Module:
     out = copy.deepcopy(module).eval()
     for seq in [m for m in out.modules() if isinstance(m, nn.Sequential)]:
         for i in range(len(seq) - 1):
-            if isinstance(seq[i], nn.Conv2d) and isinstance(seq[i + 1], nn.BatchNorm2d):
-                seq[i] = fuse_conv_bn_eval(seq[i], seq[i + 1])
+            conv, bn = seq[i], seq[i + 1]
+            if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
+                seq[i] = fuse_conv_bn_eval(conv, bn)
                 seq[i + 1] = nn.Identity()
     return out
 
@@ -77,7 +78,7 @@ def calibration_sample(patches: np.ndarray, n: int = 256, seed: int = 0) -> np.n
     return patches[np.sort(pick)]
 
 
-def quantize_int8(visual: VisualEncoder, calibration: np.ndarray) -> nn.Module:
+def quantize_int8(visual: nn.Module, calibration: np.ndarray) -> nn.Module:
     """An int8 inference copy of the encoder (FX graph mode, x86 back end): convolutions, BatchNorm and
     ReLU fused, weights quantised per channel, activation ranges observed on ``calibration`` patches
     (uint8 ``[N, 64, 64, 3]``, a few hundred of the model's own training views from where it will serve:

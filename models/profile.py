@@ -114,7 +114,10 @@ def profile_from_dict(d: dict, default_name: str = "profile") -> RobotProfile:
                                    str(c.get("joint", ""))))
     if not channels:
         raise ProfileError(f"profile {name}: at least one ipt channel is needed")
-    footprint = tuple(float(v) for v in d.get("footprint_m", (0.5, 0.5)))
+    footprint_m = [float(v) for v in d.get("footprint_m", (0.5, 0.5))]
+    if len(footprint_m) != 2:
+        raise ProfileError(f"profile {name}: footprint_m is [width, length] in metres, got {footprint_m}")
+    footprint = (footprint_m[0], footprint_m[1])
     return RobotProfile(name, dict(topics), width, height, K, xyz, rpy, footprint, views, window, tuple(channels))
 
 

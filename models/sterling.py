@@ -53,12 +53,14 @@ def training_loss(model: TerrainModel, v1: Tensor, v2: Tensor, ipt: Tensor, conf
                   generator: torch.Generator) -> dict[str, Tensor]:
     """The method's loss on one batch (views already as float tensors, unaugmented)."""
     a1, a2 = augment(v1, config.augment, generator), augment(v2, config.augment, generator)
-    if model.method == "autoencoder":
+    if model.decoder is not None:  # the autoencoder, the one method without a projector
         recon = model.decoder(model.visual(a1))
         return {"loss": F.mse_loss(recon, v1.contiguous())}
+    projector = model.projector
+    assert projector is not None  # every other method has one (TerrainModel.__init__)
     z1, z2 = model.visual(a1), model.visual(a2)
-    p1, p2 = model.projector(z1), model.projector(z2)
-    p_i = model.projector(model.ipt(ipt)) if model.ipt is not None else None
+    p1, p2 = projector(z1), projector(z2)
+    p_i = projector(model.ipt(ipt)) if model.ipt is not None else None
     return sterling_loss(p1, p2, p_i, sterling_weights(config))
 
 

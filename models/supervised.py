@@ -37,7 +37,8 @@ def train_patch_head(views: np.ndarray, offsets: np.ndarray, targets: np.ndarray
     gen = torch.Generator().manual_seed(seed)
     n_out = int(targets.max()) + 1 if classify else 1
     model = PatchHead(n_out)
-    model.visual.to(memory_format=torch.channels_last)
+    # torch's stubs give Module.to no memory_format keyword; Module.to takes it (and converts 4-d parameters)
+    model.visual.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=5e-5)
     y = torch.as_tensor(targets, dtype=torch.long if classify else torch.float32)
     model.train()

@@ -155,8 +155,7 @@ def fit_utility(z: np.ndarray, labels: np.ndarray, groups: list[list[int]], conf
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     history = []
     members = [np.flatnonzero(r == k) for k in range(len(groups))]
-    members = [m if len(m) else None for m in members]
-    present = [k for k, m in enumerate(members) if m is not None]
+    present = [k for k, m in enumerate(members) if len(m)]
     for _ in range(config.steps):
         # Rank pairs drawn evenly, half of them adjacent ranks, so the least-represented orderings
         # (often the worst terrains) get as many pairs as the rest.

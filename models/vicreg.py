@@ -97,7 +97,9 @@ def sterling_loss(p_v1: Tensor, p_v2: Tensor, p_i: Tensor | None, w: SterlingWei
     A term whose weight is 0 is not computed (reported as 0); ``p_i`` may then be None (VI-only)."""
     zero = p_v1.new_zeros(())
     l_vi = vicreg_loss(p_v1, p_v2, w.vicreg) if w.visual_invariance else zero
-    if w.multimodal and p_i is None:
-        raise ValueError("the multimodal term needs IPT embeddings")
-    l_mm = 0.5 * (vicreg_loss(p_v1, p_i, w.vicreg) + vicreg_loss(p_v2, p_i, w.vicreg)) if w.multimodal else zero
+    l_mm = zero
+    if w.multimodal:
+        if p_i is None:
+            raise ValueError("the multimodal term needs IPT embeddings")
+        l_mm = 0.5 * (vicreg_loss(p_v1, p_i, w.vicreg) + vicreg_loss(p_v2, p_i, w.vicreg))
     return {"loss": w.visual_invariance * l_vi + w.multimodal * l_mm, "vi": l_vi, "mm": l_mm}

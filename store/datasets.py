@@ -104,9 +104,9 @@ def _plan_bag(path: Path, profile: RobotProfile, n_bins: int) -> tuple[_BagPlan,
         ipt.append(spec)
         kept_views.append(v)
         tags.append(_tag_at(streams, float(t)))
-    keep = np.asarray(keep, dtype=np.int64)
-    plan = _BagPlan(streams, sample_t[keep], sample_pose[keep], frame_pose, kept_views,
-                    np.asarray(ipt).reshape(len(keep), len(profile.ipt_channels), n_bins), tags)
+    kept = np.asarray(keep, dtype=np.int64)
+    plan = _BagPlan(streams, sample_t[kept], sample_pose[kept], frame_pose, kept_views,
+                    np.asarray(ipt).reshape(len(kept), len(profile.ipt_channels), n_bins), tags)
     stats.update(streams.dropped)
     return plan, stats
 
