@@ -1,8 +1,11 @@
 """Writing what the simulated robot senses as a ROS 2 bag (MCAP storage), with standard message types.
 
-The bag is a rosbag2 directory (``metadata.yaml`` plus the ``.mcap`` file), as ``ros2 bag record -s
-mcap -o NAME`` makes it. It is written under a temporary name and renamed when complete, so a
-killed recording leaves no half bag behind.
+``--out run.mcap`` makes one self-contained MCAP file: the ROS 2 message definitions in its schemas
+(``ros2msg``), CDR messages, chunk indexes, statistics and a summary, as rosbag2's MCAP storage writes
+them, so Foxglove, the ``mcap`` tools and ``ros2 bag`` open it. Any other name makes a rosbag2 directory
+(``metadata.yaml`` plus ``NAME.mcap``), as ``ros2 bag record -s mcap -o NAME`` does. Either is written in a
+scratch directory beside the target and renamed into place when complete, so a killed or failed
+recording leaves nothing at the final path.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +36,11 @@ TOPICS = {
 }
 
 
+def is_mcap_file_path(path: str | Path) -> bool:
+    """Whether a bag to be written at ``path`` is one MCAP file (a name ending in ``.mcap``) or a rosbag2 directory."""
+    return Path(path).suffix.lower() == ".mcap"
+
+
 def _header(stamp_ns: int, frame: str):
     return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=stamp_ns // 1_000_000_000,
                                                                           nanosec=stamp_ns % 1_000_000_000),
@@ -47,38 +56,52 @@ def _quat_xyzw(q) -> object:
 
 
 class BagWriter:
-    """Context manager writing the simulator's topics; ``path`` appears only once the bag is complete."""
+    """Context manager writing the simulator's topics; ``path`` appears only once the bag is complete.
+
+    A ``path`` ending in ``.mcap`` becomes one MCAP file, any other a rosbag2 directory."""
 
     def __init__(self, path: str | Path, topics: dict[str, str] = TOPICS):
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f"{self.path} exists already; not overwriting")
+        self.single_file = is_mcap_file_path(self.path)
         self._tmp = self.path.with_name(f".{self.path.name}.partial-{os.getpid()}")
         shutil.rmtree(self._tmp, ignore_errors=True)
-        self._writer = Writer(self._tmp, version=8, storage_plugin=StoragePlugin.MCAP)
+        # rosbags writes a rosbag2 directory DIR holding DIR.mcap and metadata.yaml. Naming DIR after the final
+        # name (its stem for a single file) keeps the storage file's name, and the rosbag2 metadata that rosbags
+        # also embeds in the MCAP file, consistent with what ends up at ``path``: no renaming inside.
+        self._bag = self._tmp / (self.path.stem if self.single_file else self.path.name)
+        self._writer = Writer(self._bag, version=8, storage_plugin=StoragePlugin.MCAP)
         self._topics = topics
         self._conn = {}
 
     def __enter__(self) -> BagWriter:
-        self._writer.open()
-        for topic, msgtype in self._topics.items():
-            self._conn[topic] = self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+        try:
+            self._writer.open()
+            for topic, msgtype in self._topics.items():
+                self._conn[topic] = self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+        except BaseException:
+            self.__exit__(*sys.exc_info())
+            raise
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self._writer.close()
-            # rosbag2 names the storage file after its directory: keep it consistent after the rename.
-            inner = self._tmp / f"{self._tmp.name}.mcap"
-            inner.rename(self._tmp / f"{self.path.name}.mcap")
-            meta = self._tmp / "metadata.yaml"
-            meta.write_text(meta.read_text().replace(f"{self._tmp.name}.mcap", f"{self.path.name}.mcap"))
-            self._tmp.rename(self.path)
-        else:
+        if exc_type is not None:
             try:
                 self._writer.close()
             except Exception:  # the recording failed already; its error is the one to raise
                 log.warning("%s: could not close the partial bag", self._tmp, exc_info=True)
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            return
+        try:
+            self._writer.close()
+            if self.path.exists():
+                raise FileExistsError(f"{self.path} appeared while recording; not overwriting")
+            if self.single_file:
+                (self._bag / f"{self._bag.name}.mcap").rename(self.path)
+            else:
+                self._bag.rename(self.path)
+        finally:
             shutil.rmtree(self._tmp, ignore_errors=True)
 
     def _write(self, topic: str, stamp_ns: int, msg) -> None:

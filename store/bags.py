@@ -1,4 +1,5 @@
-"""Reading recordings (ROS 1 ``.bag``, ROS 2 bag directories with sqlite3 or MCAP storage) via rosbags.
+"""Reading recordings (ROS 1 ``.bag`` files, ROS 2 ``.mcap`` files, ROS 2 bag directories with sqlite3 or
+MCAP storage) via rosbags.
 
 ``read_streams`` makes one pass over the non-image topics a profile names and returns them as
 arrays; ``iter_images`` decodes camera frames one at a time, so a long recording never sits in
@@ -8,8 +9,9 @@ memory decoded. Every rosbags failure (truncated file, corrupt chunk) becomes a 
 from __future__ import annotations
 
 import logging
+import tempfile
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,24 +29,60 @@ IMAGE_TYPES = ("sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/Image")
 _DEFAULT_TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
 
 
+ROS1_MAGIC = b"#ROSBAG V2.0\n"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+_SUFFIX = {"ros1": ".bag", "mcap": ".mcap"}
+
+
+def sniff_format(path: str | Path) -> str | None:
+    """``ros1`` or ``mcap`` for a file that starts like one, else None (a directory, another file)."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    with open(path, "rb") as f:
+        head = f.read(len(ROS1_MAGIC))
+    return "ros1" if head.startswith(ROS1_MAGIC) else "mcap" if head.startswith(MCAP_MAGIC) else None
+
+
 @contextmanager
 def open_bag(path: str | Path):
-    """An open AnyReader on one recording; errors become BagError naming the file."""
+    """An open AnyReader on one recording (a ``.bag`` or ``.mcap`` file, or a rosbag2 directory); errors become
+    BagError naming the file. rosbags picks its reader by the name's suffix, so a ROS 1 bag or an MCAP file under
+    another name (``run.MCAP``, an upload) is read through a link named as rosbags expects."""
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: no such recording")
-    try:
-        reader = AnyReader([path], default_typestore=_DEFAULT_TYPESTORE)
-        reader.open()
-    except Exception as err:  # rosbags raises many types for bad files
-        raise BagError(f"{path}: not a readable ROS 1 or ROS 2 bag ({_why(err)})") from None
-    try:
-        yield reader
-    finally:
+    fmt = sniff_format(path)
+    with ExitStack() as stack:
+        source = path
+        if fmt is not None and path.suffix != _SUFFIX[fmt]:
+            source = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="alignav-bag-"))) / f"bag{_SUFFIX[fmt]}"
+            source.symlink_to(path.resolve())
         try:
-            reader.close()
-        except Exception:  # the data was read; a failing close leaks a handle, not a result
-            log.warning("%s: could not close the reader", path, exc_info=True)
+            reader = AnyReader([source], default_typestore=_DEFAULT_TYPESTORE)
+            reader.open()
+        except Exception as err:  # rosbags raises many types for bad files
+            if fmt == "mcap" and not _ends_with(path, MCAP_MAGIC):
+                raise BagError(f"{path}: the MCAP file is truncated: it does not end with the MCAP footer "
+                               f"(was the recording stopped before it was closed?)") from None
+            why = _why(err).replace(str(source), str(path))
+            raise BagError(f"{path}: not a readable ROS 1 or ROS 2 bag ({why})") from None
+        try:
+            yield reader
+        finally:
+            try:
+                reader.close()
+            except Exception:  # the data was read; a failing close leaks a handle, not a result
+                log.warning("%s: could not close the reader", path, exc_info=True)
+
+
+def _ends_with(path: Path, tail: bytes) -> bool:
+    with open(path, "rb") as f:
+        f.seek(0, 2)
+        if f.tell() < len(tail):
+            return False
+        f.seek(-len(tail), 2)
+        return f.read() == tail
 
 
 def _why(err: Exception) -> str:

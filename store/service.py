@@ -72,7 +72,7 @@ def sniff_bag_format(head: bytes) -> str:
         return "ros1"
     if head.startswith(MCAP_MAGIC):
         return "mcap"
-    raise BadInput("not a ROS 1 bag (#ROSBAG V2.0) nor an MCAP file (ROS 2 bags: upload the .mcap inside the bag folder)")
+    raise BadInput("not a ROS 1 bag (#ROSBAG V2.0) nor an MCAP file (a ROS 2 bag directory: upload the .mcap file in it)")
 
 
 def decode_frame(data: bytes, profile: RobotProfile) -> np.ndarray:

@@ -39,12 +39,12 @@ def dataset_show(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     bag = sub.add_parser("bag", help="inspect recordings").add_subparsers(dest="bag_command", required=True)
     bi = bag.add_parser("info", help="topics, types, counts and rates of a ROS 1 .bag or ROS 2 bag")
-    bi.add_argument("bag", help="a ROS 1 .bag file or a ROS 2 bag directory")
+    bi.add_argument("bag", help="a ROS 1 .bag file, a ROS 2 .mcap file or a ROS 2 bag directory")
     bi.set_defaults(func=bag_info)
 
     ds = sub.add_parser("dataset", help="STERLING datasets").add_subparsers(dest="dataset_command", required=True)
     b = ds.add_parser("build", help="cut multi-view patches and IPT spectra from bags into a dataset folder")
-    b.add_argument("bags", nargs="+", help="ROS 1 .bag files or ROS 2 bag directories")
+    b.add_argument("bags", nargs="+", help="ROS 1 .bag files, ROS 2 .mcap files or ROS 2 bag directories")
     b.add_argument("--profile", required=True, help="robot profile: built-in name (husky-sim) or YAML path")
     b.add_argument("--out", required=True, help="dataset folder to create")
     b.add_argument("--overwrite", action="store_true", help="replace an existing dataset folder")

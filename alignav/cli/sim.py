@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--world", required=True, help="built-in name (see 'alignav sim worlds') or a world file path")
     r.add_argument("--duration", type=float, default=60.0, help="sim seconds to drive (default 60)")
     r.add_argument("--seed", type=int, default=0, help="fixes textures, bumps, start pose, driver and noise")
-    r.add_argument("--out", required=True, help="bag to create (a rosbag2 directory, e.g. run.mcap)")
+    r.add_argument("--out", required=True, help="bag to create: NAME.mcap is one MCAP file, any other name a rosbag2 directory")
     r.add_argument("--driver", choices=("explore", "waypoints"), default="explore",
                    help="explore: random sweeps (data collection); waypoints: follow the world's route")
     r.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto",
