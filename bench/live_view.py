@@ -71,7 +71,7 @@ def main(out: str, robots: int = 2, seconds: float = 30.0, warmup_s: float = 10.
         server = Server(tmp / "data", workers=1)
         try:
             print("deploying a model through the API (upload, dataset, 5 epochs, ranking, deployment)")
-            run_pipeline(server, next((tmp / "run.mcap").glob("*.mcap")), epochs=5)
+            run_pipeline(server, tmp / "run.mcap", epochs=5)
             runs = []
             configs = [(hz, True, (1600, 1000)) for hz in physics_rates] + [(physics_rates[0], True, (1280, 720)),
                                                                            (physics_rates[0], False, (1600, 1000))]

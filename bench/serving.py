@@ -106,7 +106,7 @@ def main(out: str, seconds: float = 60.0, clients: int = 4, rate_hz: float = 10.
         server = Server(tmp / "data", workers=1)
         try:
             print("deploying a model through the API (upload, dataset, 3 epochs, ranking, deployment)")
-            run_pipeline(server, next((tmp / "run.mcap").glob("*.mcap")), epochs=3)
+            run_pipeline(server, tmp / "run.mcap", epochs=3)
             result = {"single": single_client(server, frames, requests),
                       "concurrent": concurrent_clients(server, frames, clients, rate_hz, seconds),
                       "ws_fps": websocket_fps(server, frames, 15.0),

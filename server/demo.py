@@ -97,10 +97,10 @@ def first_model(api: ApiClient, work: Path, duration_s: float, epochs: int, seed
     """Record, upload, build, train, cluster, rank (scripted) and deploy; returns the model id."""
     world = load_world("collection")
     bag = work / "collection.mcap"
-    shutil.rmtree(bag, ignore_errors=True)
+    shutil.rmtree(bag, ignore_errors=True) if bag.is_dir() else bag.unlink(missing_ok=True)
     summary = record(world, duration_s, seed, bag)
     print(f"recorded {summary.sim_seconds:.0f} s of simulated driving in {summary.wall_seconds:.0f} s: {bag}")
-    mcap = next(bag.glob("*.mcap"))
+    mcap = bag
     rec = api.upload_recording(f"demo-{seed}", mcap.read_bytes())
     ds = api.create_dataset([rec["id"]])
     follow_job(api, ds["job_id"], "dataset")

@@ -26,7 +26,7 @@ def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="session")
 def short_bag(tmp_path_factory) -> Path:
-    """16 s of exploration in the collection world (seed 3), recorded through the CLI."""
+    """16 s of exploration in the collection world (seed 3), recorded through the CLI: one MCAP file, short.mcap."""
     out = tmp_path_factory.mktemp("rec") / "short.mcap"
     r = run_cli("sim", "record", "--world", "collection", "--duration", "16", "--seed", "3", "--out", str(out), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -50,7 +50,7 @@ def deployed_data(short_bag, tmp_path_factory) -> tuple[Path, dict]:
     data = tmp_path_factory.mktemp("deployed") / "data"
     srv = Server(data, workers=1)
     try:
-        pipeline = run_pipeline(srv, next(short_bag.glob("*.mcap")), epochs=3)
+        pipeline = run_pipeline(srv, short_bag, epochs=3)
     finally:
         srv.stop()  # a clean stop: the sqlite database is whole on disk before it is copied
     return data, pipeline

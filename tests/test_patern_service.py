@@ -28,7 +28,7 @@ def service(tmp_path_factory, deployed_data):
     r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "20", "--seed", "6", "--out", str(bag),
                 "--quiet")
     assert r.returncode == 0, r.stderr
-    r = srv.client.post("/v1/recordings?name=pebble", content=next(bag.glob("*.mcap")).read_bytes(),
+    r = srv.client.post("/v1/recordings?name=pebble", content=bag.read_bytes(),
                         headers=auth("robot") | {"content-type": "application/octet-stream"})
     assert r.status_code == 201, r.text
     srv.adapt_recording = r.json()["id"]

@@ -39,7 +39,7 @@ def built(cluster, short_bag) -> dict:
     """A dataset built by a worker process that starts only after the job was queued."""
     server, start_worker = cluster
     c = server.client
-    data = next(short_bag.glob("*.mcap")).read_bytes()
+    data = short_bag.read_bytes()
     rec = c.post("/v1/recordings", content=data, headers=auth("robot") | {"content-type": "application/octet-stream"})
     assert rec.status_code == 201, rec.text
     r = c.post("/v1/datasets", json={"recording_ids": [rec.json()["id"]]}, headers=auth("admin"))

@@ -46,10 +46,6 @@ def frames() -> list[bytes]:
     return sample_frames(6)[0]
 
 
-def _mcap_file(bag_dir: Path) -> Path:
-    return next(bag_dir.glob("*.mcap"))
-
-
 @pytest.fixture(scope="module")
 def pipeline(server) -> dict:
     """The API's answers while ``short_bag`` became the deployed model this server serves (``deployed_data``)."""
@@ -59,6 +55,7 @@ def pipeline(server) -> dict:
 def test_whole_flow_from_a_simulated_bag_to_a_plan(server, pipeline, frames):
     c, p = server.client, pipeline
     assert p["recording"]["format"] == "mcap" and "/camera/image/compressed" in p["recording"]["topics"]
+    assert p["recording"]["name"] == "short.mcap"  # the recorder's one file, uploaded as it is
     for key in ("dataset_job", "model_job", "utility_job"):
         assert p[key]["state"] == "succeeded" and p[key]["progress"] == 1.0, p[key]
     assert p["dataset"]["state"] == "ready" and p["dataset"]["counts"]["samples"] > 50
@@ -119,12 +116,12 @@ def test_bad_recordings_get_400_or_413_and_store_nothing(server, pipeline, short
     c = server.client
     before = c.get("/v1/recordings", headers=auth("robot")).json()
     listing = _artifact_files(server)
-    data = _mcap_file(short_bag).read_bytes()
+    data = short_bag.read_bytes()  # the recorder's .mcap file, uploaded as it is
     octet = auth("robot") | {"content-type": "application/octet-stream"}
     r = c.post("/v1/recordings", content=np.random.default_rng(0).bytes(50_000), headers=octet)
     assert r.status_code == 400 and "ROS 1 bag" in r.json()["detail"]
     r = c.post("/v1/recordings?name=cut.mcap", content=data[: len(data) // 2], headers=octet)
-    assert r.status_code == 400 and "cut.mcap" in r.json()["detail"], r.text
+    assert r.status_code == 400 and "cut.mcap: the MCAP file is truncated" in r.json()["detail"], r.text
     r = c.post("/v1/recordings", content=b"#ROSBAG V2.0\n" + b"\x01" * 5000, headers=octet)
     assert r.status_code == 400
     r = c.post("/v1/recordings", content=b"\0" * (20 * 1024 * 1024 + 1), headers=octet)

@@ -151,7 +151,7 @@ def test_the_review_tab_places_new_terrain_and_approves_the_adaptation(server, p
     bag = tmp_path / "new-ground.mcap"
     r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "16", "--seed", "7", "--out", str(bag), "--quiet")
     assert r.returncode == 0, r.stderr
-    r = server.client.post("/v1/recordings?name=new-ground", content=next(bag.glob("*.mcap")).read_bytes(),
+    r = server.client.post("/v1/recordings?name=new-ground", content=bag.read_bytes(),
                            headers=auth("robot") | {"content-type": "application/octet-stream"})
     assert r.status_code == 201, r.text
     # An adaptation with a threshold nothing lies within: PATERN asks the operator about every feel cluster.
