@@ -246,11 +246,11 @@ def read_streams(path: str | Path, profile: RobotProfile) -> Streams:
                        f"{profile.image_width}x{profile.image_height} ({dropped['frames_corrupt']} corrupt, "
                        f"{dropped['frames_wrong_size']} of another size)")
     order = np.argsort(odom_t, kind="stable")
-    chans = {}
-    for name, (ts, vs) in channels.items():
-        o = np.argsort(ts, kind="stable")
-        chans[name] = (np.asarray(ts)[o], np.asarray(vs)[o])
-    return Streams(path, np.asarray(odom_t)[order], np.asarray(odom)[order], chans, np.asarray(image_t),
+    sorted_channels: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for name, (stamps, values) in channels.items():
+        o = np.argsort(stamps, kind="stable")
+        sorted_channels[name] = (np.asarray(stamps)[o], np.asarray(values)[o])
+    return Streams(path, np.asarray(odom_t)[order], np.asarray(odom)[order], sorted_channels, np.asarray(image_t),
                    np.asarray(image_ok, dtype=bool), K, tags, dropped)
 
 
@@ -268,9 +268,30 @@ def iter_images(path: str | Path, profile: RobotProfile) -> Iterator[tuple[int, 
             yield i, _image_from_msg(msg, conn.msgtype)
 
 
+def frame_jpeg(path: str | Path, topic: str, index: int, quality: int = 90) -> bytes | None:
+    """The ``index``-th frame on ``topic`` as JPEG bytes (a JPEG CompressedImage as it was recorded, anything
+    else encoded), None past the last frame or where it does not decode. Only that message is deserialized."""
+    path = Path(path)
+    with open_bag(path) as reader:
+        conns = _connections(reader, topic)
+        try:
+            for i, (conn, _, raw) in enumerate(reader.messages(connections=conns)):
+                if i == index:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    break
+            else:
+                return None
+        except Exception as err:
+            raise BagError(f"{path}: the recording is truncated or corrupt ({_why(err)})") from None
+    if conn.msgtype.endswith("CompressedImage") and "jpeg" in str(msg.format).lower():
+        return bytes(np.asarray(msg.data, dtype=np.uint8))
+    img = _image_from_msg(msg, conn.msgtype)
+    return None if img is None else cv2.imencode(".jpg", img[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])[1].tobytes()
+
+
 def topic_summary(path: str | Path) -> dict[str, dict]:
     """Per topic: message type, count and mean rate (Hz, from bag time stamps)."""
-    out = {}
+    out: dict[str, dict] = {}
     with open_bag(path) as reader:
         for c in reader.connections:
             out.setdefault(c.topic, {"type": c.msgtype, "count": 0, "t": []})

@@ -1,7 +1,5 @@
 """Bad input gets one clear line and a non-zero exit, and leaves nothing behind."""
 
-import shutil
-
 import numpy as np
 import pytest
 import yaml
@@ -41,13 +39,44 @@ def test_corrupt_bag(tmp_path):
                     "junk.bag", "not a readable")
 
 
-def test_truncated_mcap_bag(tmp_path, short_bag):
+def _copy_as_rosbag2_directory(src, out, topic=None, edit=None):
+    """``src``'s messages written again as a rosbag2 directory at ``out``; ``edit(msg)`` may change a message on
+    ``topic`` in place and return True to have it re-serialised."""
+    from alignav.store.bags import open_bag
+    writer = Writer(out, version=8, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    conns = {}
+    with open_bag(src) as reader:
+        for c in reader.connections:
+            conns[c.topic] = writer.add_connection(c.topic, c.msgtype, typestore=TYPESTORE)
+        for c, t, raw in reader.messages():
+            if edit is not None and c.topic == topic:
+                msg = reader.deserialize(raw, c.msgtype)
+                if edit(msg):
+                    raw = TYPESTORE.serialize_cdr(msg, c.msgtype)
+            writer.write(conns[c.topic], t, raw)
+    writer.close()
+
+
+def test_truncated_mcap_file(tmp_path, short_bag):
     cut = tmp_path / "cut.mcap"
-    shutil.copytree(short_bag, cut)
-    storage = cut / f"{short_bag.name}.mcap"
+    cut.write_bytes(short_bag.read_bytes()[: short_bag.stat().st_size // 2])
+    _one_error_line(run_cli("bag", "info", str(cut)), "cut.mcap", "truncated")
+    _one_error_line(run_cli("dataset", "build", str(cut), "--profile", "husky-sim", "--out", str(tmp_path / "ds")),
+                    "cut.mcap", "truncated")
+    assert not (tmp_path / "ds").exists()
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"\x89MCAP0\r\n" + np.random.default_rng(0).bytes(5_000) + b"\x89MCAP0\r\n")
+    _one_error_line(run_cli("bag", "info", str(junk)), "junk.mcap", "not a readable")
+
+
+def test_truncated_mcap_in_a_rosbag2_directory(tmp_path, short_bag):
+    cut = tmp_path / "cut"
+    _copy_as_rosbag2_directory(short_bag, cut)
+    storage = cut / "cut.mcap"
     storage.write_bytes(storage.read_bytes()[: storage.stat().st_size // 2])
     _one_error_line(run_cli("dataset", "build", str(cut), "--profile", "husky-sim", "--out", str(tmp_path / "ds")),
-                    "cut.mcap")
+                    "cut")
     assert not (tmp_path / "ds").exists()
 
 
@@ -77,24 +106,18 @@ def test_unknown_profile_and_world_names(tmp_path):
 
 def test_nan_odometry_is_dropped_and_counted(tmp_path, short_bag):
     """A bag whose odometry has NaN poses still builds: those messages are dropped, and the manifest says how many."""
-    from alignav.store.bags import open_bag
-    out = tmp_path / "nan.mcap"
+    out = tmp_path / "nan"  # a rosbag2 directory: the dataset build reads those as well as .mcap files
     odom_seen = 0
-    writer = Writer(out, version=8, storage_plugin=StoragePlugin.MCAP)
-    writer.open()
-    conns = {}
-    with open_bag(short_bag) as reader:
-        for c in reader.connections:
-            conns[c.topic] = writer.add_connection(c.topic, c.msgtype, typestore=TYPESTORE)
-        for c, t, raw in reader.messages():
-            if c.topic == "/odom":
-                odom_seen += 1
-                if odom_seen % 10 == 0:
-                    msg = reader.deserialize(raw, c.msgtype)
-                    msg.pose.pose.position.x = float("nan")
-                    raw = TYPESTORE.serialize_cdr(msg, c.msgtype)
-            writer.write(conns[c.topic], t, raw)
-    writer.close()
+
+    def nan_every_tenth_pose(msg):
+        nonlocal odom_seen
+        odom_seen += 1
+        if odom_seen % 10:
+            return False
+        msg.pose.pose.position.x = float("nan")
+        return True
+
+    _copy_as_rosbag2_directory(short_bag, out, "/odom", nan_every_tenth_pose)
     r = run_cli("dataset", "build", str(out), "--profile", "husky-sim", "--out", str(tmp_path / "ds"), "--quiet")
     assert r.returncode == 0, r.stderr
     ds = open_dataset(tmp_path / "ds")

@@ -61,3 +61,10 @@ def test_real_compressed_image_and_intrinsics():
     K = np.asarray(info.K).reshape(3, 3)
     assert K[0, 0] > 100 and K[1, 1] > 100 and 0 < K[0, 2] < info.width and 0 < K[1, 2] < info.height
     assert img_msg.format.lower() in ("jpg", "jpeg") and bytes(img_msg.data[:2]) == b"\xff\xd8"  # JPEG SOI marker
+
+
+def test_a_bag_under_another_name_is_read_by_its_contents(tmp_path):
+    """rosbags picks its reader by the suffix; open_bag goes by the file's first bytes (an upload, a renamed file)."""
+    src = BAGS / "camera_compressed_single.bag"
+    (tmp_path / "recording").write_bytes(src.read_bytes())
+    assert topic_summary(tmp_path / "recording") == topic_summary(src)

@@ -39,6 +39,62 @@ def test_bag_round_trips_with_types_and_rates(short_bag):
     assert r.returncode == 0 and "/imu" in r.stdout
 
 
+def test_a_recording_named_mcap_is_one_self_contained_mcap_file(short_bag, short_dataset, tmp_path):
+    """``--out short.mcap`` is one MCAP file that the MCAP project's own reader opens as Foxglove does: the ROS 2
+    message definitions in its schemas (ros2msg, decodable without ROS), CDR channels, chunk indexes and a summary
+    whose statistics match the messages. The dataset build and ``bag info`` take the file directly."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    assert short_bag.is_file() and list(short_bag.parent.iterdir()) == [short_bag]  # no scratch left beside it
+    data = short_bag.read_bytes()
+    assert data[:8] == data[-8:] == b"\x89MCAP0\r\n"
+    with open(short_bag, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary is not None and summary.chunk_indexes and summary.statistics is not None
+        topics = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
+        assert {t: sc.name for t, sc in topics.items()} == EXPECTED_TYPES
+        assert {sc.encoding for sc in topics.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        # Nested types are defined in the schema too (a reader without ROS needs them).
+        assert "MSG: geometry_msgs/Pose" in topics["/odom"].data.decode()
+        counts = {c.topic: summary.statistics.channel_message_counts[c.id] for c in summary.channels.values()}
+        assert counts == {t: e["count"] for t, e in topic_summary(short_bag).items()}
+        odom = [(m.log_time, d.pose.pose.position.x, d.header.frame_id)
+                for _, _, m, d in reader.iter_decoded_messages(topics=["/odom"])]
+        terrain = {d.data for _, _, _, d in reader.iter_decoded_messages(topics=["/sim/terrain"])}
+    with open_bag(short_bag) as r:
+        conns = [c for c in r.connections if c.topic == "/odom"]
+        ours = [(t, m.pose.pose.position.x, m.header.frame_id)
+                for t, m in ((t, r.deserialize(raw, c.msgtype)) for c, t, raw in r.messages(connections=conns))]
+    assert odom == ours and len(odom) == 16 * 50
+    m = json.loads((short_dataset / "manifest.json").read_text())
+    assert [b["name"] for b in m["bags"]] == ["short.mcap"] and set(m["tags"]) <= terrain
+    # The file under another name (as an upload arrives) reads the same: open_bag goes by its first bytes.
+    (tmp_path / "upload").write_bytes(data)
+    assert topic_summary(tmp_path / "upload") == topic_summary(short_bag)
+
+
+def test_a_recording_named_otherwise_is_a_rosbag2_directory_and_a_failed_one_leaves_nothing(tmp_path):
+    from alignav.sim.bagwriter import BagWriter
+    world = parse_world({"size_m": [8, 6], "ground": "grass", "start": {"center": [2, 3]}})
+    record(world, 0.5, 1, tmp_path / "run", renderer="tiny", progress=False)
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["metadata.yaml", "run.mcap"]
+    assert "- run.mcap" in (tmp_path / "run" / "metadata.yaml").read_text()
+    assert topic_summary(tmp_path / "run")["/imu"]["count"] == 100
+    for name in ("broken.mcap", "broken"):
+        with pytest.raises(RuntimeError, match="the robot fell over"):
+            with BagWriter(tmp_path / name) as bag:
+                bag.terrain(1, "grass")
+                raise RuntimeError("the robot fell over")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    (tmp_path / "run.mcap").write_bytes(b"mine")
+    with pytest.raises(FileExistsError):
+        BagWriter(tmp_path / "run.mcap")
+    assert (tmp_path / "run.mcap").read_bytes() == b"mine"
+
+
 def test_same_seed_same_bag(tmp_path):
     world = parse_world({"size_m": [8, 6], "ground": "grass", "regions": [{"terrain": "cement", "rect": [0, 2, 8, 4]}],
                          "start": {"center": [2, 3]}})
