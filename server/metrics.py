@@ -20,7 +20,7 @@ class _StateCollector:
 
     def collect(self):
         jobs = GaugeMetricFamily("alignav_jobs", "jobs by state", labels=["state"])
-        for state, n in self.service.job_counts().items():
+        for state, n in self.service.jobs.counts().items():
             jobs.add_metric([state], n)
         yield jobs
         version = GaugeMetricFamily("alignav_deployed_model_version", "version of the deployed model (0: none)")

@@ -2,19 +2,18 @@
 
 It owns the metadata rows and the artifact paths, and the rules between them: a ranking must name the
 model's clusters and the revision it was based on; a deployment points at a model with a fitted
-utility and is switched by appending one row; a job is claimed by exactly one worker run, reports
-progress through a heartbeat, and is re-queued or failed by ``reap_stale_jobs`` when its worker dies.
-Jobs are enqueued through the ``enqueue`` callable it is given (the queue lives in ``workers/``).
+utility and is switched by appending one row. Two parts have their own modules: the job ledger
+(``service.jobs``, store/jobs.py: create, claim, heartbeat, reap, cancel, finish) and what cost queries keep
+loaded (``service.costs``, store/costcache.py). Jobs are enqueued through ``service.jobs.enqueue`` (the
+queue lives in ``workers/``). Opening a service brings its metadata DB to this release's schema
+(store/schema.py).
 """
 
 from __future__ import annotations
 
 import base64
 import shutil
-import socket
-import threading
 import time
-import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,22 +33,12 @@ from alignav.models.utility import RankingError, validate_ranking
 
 from .artifacts import ArtifactStore
 from .bags import topic_summary
-from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_sessions, new_id, now
-from .errors import (
-    BadInput,
-    Conflict,
-    InvalidRequest,
-    JobCancelled,
-    JobLost,
-    NotFound,
-    PreconditionFailed,
-    PreconditionRequired,
-    QueueUnavailable,
-)
+from .costcache import CostCache
+from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_sessions, new_id
+from .errors import BadInput, Conflict, InvalidRequest, NotFound, PreconditionFailed, PreconditionRequired
+from .jobs import JobLedger
 from .profiles import builtin_profiles, load_profile
 
-JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
-FINAL_STATES = ("succeeded", "failed", "cancelled")
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 RECORDING_FILES = {"ros1": "recording.bag", "mcap": "recording.mcap"}
@@ -110,11 +99,8 @@ class Service:
         self.artifacts = ArtifactStore(self.data_dir / "artifacts")
         self.limits = limits
         self.adaptation = adaptation
-        self.enqueue = enqueue
-        self._lock = threading.Lock()
-        self._deployed: tuple[int, Model] | None = None  # (deployment seq, its model row)
-        self._cost_models: dict[tuple[str, int], TerrainCostModel] = {}  # (model, utility revision) -> loaded
-        self._projectors: dict[str, CostmapProjector] = {}
+        self.jobs = JobLedger(self.sessions, limits, enqueue)
+        self.costs = CostCache(self._load_cost_model)
         self._profiles: dict[str, RobotProfile] = {}
 
     # ------------------------------------------------------------------ helpers
@@ -123,23 +109,6 @@ class Service:
         if row is None:
             raise NotFound(f"no {what} {key!r}")
         return row
-
-    def _new_job(self, s, kind: str, target_id: str, params: dict | None = None) -> Job:
-        job = Job(id=new_id("job"), kind=kind, target_id=target_id, params=params or {}, state="queued",
-                  message="queued", progress=0.0, attempts=0, cancel_requested=False)
-        s.add(job)
-        return job
-
-    def _submit(self, job_id: str) -> None:
-        if self.enqueue is None:
-            return
-        try:
-            self.enqueue(job_id)
-        except Exception as err:  # redis down, disk full: the job exists but no worker will see it
-            with self.sessions.begin() as s:
-                s.execute(update(Job).where(Job.id == job_id).values(state="failed", finished_at=now(),
-                                                                      message=f"queue unavailable: {err}"))
-            raise QueueUnavailable(f"the job queue is unavailable ({err.__class__.__name__}); try again") from None
 
     def profile(self, name: str) -> RobotProfile:
         """A built-in profile by name (never a path: a request must not read server files); parsed once."""
@@ -205,9 +174,9 @@ class Service:
                 self._get(s, Recording, r, "recording")
             ds = Dataset(id=new_id("ds"), recording_ids=list(recording_ids), profile=profile, state="pending")
             s.add(ds)
-            job = self._new_job(s, "build_dataset", ds.id)
+            job = self.jobs.create(s, "build_dataset", ds.id)
             ds.job_id = job.id
-        self._submit(job.id)
+        self.jobs.submit(job.id)
         return ds, job
 
     def get_dataset(self, ds_id: str) -> Dataset:
@@ -242,7 +211,7 @@ class Service:
             model = Model(id=new_id("mdl"), version=version, dataset_id=dataset_id, parent_id=parent_id,
                           method=method, config=cfg, state="pending", revision=0)
             s.add(model)
-            job = self._new_job(s, "train_model", model.id)
+            job = self.jobs.create(s, "train_model", model.id)
             model.job_id = job.id
             return model, job
 
@@ -285,7 +254,7 @@ class Service:
                                   "visual_steps": self.adaptation.visual_steps,
                                   "proprio_steps": self.adaptation.proprio_steps})
             s.add(model)
-            job = self._new_job(s, "adapt_model", model.id, {"dataset_id": ds.id})
+            job = self.jobs.create(s, "adapt_model", model.id, {"dataset_id": ds.id})
             model.job_id = ds.job_id = job.id
             return model, job
 
@@ -294,7 +263,7 @@ class Service:
     def model_adapted(self, model_id: str, clusters: list[dict], metrics: dict, ranking: list[list[int]] | None) -> None:
         """Record a finished adaptation: its clusters, report and (where nobody must be asked) its ranking."""
         with self.sessions.begin() as s:
-            values = {"state": "ready", "clusters": clusters, "metrics": metrics}
+            values: dict[str, object] = {"state": "ready", "clusters": clusters, "metrics": metrics}
             if ranking is not None:
                 values |= {"ranking": ranking, "revision": 1}
             s.execute(update(Model).where(Model.id == model_id).values(**values))
@@ -329,7 +298,7 @@ class Service:
             except IntegrityError:
                 if attempt == 2:
                     raise
-        self._submit(job.id)
+        self.jobs.submit(job.id)
         return model, job
 
     def get_model(self, model_id: str) -> Model:
@@ -377,8 +346,8 @@ class Service:
                              .values(ranking=groups, revision=revision))
             if done.rowcount != 1:
                 raise PreconditionFailed("the ranking changed while this one was stored; reload and rank again")
-            job = self._new_job(s, "fit_utility", model_id, {"revision": revision, "ranking": groups})
-        self._submit(job.id)
+            job = self.jobs.create(s, "fit_utility", model_id, {"revision": revision, "ranking": groups})
+        self.jobs.submit(job.id)
         return self.get_model(model_id), job
 
     def utility_fitted(self, model_id: str, revision: int, report: dict) -> None:
@@ -423,42 +392,26 @@ class Service:
         with self.sessions() as s:
             return list(s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(limit)))
 
-    def _cost_model(self, model_id: str, revision: int) -> TerrainCostModel:
-        """A model's encoder under one fitted utility, loaded (and int8-calibrated) once; a few are kept, so a
-        previewed ranking that is then deployed, or a rollback, is not loaded again. Call with the lock held."""
+    def _load_cost_model(self, model_id: str, revision: int) -> TerrainCostModel:
         from .registry import load_cost_model  # torch model loading only where costs are asked for
-        key = (model_id, revision)
-        if key not in self._cost_models:
-            if len(self._cost_models) >= 4:
-                self._cost_models.pop(next(iter(self._cost_models)))
-            self._cost_models[key] = load_cost_model(self.model_dir(model_id), self.utility_dir(model_id, revision))
-        return self._cost_models[key]
+        return load_cost_model(self.model_dir(model_id), self.utility_dir(model_id, revision))
 
     def deployed_cost_model(self) -> tuple[Deployment, Model, TerrainCostModel]:
         """The active deployment's cost model (any replica sees a switch at once: the active row is read per query)."""
         dep = self.active_deployment()
-        with self._lock:
-            if self._deployed is None or self._deployed[0] != dep.seq:
-                self._deployed = (dep.seq, self.get_model(dep.model_id))
-            model = self._deployed[1]
-            return dep, model, self._cost_model(dep.model_id, dep.utility_revision)
+        model, cost_model = self.costs.deployed(dep, self.get_model)
+        return dep, model, cost_model
 
     def model_cost_model(self, model_id: str) -> tuple[Model, TerrainCostModel]:
         """Any model's cost model under its newest fitted utility, deployed or not (the operator's preview)."""
         model = self.get_model(model_id)
         if model.utility_revision is None:
             raise Conflict(f"model {model_id} has no fitted utility yet: rank its clusters first")
-        with self._lock:
-            return model, self._cost_model(model_id, model.utility_revision)
+        return model, self.costs.cost_model(model_id, model.utility_revision)
 
     def projector(self, profile_name: str) -> tuple[RobotProfile, CostmapProjector]:
         profile = self.profile(profile_name)
-        with self._lock:
-            if profile_name not in self._projectors:
-                if profile.K is None:
-                    raise InvalidRequest(f"profile {profile_name!r} gives no camera.K; frames need fixed intrinsics")
-                self._projectors[profile_name] = CostmapProjector(profile.camera(), CostmapSpec())
-            return profile, self._projectors[profile_name]
+        return profile, self.costs.projector(profile)
 
     # ------------------------------------------------------------------ cost queries
     def costmap_for(self, frame: bytes, profile_name: str, raw: bool = False, model_id: str | None = None) -> dict:
@@ -493,107 +446,3 @@ class Service:
         msg["cells"] = base64.b64encode(msg["cells"].tobytes()).decode()
         msg["raw"] = base64.b64encode(grid.astype(np.float32).tobytes()).decode() if raw else None
         return {"model_id": model.id, "model_version": model.version, "profile": profile_name, "encoding": "uint8", **msg}
-
-    # ------------------------------------------------------------------ jobs
-    def get_job(self, job_id: str) -> Job:
-        with self.sessions() as s:
-            return self._get(s, Job, job_id, "job")
-
-    def list_jobs(self, state: str | None = None, limit: int = 100) -> list[Job]:
-        with self.sessions() as s:
-            q = select(Job).order_by(Job.created_at.desc()).limit(limit)
-            if state is not None:
-                q = q.where(Job.state == state)
-            return list(s.scalars(q))
-
-    def cancel_job(self, job_id: str) -> Job:
-        with self.sessions.begin() as s:
-            job = self._get(s, Job, job_id, "job")
-            if job.state in FINAL_STATES:
-                raise Conflict(f"job {job_id} has already {job.state}")
-            if job.state == "queued":
-                job.state, job.message, job.finished_at = "cancelled", "cancelled before it started", now()
-                self._target_failed(s, job)
-            else:
-                job.cancel_requested, job.message = True, "cancelling"
-        return self.get_job(job_id)
-
-    def job_counts(self) -> dict[str, int]:
-        with self.sessions() as s:
-            rows = s.execute(select(Job.state, func.count()).group_by(Job.state)).all()
-        return {state: 0 for state in JOB_STATES} | {state: int(n) for state, n in rows}
-
-    def claim_job(self, job_id: str, worker: str | None = None) -> Job | None:
-        """Mark a queued job running for this run; None when it is not queued (cancelled, taken, unknown)."""
-        token = uuid.uuid4().hex
-        with self.sessions.begin() as s:
-            done = s.execute(update(Job).where(Job.id == job_id, Job.state == "queued").values(
-                state="running", run_token=token, attempts=Job.attempts + 1, heartbeat_at=now(), started_at=now(),
-                worker=worker or f"{socket.gethostname()}", message="started"))
-        if done.rowcount != 1:
-            return None
-        return self.get_job(job_id)
-
-    def heartbeat(self, job: Job, progress: float | None = None, message: str | None = None) -> None:
-        """Record liveness (and progress); raises JobLost if the claim was taken, JobCancelled if asked to stop."""
-        values: dict = {"heartbeat_at": now()}
-        if progress is not None:
-            values["progress"] = float(min(max(progress, 0.0), 1.0))
-        if message is not None:
-            values["message"] = message[:500]
-        with self.sessions.begin() as s:
-            done = s.execute(update(Job).where(Job.id == job.id, Job.run_token == job.run_token,
-                                               Job.state == "running").values(**values))
-            if done.rowcount != 1:
-                raise JobLost(f"job {job.id} is no longer held by this run")
-            cancel = s.scalar(select(Job.cancel_requested).where(Job.id == job.id))
-        if cancel:
-            raise JobCancelled(f"job {job.id} was cancelled")
-
-    def finish_job(self, job: Job, state: str, message: str) -> bool:
-        with self.sessions.begin() as s:
-            values = {"state": state, "message": message[:2000], "finished_at": now()}
-            if state == "succeeded":
-                values["progress"] = 1.0
-            done = s.execute(update(Job).where(Job.id == job.id, Job.run_token == job.run_token).values(**values))
-            if done.rowcount == 1 and state != "succeeded":
-                self._target_failed(s, job)
-        return done.rowcount == 1
-
-    def _target_failed(self, s, job: Job) -> None:
-        cls = {"build_dataset": Dataset, "train_model": Model, "adapt_model": Model}.get(job.kind)
-        if cls is not None:
-            s.execute(update(cls).where(cls.id == job.target_id, cls.state == "pending").values(state="failed"))
-        if job.kind == "adapt_model":  # its adaptation dataset was being built by the same job
-            s.execute(update(Dataset).where(Dataset.id == job.params.get("dataset_id"), Dataset.state == "pending")
-                      .values(state="failed"))
-
-    def reap_stale_jobs(self) -> list[str]:
-        """Running jobs whose heartbeat stopped: re-queue (returned, to enqueue again) or fail them."""
-        cutoff = now() - self.limits.stale_after_s
-        requeued = []
-        with self.sessions() as s:
-            stale = list(s.scalars(select(Job).where(Job.state == "running", Job.heartbeat_at < cutoff)))
-        for job in stale:
-            with self.sessions.begin() as s:
-                again = job.attempts < self.limits.max_attempts
-                values = ({"state": "queued", "run_token": None,
-                           "message": f"worker {job.worker} lost (no heartbeat for {self.limits.stale_after_s:.0f} s); "
-                                      f"re-queued for attempt {job.attempts + 1} of {self.limits.max_attempts}"}
-                          if again else
-                          {"state": "failed", "finished_at": now(),
-                           "message": f"worker {job.worker} lost (no heartbeat for {self.limits.stale_after_s:.0f} s) "
-                                      f"on attempt {job.attempts} of {self.limits.max_attempts}"})
-                done = s.execute(update(Job).where(Job.id == job.id, Job.run_token == job.run_token,
-                                                   Job.state == "running").values(**values))
-                if done.rowcount == 1 and not again:
-                    self._target_failed(s, job)
-            if done.rowcount == 1 and again:
-                requeued.append(job.id)
-        for job_id in requeued:
-            try:
-                self._submit(job_id)
-            except QueueUnavailable:
-                pass  # marked failed by _submit
-        return requeued
-

@@ -109,7 +109,7 @@ class _Heartbeat:
     def _beat(self) -> None:
         while not self.stop.wait(HEARTBEAT_S):
             try:
-                self.service.heartbeat(self.job)
+                self.service.jobs.heartbeat(self.job)
             except JobCancelled:
                 pass  # seen by the next report
             except JobLost:
@@ -121,12 +121,12 @@ class _Heartbeat:
     def report(self, progress: float, message: str) -> None:
         if self.lost.is_set():
             raise JobLost(f"job {self.job.id} is no longer held by this run")
-        self.service.heartbeat(self.job, progress, message)
+        self.service.jobs.heartbeat(self.job, progress, message)
 
 
 def run_job(service: Service, job_id: str, worker: str | None = None) -> str | None:
     """Run one job to its end; returns its final state, or None if it was not there to claim."""
-    job = service.claim_job(job_id, worker)
+    job = service.jobs.claim(job_id, worker)
     if job is None:
         return None
     runner = JOB_KINDS.get(job.kind)
@@ -151,7 +151,7 @@ def run_job(service: Service, job_id: str, worker: str | None = None) -> str | N
         _discard_work(service, job)
     finally:
         beat.stop.set()
-    service.finish_job(job, state, message)
+    service.jobs.finish(job, state, message)
     return state
 
 

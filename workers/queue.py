@@ -48,7 +48,7 @@ class JobQueue:
         self.huey = make_huey(queue_url, service.data_dir)
         self.worker_name = worker_name or f"{socket.gethostname()}:{os.getpid()}"
         self._task = self.huey.task(name=TASK_NAME)(self._run)
-        service.enqueue = self.enqueue
+        service.jobs.enqueue = self.enqueue
 
     def _run(self, job_id: str) -> None:
         run_job(self.service, job_id, self.worker_name)
@@ -87,7 +87,7 @@ def start_reaper(service: Service, stop: threading.Event, every_s: float = 5.0) 
     def loop() -> None:
         while not stop.wait(every_s):
             try:
-                service.reap_stale_jobs()
+                service.jobs.reap_stale()
             except Exception:  # DB busy: next round
                 record_background_error("reaper", log)
     t = threading.Thread(target=loop, daemon=True, name="alignav-reaper")

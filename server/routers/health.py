@@ -12,7 +12,7 @@ router = APIRouter(tags=["health"])
 @router.get("/healthz")
 def healthz(service: ServiceDep) -> dict:
     """200 while the API answers and its metadata DB is reachable."""
-    service.job_counts()
+    service.jobs.counts()
     return {"status": "ok"}
 
 

@@ -22,16 +22,16 @@ def job_out(j: Job) -> JobOut:
 @router.get("", response_model=list[JobOut])
 def list_jobs(service: ServiceDep, _: ReaderRole,
               state: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None) -> list[JobOut]:
-    return [job_out(j) for j in service.list_jobs(state)]
+    return [job_out(j) for j in service.jobs.recent(state)]
 
 
 @router.get("/{job_id}", response_model=JobOut, responses={404: {"description": "unknown ID"}})
 def get_job(job_id: str, service: ServiceDep, _: ReaderRole) -> JobOut:
-    return job_out(service.get_job(job_id))
+    return job_out(service.jobs.get(job_id))
 
 
 @router.post("/{job_id}/cancel", response_model=JobOut,
              responses={404: {"description": "unknown ID"}, 409: {"description": "the job has already ended"}})
 def cancel_job(job_id: str, service: ServiceDep, _: ReaderRole) -> JobOut:
     """A queued job is cancelled at once; a running one stops at its next progress report."""
-    return job_out(service.cancel_job(job_id))
+    return job_out(service.jobs.cancel(job_id))
