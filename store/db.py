@@ -3,6 +3,10 @@
 SQLite in WAL mode by default (readers never wait for the one writer; several processes share the
 file), any SQLAlchemy URL otherwise (``postgresql+psycopg://...``). Rows only describe artifacts; the
 bytes live in the artifact store. Times are UNIX seconds.
+
+These classes are the newest schema; ``schema_info`` holds the version a database is at, and
+store/schema.py creates a new database at it or upgrades an older one step by step. A change to a table
+here needs a migration step there (tests/test_store_schema.py checks that both give the same tables).
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ class Recording(Base):
     name: Mapped[str] = mapped_column(String(255))
     format: Mapped[str] = mapped_column(String(16))  # ros1 | mcap | sqlite3
     size_bytes: Mapped[int] = mapped_column(Integer)
-    sha256: Mapped[str] = mapped_column(String(64))
+    sha256: Mapped[str] = mapped_column(String(64), index=True)  # an upload looks its bytes up (schema 2)
     topics: Mapped[dict] = mapped_column(JSON)
     created_at: Mapped[float] = mapped_column(Float, default=now)
 
@@ -75,7 +79,8 @@ class Job(Base):
     kind: Mapped[str] = mapped_column(String(32))  # build_dataset | train_model | fit_utility
     target_id: Mapped[str] = mapped_column(String(40))
     params: Mapped[dict] = mapped_column(JSON, default=dict)
-    state: Mapped[str] = mapped_column(String(16), default="queued")  # queued|running|succeeded|failed|cancelled
+    # queued|running|succeeded|failed|cancelled; indexed (schema 2): counted per scrape, scanned by the reaper
+    state: Mapped[str] = mapped_column(String(16), default="queued", index=True)
     progress: Mapped[float] = mapped_column(Float, default=0.0)
     message: Mapped[str] = mapped_column(Text, default="queued")
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
@@ -99,6 +104,15 @@ class Deployment(Base):
     created_at: Mapped[float] = mapped_column(Float, default=now)
 
 
+class SchemaInfo(Base):
+    """One row: the schema version of this database, and the release that last created or upgraded it."""
+    __tablename__ = "schema_info"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)  # always 1
+    version: Mapped[int] = mapped_column(Integer)
+    release: Mapped[str] = mapped_column(String(64))
+    updated_at: Mapped[float] = mapped_column(Float, default=now)
+
+
 def _sqlite_pragmas(dbapi_conn, _record) -> None:
     cur = dbapi_conn.cursor()
     cur.execute("PRAGMA journal_mode=WAL")
@@ -109,12 +123,12 @@ def _sqlite_pragmas(dbapi_conn, _record) -> None:
 
 
 def make_engine(url: str) -> Engine:
+    """An engine on the metadata DB; ``store.schema.upgrade`` makes its tables (the service does on start)."""
     if url.startswith("sqlite"):
         engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 15})
         event.listen(engine, "connect", _sqlite_pragmas)
     else:
         engine = create_engine(url, pool_pre_ping=True)
-    Base.metadata.create_all(engine)
     return engine
 
 

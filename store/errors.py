@@ -47,3 +47,11 @@ class JobLost(AlignavError):
     """Raised inside a job whose claim was taken away (a reaper re-queued it): the run must stop."""
 
     retriable = True
+
+
+class SchemaTooNew(AlignavError):
+    """The metadata DB was written by a newer alignav, at a schema version this one does not know."""
+
+
+class SchemaUpgradeFailed(AlignavError):
+    """A step upgrading the metadata DB failed; the DB is left at the version before that step."""

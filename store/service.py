@@ -38,6 +38,7 @@ from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_se
 from .errors import BadInput, Conflict, InvalidRequest, NotFound, PreconditionFailed, PreconditionRequired
 from .jobs import JobLedger
 from .profiles import builtin_profiles, load_profile
+from .schema import upgrade
 
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -95,6 +96,7 @@ class Service:
         self.data_dir = Path(data_dir)
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self.engine = make_engine(db_url or f"sqlite:///{self.data_dir / 'alignav.db'}")
+        self.schema_version = upgrade(self.engine)  # created, or an older data directory's DB brought up to date
         self.sessions = make_sessions(self.engine)
         self.artifacts = ArtifactStore(self.data_dir / "artifacts")
         self.limits = limits

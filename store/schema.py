@@ -1,0 +1,136 @@
+"""The metadata DB's schema version, and the ordered steps that upgrade an older database on start.
+
+A database records its version in the one-row ``schema_info`` table. Opening one (``upgrade``, which the
+service calls on start):
+
+- empty: the tables of this release are created (store/db.py) and stamped with ``SCHEMA_VERSION``;
+- tables without ``schema_info``: made by alignav 0.1, which carried no version: that is version 1;
+- an older version: each step after it is applied in order, each in its own transaction together with
+  its version bump, so an upgrade that fails or is killed part-way leaves the database at the version
+  before the failed step, never half-migrated (SQLite and PostgreSQL run DDL inside transactions);
+- a newer version than this release knows: refused (``SchemaTooNew``), nothing is touched.
+
+Several processes may start together on one database: on SQLite each step takes the write lock first
+(``BEGIN IMMEDIATE``) and re-reads the version, so one process upgrades and the others find it done; on
+other databases the version row is read ``FOR UPDATE``. Steps are written as plain SQL of their time,
+not through the classes of store/db.py, which only ever describe the newest schema.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from sqlalchemy import Connection, Engine, insert, inspect, select, text, update
+
+from alignav import __version__
+
+from .db import Base, SchemaInfo, now
+from .errors import SchemaTooNew, SchemaUpgradeFailed
+
+log = logging.getLogger(__name__)
+
+FIRST_VERSION = 1  # the tables of alignav 0.1 (store/db.py as it was then), which carried no version
+V1_TABLES = ("recordings", "datasets", "models", "jobs", "deployments")
+
+
+@dataclass(frozen=True)
+class Migration:
+    version: int  # the version this step brings a database to, from version - 1
+    what: str
+    apply: Callable[[Connection], None]
+
+
+def _v2_indexes(conn: Connection) -> None:
+    conn.execute(text("CREATE INDEX ix_recordings_sha256 ON recordings (sha256)"))
+    conn.execute(text("CREATE INDEX ix_jobs_state ON jobs (state)"))
+
+
+MIGRATIONS: tuple[Migration, ...] = (
+    Migration(2, "schema_info; indexes on recordings.sha256 (uploads) and jobs.state (job counts, the reaper)",
+              _v2_indexes),
+)
+SCHEMA_VERSION = MIGRATIONS[-1].version
+
+
+def where(engine: Engine) -> str:
+    """The database's URL for messages, without its password."""
+    return engine.url.render_as_string(hide_password=True)
+
+
+def schema_version(engine: Engine) -> int | None:
+    """The version a database is at: None when it is empty, 1 for tables without a version."""
+    with engine.connect() as conn:
+        return _version(conn)
+
+
+def upgrade(engine: Engine, migrations: Sequence[Migration] = MIGRATIONS) -> int:
+    """Bring the database to the newest version ``migrations`` know (creating it if empty); returns that version."""
+    current = migrations[-1].version if migrations else FIRST_VERSION
+    if [m.version for m in migrations] != list(range(FIRST_VERSION + 1, current + 1)):
+        raise ValueError(f"migration steps must go up one version at a time from {FIRST_VERSION + 1}: "
+                         f"{[m.version for m in migrations]}")
+    with _transaction(engine) as conn:
+        version = _version(conn, lock=True)
+        if version is None:  # a new database: this release's tables, at this release's version
+            Base.metadata.create_all(conn)
+            conn.execute(insert(SchemaInfo).values(id=1, version=current, release=__version__, updated_at=now()))
+            log.info("metadata DB %s: created at schema version %d", where(engine), current)
+            return current
+        if not inspect(conn).has_table(SchemaInfo.__tablename__):  # alignav 0.1's tables: stamp them version 1
+            Base.metadata.tables[SchemaInfo.__tablename__].create(conn)
+            conn.execute(insert(SchemaInfo).values(id=1, version=FIRST_VERSION, release="0.1", updated_at=now()))
+    if version > current:
+        release = schema_release(engine)
+        raise SchemaTooNew(f"the metadata DB {where(engine)} is at schema version {version} (written by alignav {release}); "
+                           f"this alignav {__version__} knows versions up to {current}: run a newer alignav on it")
+    for step in migrations:
+        if step.version <= version:
+            continue
+        with _transaction(engine) as conn:
+            version = _version(conn, lock=True) or FIRST_VERSION
+            if version >= step.version:
+                continue  # another process applied it meanwhile
+            try:
+                step.apply(conn)
+                conn.execute(update(SchemaInfo).where(SchemaInfo.id == 1)
+                             .values(version=step.version, release=__version__, updated_at=now()))
+            except Exception as err:
+                first_line = (str(err).strip().splitlines() or [""])[0]
+                raise SchemaUpgradeFailed(
+                    f"upgrading the metadata DB {where(engine)} to schema version {step.version} ({step.what}) failed: "
+                    f"{err.__class__.__name__}: {first_line}; it is still at version {step.version - 1}") from err
+        log.info("metadata DB %s: upgraded to schema version %d (%s)", where(engine), step.version, step.what)
+        version = step.version
+    return version
+
+
+def schema_release(engine: Engine) -> str:
+    """The alignav release that last created or upgraded the database ("" without a version row)."""
+    with engine.connect() as conn:
+        if not inspect(conn).has_table(SchemaInfo.__tablename__):
+            return ""
+        return conn.scalar(select(SchemaInfo.release).where(SchemaInfo.id == 1)) or ""
+
+
+def _version(conn: Connection, lock: bool = False) -> int | None:
+    tables = set(inspect(conn).get_table_names())
+    if SchemaInfo.__tablename__ not in tables:
+        return FIRST_VERSION if tables & set(V1_TABLES) else None
+    q = select(SchemaInfo.version).where(SchemaInfo.id == 1)
+    version = conn.scalar(q.with_for_update() if lock else q)
+    if version is None:  # created and stamped in one transaction, so never seen without its row
+        raise SchemaUpgradeFailed(f"the metadata DB has a {SchemaInfo.__tablename__} table without its row")
+    return int(version)
+
+
+@contextmanager
+def _transaction(engine: Engine) -> Iterator[Connection]:
+    with engine.begin() as conn:
+        if conn.dialect.name == "sqlite":
+            # pysqlite begins a transaction only before INSERT/UPDATE/DELETE, so DDL would commit on its own:
+            # begin it here, and take the write lock at once, so a second process starting now waits for this step.
+            conn.exec_driver_sql("BEGIN IMMEDIATE")
+        yield conn
