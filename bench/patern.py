@@ -40,6 +40,8 @@ from alignav.models.encoders import calibration_sample
 from alignav.models.patern import (
     PaternConfig,
     PaternModel,
+    PaternVisualEncoder,
+    ProprioEncoder,
     aggregate_labels,
     encode_proprio,
     encode_visual,
@@ -49,10 +51,11 @@ from alignav.models.patern import (
 )
 from alignav.models.planner import PlannerSettings
 from alignav.models.spectra import renormalise
-from alignav.models.supervised import predict, train_patch_head, vibration_energy
-from alignav.models.utility import groups_of, rank_of
+from alignav.models.supervised import PatchHead, predict, train_patch_head, vibration_energy
+from alignav.models.utility import UtilityMLP, groups_of, rank_of
 from alignav.sim.worlds import WorldSpec, load_world
 from alignav.store.datasets import Dataset, open_dataset
+from alignav.store.registry import load_checkpoint
 from alignav.workers.clustering import representative_views
 
 from .catalog import PATERN_METHODS
@@ -128,6 +131,21 @@ def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, shape:
     return TerrainCostModel(model.visual, model.u_vis, rank_costs, calibration).patch_cost
 
 
+def _patern_state(model: PaternModel) -> dict:
+    """A PaternModel as state dicts and plain values (what ``load_checkpoint`` reads back)."""
+    return {"visual": model.visual.state_dict(), "proprio": model.proprio.state_dict(), "u_vis": model.u_vis.state_dict(),
+            "u_pro": model.u_pro.state_dict(), "groups": model.groups, "rank_costs": list(model.rank_costs)}
+
+
+def _patern_from(blob: dict) -> PaternModel:
+    visual, proprio = PaternVisualEncoder(), ProprioEncoder(blob["proprio"]["net.0.weight"].shape[1])
+    u_vis, u_pro = (UtilityMLP(blob[k]["net.0.weight"].shape[1]) for k in ("u_vis", "u_pro"))
+    for net, key in ((visual, "visual"), (proprio, "proprio"), (u_vis, "u_vis"), (u_pro, "u_pro")):
+        net.load_state_dict(blob[key])
+        net.eval()
+    return PaternModel(visual, proprio, u_vis, u_pro, blob["groups"], tuple(blob["rank_costs"]))
+
+
 class Methods:
     def __init__(self, cache: Path, config: PaternConfig, seed: int = 0, cost_shape: str = "rank"):
         self.cache, self.config, self.seed, self.cost_shape = cache, config, seed, cost_shape
@@ -138,16 +156,17 @@ class Methods:
         self.label_names = sorted(set(map(str, self.pre.tags)))
         self.labels = np.array([self.label_names.index(t) for t in self.pre.tags])
         self.groups = groups_of({i: pref[t] for i, t in enumerate(self.label_names)})
+        # State dicts (".state.pt"), read weights-only; the older ".pt" caches pickled whole objects.
         cached = cache / "models" / (f"{pre_ds.root.name}-patern-minus-rank-v{config.visual_steps}"
-                                     f"-p{config.proprio_steps}-s{seed}.pt")
+                                     f"-p{config.proprio_steps}-s{seed}.state.pt")
         if cached.exists():
-            self.minus = torch.load(cached, weights_only=False)
+            self.minus = _patern_from(load_checkpoint(cached))
         else:
             print(f"PATERN-: training on {len(self.labels)} samples of {self.label_names}", flush=True)
             self.minus = train_patern_minus(self.pre.views, self.pre.offsets, self.pre.patches, self.pre.ipt,
                                             self.labels, self.groups, config)
             cached.parent.mkdir(parents=True, exist_ok=True)
-            torch.save(self.minus, cached)
+            torch.save(_patern_state(self.minus), cached)
         self._baseline_data = self._classifier = self._rca = None
         self.reports: dict[str, dict] = {}
 
@@ -160,16 +179,20 @@ class Methods:
             self._baseline_data = self.pre + Samples.of(open_dataset(self._novel_dataset()))
         return self._baseline_data
 
-    def _cached(self, name: str, train):
-        """A baseline's trained head from the cache, or trained and saved there (they take minutes)."""
+    def _cached(self, name: str, train) -> tuple:
+        """A baseline's trained head and the plain values that go with it (class names, a cost range) from the
+        cache, or trained and saved there (they take minutes): ``train()`` returns (head, *values)."""
         key = f"{self.pre_ds.root.name}+{self._novel_dataset().name}"
-        path = self.cache / "models" / f"{key}-patern-{name}-s{self.seed}.pt"
+        path = self.cache / "models" / f"{key}-patern-{name}-s{self.seed}.state.pt"
         if path.exists():
-            return torch.load(path, weights_only=False)
-        out = train()
+            blob = load_checkpoint(path)
+            head = PatchHead(blob["head"]["head.weight"].shape[0])
+            head.load_state_dict(blob["head"])
+            return (head.eval(), *blob["values"])
+        head, *values = train()
         path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save(out, path)
-        return out
+        torch.save({"head": head.state_dict(), "values": values}, path)
+        return (head, *values)
 
     def classifier(self):
         if self._classifier is None:

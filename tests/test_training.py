@@ -36,7 +36,7 @@ def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_data
     ckpt = tmp_path / "killed.partial" / "checkpoint.pt"
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
-        if ckpt.exists() and torch.load(ckpt, weights_only=False)["epoch"] >= 2:
+        if ckpt.exists() and torch.load(ckpt, weights_only=True)["epoch"] >= 2:
             break
         time.sleep(0.2)
     assert proc.poll() is None, "training finished before it could be killed"

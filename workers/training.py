@@ -25,6 +25,7 @@ from alignav.models.encoders import VISUAL_ARCH, count_parameters, ipt_modalitie
 from alignav.models.errors import DatasetError, ModelError
 from alignav.models.sterling import TerrainModel, TrainConfig, training_loss, view_pairs
 from alignav.store.datasets import Dataset, open_dataset
+from alignav.store.registry import load_checkpoint
 
 CHECKPOINT = "checkpoint.pt"
 CALIBRATION_VIEWS = 256
@@ -69,7 +70,7 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
     start_epoch, elapsed = 0, 0.0
     ckpt_path = work / CHECKPOINT
     if ckpt_path.exists():
-        ckpt = torch.load(ckpt_path, weights_only=False)
+        ckpt = load_checkpoint(ckpt_path)  # tensors and plain values only (weights_only)
         if ckpt["config"] != config.to_dict() or ckpt["dataset"] != str(ds.root.resolve()):
             raise ModelError(f"{work} holds a run with another config or dataset; remove it or use another --out")
         model.load_state_dict(ckpt["model"])
