@@ -1,13 +1,15 @@
-"""Prometheus metrics: request latency per route, jobs by state and the deployed version (read at scrape)."""
+"""Prometheus metrics: request latency per route; jobs by state, the deployed version and this process's background
+errors by where they happened (read at scrape)."""
 
 from __future__ import annotations
 
 import time
 
 from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
-from prometheus_client.core import GaugeMetricFamily
+from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 from starlette.types import ASGIApp, Receive, Scope, Send
 
+from alignav.store.background import background_error_counts
 from alignav.store.errors import Conflict
 from alignav.store.service import Service
 
@@ -30,6 +32,12 @@ class _StateCollector:
         except Conflict:
             version.add_metric([], 0)
         yield version
+        # Counted since this process started (job bugs, heartbeats, the reaper, queue consumers: store.background).
+        errors = CounterMetricFamily("alignav_background_errors", "errors in background threads of this process, "
+                                     "by where they happened (each logged with its traceback)", labels=["where"])
+        for where, n in sorted(background_error_counts().items()):
+            errors.add_metric([where], n)
+        yield errors
 
 
 class Metrics:

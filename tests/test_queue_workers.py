@@ -2,10 +2,12 @@
 
 The API runs no consumers here (``--workers 0``); every job is run by an ``alignav worker`` process that
 shares the data directory (metadata DB and artifact store) and the Redis queue, as a second machine would.
+Last, a server's own consumer meets a job it cannot run, and /metrics counts the error.
 """
 
 from __future__ import annotations
 
+import re
 import signal
 import time
 
@@ -13,6 +15,8 @@ import pytest
 
 from alignav.bench.live import Redis, Server, Worker, auth
 from alignav.store.artifacts import ArtifactStore
+from alignav.store.service import Service
+from alignav.workers.queue import JobQueue
 
 
 @pytest.fixture(scope="module")
@@ -94,3 +98,30 @@ def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_change
     assert job["state"] == "succeeded" and job["attempts"] == 2, job
     assert c.get(f"/v1/models/{long_model}", headers=h).json()["state"] == "ready"
     assert c.get("/v1/deployments/active", headers=h).json() == deployed
+
+
+def background_errors(server: Server) -> dict[str, float]:
+    text = server.client.get("/metrics").text
+    assert re.search(r"^# TYPE alignav_background_errors(_total)? counter$", text, re.M), text
+    return {m[0]: float(m[1]) for m in re.findall(r'^alignav_background_errors_total\{where="([^"]*)"\} (\S+)$', text, re.M)}
+
+
+def test_a_job_the_worker_cannot_run_fails_and_is_counted_in_metrics(tmp_path):
+    """A job of a kind this worker has no function for (as one queued by a newer API would be) reaches the
+    server's in-process consumer through the embedded queue: the job fails saying so, and the error is logged
+    with its traceback and counted in /metrics as alignav_background_errors_total{where="unknown job kind"}."""
+    server = Server(tmp_path / "data", workers=1)
+    try:
+        assert background_errors(server).get("unknown job kind", 0) == 0
+        # Another process queues it, on the same data directory and queue (the SQLite queue beside the DB).
+        service = Service(server.data_dir)
+        with service.sessions.begin() as s:
+            job = service.jobs.create(s, "map_the_moon", "mdl_none")
+        JobQueue(service).enqueue(job.id)
+        done = server.wait_job(job.id, timeout=60)
+        assert done["state"] == "failed" and "unknown job kind 'map_the_moon'" in done["message"], done
+        assert background_errors(server)["unknown job kind"] == 1
+        assert "background error in unknown job kind" in server.output() and "Traceback" in server.output()
+        service.engine.dispose()
+    finally:
+        server.stop()

@@ -33,6 +33,10 @@ log = logging.getLogger(__name__)
 HEARTBEAT_S = 3.0
 
 
+class UnknownJobKind(AlignavError):
+    """A job this worker has no function for: queued by a newer release than the worker's, most likely."""
+
+
 def build_dataset_job(service: Service, job: Job, report: Callable[[float, str], None]) -> str:
     ds = service.get_dataset(job.target_id)
     work = service.artifacts.work_dir("datasets", ds.id)
@@ -134,7 +138,8 @@ def run_job(service: Service, job_id: str, worker: str | None = None) -> str | N
     beat.thread.start()
     try:
         if runner is None:
-            raise AlignavError(f"unknown job kind {job.kind!r}")
+            raise UnknownJobKind(f"unknown job kind {job.kind!r}: this worker runs {', '.join(JOB_KINDS)} "
+                                 "(is it older than the API that queued the job?)")
         message = runner(service, job, beat.report)
         state = "succeeded"
     except JobLost:
@@ -142,6 +147,9 @@ def run_job(service: Service, job_id: str, worker: str | None = None) -> str | N
     except JobCancelled:
         state, message = "cancelled", "cancelled"
         _discard_work(service, job)
+    except UnknownJobKind as err:  # not the job's fault but the deployment's: counted where it is watched
+        record_background_error("unknown job kind", log)
+        state, message = "failed", str(err)
     except AlignavError as err:
         state, message = "failed", str(err)
         _discard_work(service, job)
