@@ -6,6 +6,10 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from alignav.models.config import TRAINED_METHODS, TrainConfig
+
+TRAIN = TrainConfig()
+
 Finite = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
@@ -45,22 +49,22 @@ class JobRef(BaseModel):
 
 
 class TrainConfigIn(BaseModel):
-    """The training settings a client may set (the rest keep DESIGN.md's numbers)."""
+    """The training settings a client may set; the defaults are the algorithm's (``TrainConfig``)."""
     model_config = Finite
-    epochs: int = Field(50, ge=1, le=1000)
-    batch_size: int = Field(128, ge=4, le=1024)
-    lr: float = Field(3e-4, gt=0, le=1)
-    weight_decay: float = Field(5e-5, ge=0, le=1)
-    seed: int = Field(0, ge=0, le=2**31 - 1)
-    w_vi: float = Field(1.0, ge=0, le=100)
-    w_mm: float = Field(1.0, ge=0, le=100)
-    checkpoint_every: int = Field(5, ge=1, le=1000)
+    epochs: int = Field(TRAIN.epochs, ge=1, le=1000)
+    batch_size: int = Field(TRAIN.batch_size, ge=4, le=1024)
+    lr: float = Field(TRAIN.lr, gt=0, le=1)
+    weight_decay: float = Field(TRAIN.weight_decay, ge=0, le=1)
+    seed: int = Field(TRAIN.seed, ge=0, le=2**31 - 1)
+    w_vi: float = Field(TRAIN.w_vi, ge=0, le=100)
+    w_mm: float = Field(TRAIN.w_mm, ge=0, le=100)
+    checkpoint_every: int = Field(TRAIN.checkpoint_every, ge=1, le=1000)
 
 
 class ModelIn(BaseModel):
     model_config = Finite
     dataset_id: str = Field(max_length=64)
-    method: Literal["sterling", "vi_only", "mm_only", "autoencoder"] = "sterling"
+    method: Literal[TRAINED_METHODS] = TRAIN.method  # type: ignore[valid-type]  # the tuple, as Literal[...]
     config: TrainConfigIn = TrainConfigIn()
 
 
@@ -69,6 +73,8 @@ class ClusterCost(BaseModel):
     rank: int
     mean_utility: float
     mean_cost: float
+    planner_cost: float | None = Field(None, description="the planner's terrain cost of the cluster: 0 for the "
+                                       "best-ranked terrain, 1 for the worst")
 
 
 class UtilityOut(BaseModel):
@@ -228,3 +234,38 @@ class PlanOut(BaseModel):
     command: Command
     latency_ms: float
     costmap: CostmapOut | None = None
+
+
+class RobotError(BaseModel):
+    status: int
+    detail: str
+
+
+class RobotOut(BaseModel):
+    """A robot that streams (or streamed in the last minute) to ``/v1/stream``, as ``GET /v1/robots`` lists it."""
+    name: str
+    connected: bool
+    last_seen: float = Field(description="unix time of its last message (or of its disconnection)")
+    connected_at: float = Field(description="unix time its current (or last) connection opened")
+    pose: list[float] | None = Field(description="[x, y, yaw] in its odometry frame (m, m, rad), as it last sent it")
+    goal: list[float] | None = Field(description="[x, y]: the goal of its last control message, in its odometry frame")
+    goal_requested: list[float] | None = Field(None, description="[x, y]: the last goal an operator sent it (odometry)")
+    info: dict[str, str | int | float] = Field(description="what it says of itself, e.g. {world, terrain}")
+    rate_hz: float = Field(description="costmap updates per second over the last 5 s")
+    plan_hz: float = Field(0.0, description="plans per second over the last 5 s")
+    model_version: int | None
+    latency_ms: float | None = Field(description="server-side time of its newest plan")
+    plans: int = 0
+    dropped: int = Field(0, description="frames dropped (a newer one arrived while one was planned)")
+    error: RobotError | None = Field(description="the last error answered to it since its last plan")
+
+
+class GoalIn(BaseModel):
+    model_config = Finite
+    x: float = Field(ge=-1e6, le=1e6, description="odometry frame of the robot, m")
+    y: float = Field(ge=-1e6, le=1e6, description="odometry frame of the robot, m")
+
+
+class GoalOut(BaseModel):
+    name: str
+    goal: list[float]

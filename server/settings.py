@@ -8,7 +8,7 @@
     ALIGNAV_WORKERS         in-process job consumers of ``alignav serve`` (0: only ``alignav worker``s)
     ALIGNAV_INFERENCE_LANES threads answering costmap/plan/stream queries (default: one per core)
     ALIGNAV_PATERN_THRESHOLD        PATERN: farthest feel distance (f_pro) at which a novel terrain inherits
-                                    the nearest known terrain's preference (default 1.0, the thesis's)
+                                    the nearest known terrain's preference (default 1.0, the thesis's margin)
     ALIGNAV_PATERN_AMBIGUITY        PATERN: a novel terrain inherits only if it feels nearer its nearest known
                                     terrain than this fraction of the distance to the nearest one ranked
                                     differently; else the operator is asked (default 0.8; 1 never asks)
@@ -25,7 +25,10 @@ from pathlib import Path
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from alignav.models.config import PaternConfig
+
 ROLES = ("robot", "operator", "admin")
+PATERN = PaternConfig()  # the algorithm's defaults, written once there
 
 
 def parse_tokens(text: str) -> dict[str, str]:
@@ -55,10 +58,10 @@ class Settings(BaseSettings):
     stale_job_s: float = Field(15.0, ge=2, le=3600)
     max_job_attempts: int = Field(2, ge=1, le=10)
     inference_lanes: int = Field(0, ge=0, le=64)  # threads answering cost queries; 0: one per core
-    patern_threshold: float = Field(1.0, gt=0, le=100)  # how near a known terrain a novel one must feel
-    patern_ambiguity: float = Field(0.8, gt=0, le=1)  # distance ratio (nearest / differently ranked runner-up)
-    patern_visual_steps: int = Field(600, ge=1, le=100_000)  # triplet steps of f_vis (PATERN- and PATERN+)
-    patern_proprio_steps: int = Field(600, ge=1, le=100_000)  # triplet steps of f_pro
+    patern_threshold: float = Field(PATERN.threshold, gt=0, le=100)  # how near a known terrain a novel one must feel
+    patern_ambiguity: float = Field(PATERN.ambiguity_ratio, gt=0, le=1)  # distance ratio (nearest / differently ranked runner-up)
+    patern_visual_steps: int = Field(PATERN.visual_steps, ge=1, le=100_000)  # triplet steps of f_vis (PATERN- and PATERN+)
+    patern_proprio_steps: int = Field(PATERN.proprio_steps, ge=1, le=100_000)  # triplet steps of f_pro
     auto_deploy_adaptations: bool = False  # deploy an adaptation that needs no operator answer without approval
 
     @field_validator("tokens")

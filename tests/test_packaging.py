@@ -4,6 +4,7 @@ puts nothing but ``alignav`` into site-packages, and commands that load only wha
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -56,7 +57,11 @@ def test_a_models_folder_in_the_working_directory_does_not_change_what_alignav_i
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
-    r = subprocess.run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", "--no-build-isolation", "-q",
+    # Built from a copy: setuptools writes build/ beside the sources, which must not litter the checkout.
+    src = out / "src"
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", ".venv", "runs", "build", "*.egg-info", "results",
+                                                             "__pycache__", ".pytest_cache", ".mypy_cache", ".ruff_cache"))
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", str(src), "--no-deps", "--no-build-isolation", "-q",
                         "-w", str(out)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     (whl,) = out.glob("alignav-*.whl")
