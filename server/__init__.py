@@ -1,1 +1,3 @@
-"""The service's outer layer: the CLI now; the FastAPI app, routers and settings as the service issue lands."""
+"""The HTTP/WebSocket API (``alignav.server``): the FastAPI app, a router per resource, settings validated at
+start-up, auth and metrics. The command line is ``alignav.cli``; the work itself is the service layer
+(``alignav.store``) and the jobs (``alignav.workers``)."""

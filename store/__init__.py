@@ -1,2 +1,2 @@
-"""What lasts: recordings read from disk, robot profiles, datasets (and, later, the metadata DB,
-artifact store and model registry). The service functions here are what HTTP routes and workers call."""
+"""What lasts: recordings on disk, robot profiles, datasets, the metadata DB, the artifact store and the model
+registry. The service layer here is what both the HTTP routes and the job workers call."""

@@ -1,1 +1,1 @@
-"""The viser operator UI: a client of the server's HTTP and WebSocket API (lands with the UI issue)."""
+"""The viser operator UI: a client of the server's HTTP and WebSocket API."""

@@ -1,5 +1,5 @@
-"""Job functions (import recording, build dataset, train, cluster, fit utility, adapt) and queue wiring.
+"""Job functions (build dataset, train, cluster, fit utility, adapt) and the queue that runs them.
 
-Jobs take IDs and call the same service functions as the HTTP routes (``store``); they land with the
-service issue. Today the dataset builder runs from the CLI (``alignav dataset build``).
+Jobs take IDs and call the same service layer as the HTTP routes (``alignav.store``), in ``alignav serve``'s
+in-process consumers or in ``alignav worker`` processes on other machines.
 """
