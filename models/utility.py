@@ -130,6 +130,12 @@ def rank_costs_of(calibration: dict) -> list[float]:
     return list(calibration.get("rank_costs", [calibration["best_cost"], calibration["worst_cost"]]))
 
 
+def cluster_planner_cost(mean_cost: float, calibration: dict) -> float:
+    """The planner's cost in [0, 1] of a cluster whose samples' mean C = exp(-u) is ``mean_cost``, under a stored
+    calibration: 0 for the best-ranked terrain, 1 for the worst (what the operator sees per cluster)."""
+    return float(rank_calibrated_cost(-np.log(max(float(mean_cost), 1e-300)), rank_costs_of(calibration)))
+
+
 def group_costs(u: np.ndarray, labels: np.ndarray, groups: list[list[int]]) -> list[float]:
     """Mean C = exp(-u) of each ranked group's samples, best first (groups without samples are skipped)."""
     c = cost_from_utility(np.asarray(u, dtype=np.float64))

@@ -7,6 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Header, Response, status
 from fastapi.responses import FileResponse
 
+from alignav.models.utility import cluster_planner_cost
 from alignav.store.db import Model
 from alignav.store.errors import Conflict
 from alignav.store.service import etag
@@ -27,12 +28,22 @@ from ..schemas import (
 router = APIRouter(prefix="/v1/models", tags=["models"])
 
 
+def utility_out(utility: dict | None) -> dict | None:
+    """The stored utility report with each cluster's planner cost (computed here, so utilities fitted before
+    it was reported have it too)."""
+    if utility is None:
+        return None
+    clusters = [c | {"planner_cost": cluster_planner_cost(c["mean_cost"], utility["calibration"])}
+                for c in utility["clusters"]]
+    return utility | {"clusters": clusters}
+
+
 def model_out(m: Model) -> ModelOut:
     return ModelOut(id=m.id, version=m.version, dataset_id=m.dataset_id, parent_id=m.parent_id, method=m.method,
                     config=m.config, state=m.state, clusters=len(m.clusters) if m.clusters is not None else None,
-                    revision=m.revision, ranking=m.ranking, utility=m.utility, metrics=m.metrics, job_id=m.job_id,
-                    lineage={"dataset_id": m.dataset_id, "parent_id": m.parent_id,
-                             "utility_revision": m.utility_revision},
+                    revision=m.revision, ranking=m.ranking, utility=utility_out(m.utility), metrics=m.metrics,
+                    job_id=m.job_id, lineage={"dataset_id": m.dataset_id, "parent_id": m.parent_id,
+                                              "utility_revision": m.utility_revision},
                     created_at=m.created_at)
 
 
