@@ -17,7 +17,7 @@ from alignav.workers.queue import JobQueue, start_reaper
 from .errors import alignav_error_handler, validation_error_handler
 from .inference import InferencePool
 from .metrics import LatencyMiddleware, Metrics
-from .routers import costs, datasets, deployments, health, jobs, models, recordings
+from .routers import costs, datasets, deployments, frames, health, jobs, models, recordings
 from .settings import Settings
 
 API_DESCRIPTION = """Preference-aligned navigation as a service (STERLING, chapter 4 of Karnan's dissertation).
@@ -60,6 +60,6 @@ def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
     app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)
     app.add_exception_handler(AlignavError, alignav_error_handler)
     app.add_exception_handler(RequestValidationError, validation_error_handler)
-    for r in (health, recordings, datasets, models, jobs, deployments, costs):
+    for r in (health, recordings, frames, datasets, models, jobs, deployments, costs):
         app.include_router(r.router)
     return app
