@@ -56,6 +56,42 @@ def deployed_data(short_bag, tmp_path_factory) -> tuple[Path, dict]:
     return data, pipeline
 
 
+@pytest.fixture(scope="session")
+def new_ground_bag(tmp_path_factory) -> Path:
+    """20 s in ``patern_pebble`` (seed 6): pebble pavement, which the deployed model never saw, beside cement,
+    grass and marble rocks."""
+    out = tmp_path_factory.mktemp("rec") / "pebble.mcap"
+    r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "20", "--seed", "6", "--out", str(out),
+                "--quiet")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+@pytest.fixture(scope="session")
+def adapted_data(deployed_data, new_ground_bag, tmp_path_factory) -> tuple[Path, dict]:
+    """``deployed_data`` where ``new_ground_bag`` was uploaded and adapted (PATERN, ``SMALL_PATERN``) at a
+    threshold nothing lies within, so every new feel cluster waits for the operator; nothing more deployed.
+    ``pipeline["adaptation"]`` holds the recording's id and the adapted model's."""
+    from alignav.bench.live import auth
+    data = tmp_path_factory.mktemp("adapted") / "data"
+    srv = serve_copy(deployed_data, data, **SMALL_PATERN)
+    try:
+        r = srv.client.post("/v1/recordings?name=new-ground", content=new_ground_bag.read_bytes(),
+                            headers=auth("robot") | {"content-type": "application/octet-stream"})
+        assert r.status_code == 201, r.text
+        recording = r.json()["id"]
+        r = srv.client.post(f"/v1/models/{srv.pipeline['model']['id']}/adaptations",
+                            json={"recording_ids": [recording], "threshold": 1e-6}, headers=auth("operator"))
+        assert r.status_code == 202, r.text
+        job = srv.wait_job(r.json()["job_id"], timeout=600)
+        assert job["state"] == "succeeded", job["message"]
+        pipeline = srv.pipeline | {"adaptation": {"recording_id": recording, "model_id": r.json()["id"],
+                                                  "job": job, "threshold": 1e-6}}
+    finally:
+        srv.stop()
+    return data, pipeline
+
+
 def serve_copy(deployed_data: tuple[Path, dict], data_dir: Path, **env):
     """A new server on a copy of ``deployed_data``: a service whose model is already deployed, as after a
     restart. Its ``pipeline`` holds the answers that made it; what a test changes stays in its copy."""

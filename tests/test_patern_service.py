@@ -1,7 +1,7 @@
 """PATERN through the service, as its users drive it: a real ``alignav serve`` (uvicorn, in-process worker);
 a STERLING model made, ranked and deployed through the API (the session's ``deployed_data``, served from a
 copy); then a recording of new ground (``patern_pebble``: pebble pavement, cement, grass, marble rocks)
-posted as adaptations.
+posted as adaptations (one made by the session's ``adapted_data``, one here).
 
 Checked here: 202 {id, job_id}; the report (per feel cluster: nearest known cluster, distance, inherited
 preference, or needing the operator) follows the threshold rule, and a request's threshold decides it;
@@ -17,21 +17,17 @@ import pytest
 
 from alignav.bench.live import auth
 from alignav.models.utility import rank_of
-from tests.conftest import SMALL_PATERN, run_cli, serve_copy
+from tests.conftest import SMALL_PATERN, serve_copy
+
+pytestmark = pytest.mark.slow  # a real server, a recording and two PATERN trainings
 
 
 @pytest.fixture(scope="module")
-def service(tmp_path_factory, deployed_data):
-    tmp = tmp_path_factory.mktemp("patern")
-    srv = serve_copy(deployed_data, tmp / "data", **SMALL_PATERN)
-    bag = tmp / "pebble.mcap"
-    r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "20", "--seed", "6", "--out", str(bag),
-                "--quiet")
-    assert r.returncode == 0, r.stderr
-    r = srv.client.post("/v1/recordings?name=pebble", content=bag.read_bytes(),
-                        headers=auth("robot") | {"content-type": "application/octet-stream"})
-    assert r.status_code == 201, r.text
-    srv.adapt_recording = r.json()["id"]
+def service(tmp_path_factory, adapted_data):
+    """A server on a copy of the session's ``adapted_data``: the pebble recording is uploaded and one adaptation
+    at a threshold nothing lies within (``strict`` below) is made already."""
+    srv = serve_copy(adapted_data, tmp_path_factory.mktemp("patern") / "data", **SMALL_PATERN)
+    srv.adapt_recording = srv.pipeline["adaptation"]["recording_id"]
     yield srv
     srv.stop()
 
@@ -46,10 +42,14 @@ def _adapt(service, threshold: float | None, ambiguity_ratio: float | None = Non
     assert set(out) == {"id", "job_id"}
     job = service.wait_job(out["job_id"], timeout=600)
     assert job["state"] == "succeeded", job["message"]
-    return {"id": out["id"], "job": job,
-            "report": c.get(f"/v1/models/{out['id']}/adaptation", headers=auth("operator")).json(),
-            "model": c.get(f"/v1/models/{out['id']}", headers=auth("operator")).json(),
-            "clusters": c.get(f"/v1/models/{out['id']}/clusters", headers=auth("operator")).json()}
+    return _adaptation(service, out["id"]) | {"job": job}
+
+
+def _adaptation(service, model_id: str) -> dict:
+    c = service.client
+    return {"id": model_id, "report": c.get(f"/v1/models/{model_id}/adaptation", headers=auth("operator")).json(),
+            "model": c.get(f"/v1/models/{model_id}", headers=auth("operator")).json(),
+            "clusters": c.get(f"/v1/models/{model_id}/clusters", headers=auth("operator")).json()}
 
 
 @pytest.fixture(scope="module")
@@ -59,9 +59,11 @@ def lenient(service):
 
 
 @pytest.fixture(scope="module")
-def strict(service, lenient):
-    """Nothing within reach: the operator is asked about every one."""
-    return _adapt(service, 1e-6)
+def strict(service):
+    """Nothing within reach (threshold 1e-6, requested by ``adapted_data``): the operator is asked about every one."""
+    made = service.pipeline["adaptation"]
+    assert made["threshold"] == 1e-6 and made["job"]["state"] == "succeeded"
+    return _adaptation(service, made["model_id"]) | {"job": made["job"]}
 
 
 def test_the_report_follows_the_threshold_rule(service, lenient):
