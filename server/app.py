@@ -17,7 +17,8 @@ from alignav.workers.queue import JobQueue, start_reaper
 from .errors import alignav_error_handler, validation_error_handler
 from .inference import InferencePool
 from .metrics import LatencyMiddleware, Metrics
-from .routers import costs, datasets, deployments, frames, health, jobs, models, recordings
+from .robots import RobotRegistry
+from .routers import costs, datasets, deployments, frames, health, jobs, models, recordings, robots
 from .settings import Settings
 
 API_DESCRIPTION = """Preference-aligned navigation as a service (STERLING, chapter 4 of Karnan's dissertation).
@@ -57,9 +58,10 @@ def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
     app.state.settings, app.state.service, app.state.queue = settings, service, queue
     app.state.metrics = Metrics(service)
     app.state.inference = InferencePool(settings.inference_lanes or None)
+    app.state.robots = RobotRegistry()  # who streams to /v1/stream, for /v1/robots and its watchers
     app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)
     app.add_exception_handler(AlignavError, alignav_error_handler)
     app.add_exception_handler(RequestValidationError, validation_error_handler)
-    for r in (health, recordings, frames, datasets, models, jobs, deployments, costs):
+    for r in (health, recordings, frames, datasets, models, jobs, deployments, costs, robots):
         app.include_router(r.router)
     return app

@@ -32,6 +32,31 @@ def record(args: argparse.Namespace) -> int:
     return 0
 
 
+def drive(args: argparse.Namespace) -> int:
+    import os
+    import re
+    import signal
+    import threading
+
+    from alignav.models.errors import AlignavError
+    from alignav.sim.live import DriveConfig
+    from alignav.sim.live import drive as drive_robot
+    token = args.token or os.environ.get("ALIGNAV_ROBOT_TOKEN", "")
+    if not token:
+        raise AlignavError("a robot token is needed: --token T or ALIGNAV_ROBOT_TOKEN")
+    if args.name is not None and re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", args.name) is None:
+        raise AlignavError(f"--name {args.name!r}: use 1 to 64 characters of A-Z, a-z, 0-9, '_', '.', '-'")
+    if args.duration is not None and args.duration <= 0:
+        raise AlignavError("--duration must be positive")
+    cfg = DriveConfig(server=args.server, token=token, world=args.world, name=args.name, seed=args.seed,
+                      goal_xy=tuple(args.goal) if args.goal else None, physics_hz=args.physics_hz, renderer=args.renderer,
+                      duration_s=args.duration, patrol=not args.no_patrol)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    return drive_robot(cfg, stop)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     sim = sub.add_parser("sim", help="the pybullet simulator").add_subparsers(dest="sim_command", required=True)
     w = sim.add_parser("worlds", help="list the built-in worlds")
@@ -51,3 +76,22 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="auto uses the EGL plugin where it loads, else TinyRenderer")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=record)
+    d = sim.add_parser("drive", help="a simulated robot that drives by a server's /v1/stream, as a real one would",
+                       description="A simulated Husky as its own process: it streams its camera frames, laser scans and "
+                       "odometry to the server's /v1/stream under its name, drives by the plans that come back, takes "
+                       "operators' goals (POST /v1/robots/NAME/goal) and reconnects when the server drops. Viewers watch "
+                       "it through the server (GET /v1/robots, WS /v1/robots/watch). Stops at SIGTERM or SIGINT, or after "
+                       "--duration; exits 0, or 2 when the server refuses it.")
+    d.add_argument("--server", required=True, help="the alignav server, e.g. http://127.0.0.1:8000")
+    d.add_argument("--token", help="a robot token (default: env ALIGNAV_ROBOT_TOKEN, which keeps it out of ps)")
+    d.add_argument("--world", required=True, help="built-in name (see 'alignav sim worlds') or a world file path")
+    d.add_argument("--name", help="its name on the server (default WORLD-PID)")
+    d.add_argument("--seed", type=int, default=0, help="fixes textures, bumps, start pose and noise (default 0)")
+    d.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"),
+                   help="first goal, m, in its odometry frame (the world frame at the start; default: the world's goal)")
+    d.add_argument("--physics-hz", type=float, default=200.0, help="physics rate (default 200)")
+    d.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto",
+                   help="auto uses the EGL plugin where it loads, else TinyRenderer")
+    d.add_argument("--duration", type=float, metavar="S", help="stop after S wall-clock seconds (default: run until stopped)")
+    d.add_argument("--no-patrol", action="store_true", help="stay at the goal instead of driving back and forth")
+    d.set_defaults(func=drive)

@@ -16,6 +16,7 @@ from alignav.models.planner import scan_to_points
 from ..auth import websocket_role
 from ..deps import ReaderRole, RobotRole, ServiceDep, read_body_limited, run_inference
 from ..errors import status_of
+from ..robots import BAD_NAME_REASON, REPLACED_REASON, check_name, parse_info, parse_pose, strict
 from ..schemas import CostmapOut, PlanOut
 
 router = APIRouter(tags=["costs"])
@@ -63,32 +64,55 @@ def _finite(x) -> float:
 
 
 def _parse_control(text: str) -> dict:
-    """The client's JSON text message: goal (base frame, m), stamp, optional laser scan."""
+    """The client's JSON text message: goal (base frame, m), stamp, optional laser scan, pose (odometry frame)
+    and info. All of it is checked before any of it is used: a bad message changes nothing."""
     msg = json.loads(text)
     if not isinstance(msg, dict):
         raise ValueError("a control message is a JSON object {goal_x, goal_y, stamp}")
-    out = {"goal": (_finite(msg["goal_x"]), _finite(msg["goal_y"])), "stamp": msg.get("stamp"), "obstacles": None}
+    out = {"goal": (_finite(msg["goal_x"]), _finite(msg["goal_y"])), "stamp": msg.get("stamp"), "obstacles": None,
+           "pose": None, "info": None}
+    stamp = out["stamp"]
+    if isinstance(stamp, float) and not math.isfinite(stamp):
+        raise ValueError("numbers must be finite")
     scan = msg.get("scan")
     if scan is not None:
         ranges = np.asarray(scan["ranges"], dtype=float)
         angles = _finite(scan["angle_min"]) + _finite(scan["angle_increment"]) * np.arange(len(ranges))
         out["obstacles"] = scan_to_points(ranges, angles, _finite(scan.get("range_max", 8.0)))  # drops NaN/inf
+    if msg.get("pose") is not None:
+        out["pose"] = parse_pose(msg["pose"])
+    if msg.get("info") is not None:
+        out["info"] = parse_info(msg["info"])
     return out
 
 
 @router.websocket("/v1/stream")
-async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = False) -> None:
-    """Text ``{goal_x, goal_y, stamp[, scan]}`` then a binary JPEG per frame; each planned frame is answered
-    with its plan. Frames that arrive while a plan is computed are dropped but the newest, and counted."""
+async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = False, robot: str | None = None) -> None:
+    """Text ``{goal_x, goal_y, stamp[, scan, pose, info]}`` then a binary JPEG per frame; each planned frame is
+    answered with its plan. Frames that arrive while a plan is computed are dropped but the newest, and counted.
+    ``robot=NAME`` names the robot for viewers (``/v1/robots``); an operator's goal comes as ``{"type": "goal"}``."""
     if websocket_role(ws, "robot") is None:
         await ws.close(code=1008, reason="a valid robot token is required (?token=...)")
         return
     service = ws.app.state.service
+    registry = ws.app.state.robots
     sent = ws.app.state.metrics.stream_messages
     await ws.accept()
-    latest: dict = {"frame": None, "seq": 0, "dropped": 0, "control": None}
+    name = registry.default_name() if robot is None else robot
+    try:
+        check_name(name)
+    except ValueError:
+        await ws.close(code=1008, reason=BAD_NAME_REASON)
+        return
+    latest: dict = {"frame": None, "seq": 0, "dropped": 0, "control": None, "frame_control": None}
     ready = asyncio.Event()
     closed = asyncio.Event()
+    session, _ = registry.connect(name, ready)  # a connection it replaced is woken and closes itself
+
+    async def error(status: int, detail: str, **extra) -> None:
+        registry.failed(session, status, detail, extra.pop("dropped", 0))
+        await ws.send_json({"type": "error", "status": status, **extra, "detail": detail})
+        sent.labels("error").inc()
 
     async def receive() -> None:
         try:
@@ -98,19 +122,23 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
                     break
                 if msg.get("text") is not None:
                     try:
-                        latest["control"] = _parse_control(msg["text"])
+                        control = _parse_control(msg["text"])
                     except (ValueError, KeyError, TypeError) as err:
-                        await ws.send_json({"type": "error", "status": 422, "detail": f"bad control message: {err}"})
+                        await error(422, f"bad control message: {err}")
+                        continue
+                    latest["control"] = control
+                    registry.control(session, control["goal"], control["pose"], control["info"])
                 elif msg.get("bytes") is not None:
                     data = msg["bytes"]
+                    registry.seen(session)
                     if len(data) > service.limits.max_frame_bytes:
-                        await ws.send_json({"type": "error", "status": 413, "detail": "frame over 8 MiB"})
+                        await error(413, "frame over 8 MiB")
                         continue
                     if latest["frame"] is not None:
                         latest["dropped"] += 1  # the newest frame wins
-                    latest["frame"], latest["seq"] = data, latest["seq"] + 1
+                    latest["frame"], latest["seq"], latest["frame_control"] = data, latest["seq"] + 1, latest["control"]
                     ready.set()
-        except WebSocketDisconnect:
+        except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
             closed.set()
@@ -121,27 +149,33 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
         while True:
             await ready.wait()
             ready.clear()
+            if session.replaced:
+                await ws.close(code=1008, reason=REPLACED_REASON)
+                break
             if closed.is_set():
                 break
-            frame, seq, dropped, control = latest["frame"], latest["seq"], latest["dropped"], latest["control"]
+            goal = session.take_goal()
+            if goal is not None:
+                await ws.send_json({"type": "goal", "x": goal[0], "y": goal[1]})
+                sent.labels("goal").inc()
+            frame, seq, dropped, control = latest["frame"], latest["seq"], latest["dropped"], latest["frame_control"]
             latest["frame"], latest["dropped"] = None, 0
             if frame is None:
                 continue
             if control is None:
-                await ws.send_json({"type": "error", "status": 422, "seq": seq,
-                                    "detail": "send {goal_x, goal_y, stamp} before the first frame"})
+                await error(422, "send {goal_x, goal_y, stamp} before the first frame", seq=seq, dropped=dropped)
                 continue
             try:
                 result = await run_inference(ws.app, service.plan_for, frame, profile, control["goal"],
-                                                 control["obstacles"], costmap)
-                await ws.send_json({"type": "plan", "seq": seq, "stamp": control["stamp"], "dropped": dropped,
-                                    **result})
-                sent.labels("plan").inc()
+                                             control["obstacles"], costmap)
             except AlignavError as err:
-                await ws.send_json({"type": "error", "status": status_of(err), "seq": seq, "detail": str(err)})
-                sent.labels("error").inc()
+                await error(status_of(err), str(err), seq=seq, dropped=dropped)
+                continue
+            registry.planned(session, result, dropped, control["pose"], seq, control["stamp"])
+            await ws.send_json(strict({"type": "plan", "seq": seq, "stamp": control["stamp"], "dropped": dropped, **result}))
+            sent.labels("plan").inc()
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
         receiver.cancel()
-
+        registry.disconnect(session)
