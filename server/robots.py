@@ -162,6 +162,8 @@ class RobotState:
     version: int = 0
     costmap_times: deque = field(default_factory=deque)  # monotonic stamps of costmap updates in the window
     plan_times: deque = field(default_factory=deque)
+    published: int = 0  # the version viewers were last told of
+    flush: asyncio.TimerHandle | None = None  # a pose-only update held back for the plan that should follow
     forget: asyncio.TimerHandle | None = None
 
 
@@ -169,10 +171,13 @@ class RobotRegistry:
     """Each robot's newest state and the viewers that watch them.
 
     ``keep_s``: how long a disconnected robot is still listed before it is forgotten (a ``gone`` message);
-    ``window_s``: the window of ``rate_hz`` (costmap updates per second) and ``plan_hz``."""
+    ``window_s``: the window of ``rate_hz`` (costmap updates per second) and ``plan_hz``; ``hold_s``: how
+    long the pose of a control message of a planning robot (one that had a plan in the last second) waits
+    for its frame's plan before viewers are told of it alone. A frame's control message and its plan thus
+    reach viewers as one update, whose costmap belongs to its pose, instead of two."""
 
-    def __init__(self, keep_s: float = 60.0, window_s: float = 5.0):
-        self.keep_s, self.window_s = keep_s, window_s
+    def __init__(self, keep_s: float = 60.0, window_s: float = 5.0, hold_s: float = 0.25):
+        self.keep_s, self.window_s, self.hold_s = keep_s, window_s, hold_s
         self._robots: dict[str, RobotState] = {}
         self._watchers: set[Watcher] = set()
         self._default_names = itertools.count(1)
@@ -222,10 +227,23 @@ class RobotRegistry:
         if pose is not None:
             state.pose = pose
             if goal_base is not None:
-                state.goal = odom_goal(pose, goal_base)
+                goal = odom_goal(pose, goal_base)
+                state.goal = goal if all(math.isfinite(v) for v in goal) else None
         if info is not None:
             state.info = info
-        self._changed(state)
+        self._bump(state)
+        if state.plan_times and time.monotonic() - state.plan_times[-1] < 1.0:
+            if state.flush is None:
+                state.flush = asyncio.get_running_loop().call_later(self.hold_s, self._flush, session)
+        else:
+            self._publish(state)
+
+    def _flush(self, session: Session) -> None:
+        state = self._robots.get(session.name)
+        if state is not None and state.session is session:
+            state.flush = None
+            if state.version != state.published:  # no plan came to take it along
+                self._publish(state)
 
     def seen(self, session: Session) -> None:
         """A message (a frame) from the robot that changes nothing viewers see."""
@@ -340,7 +358,7 @@ class RobotRegistry:
         if cached is not None and cached[0] == s.version:
             return cached[1]
         summary = self.summary(name)
-        msg = {"type": "robot", **summary, "t": s.t, "plan": s.plan, "costmap": s.costmap}
+        msg = strict({"type": "robot", **summary, "t": s.t, "plan": s.plan, "costmap": s.costmap})
         text = json.dumps(msg, allow_nan=False, separators=(",", ":"))
         self._cache[name] = (s.version, text)
         return text
@@ -360,8 +378,16 @@ class RobotRegistry:
     def watchers(self) -> int:
         return len(self._watchers)
 
-    def _changed(self, state: RobotState) -> None:
+    @staticmethod
+    def _bump(state: RobotState) -> None:
         state.version += 1
         state.t = time.time()
+
+    def _publish(self, state: RobotState) -> None:
+        state.published = state.version
         for w in self._watchers:
             w.mark(state.name)
+
+    def _changed(self, state: RobotState) -> None:
+        self._bump(state)
+        self._publish(state)

@@ -263,8 +263,9 @@ def test_a_slow_viewer_skips_to_the_newest_state_and_a_gone_viewer_leaves_the_ro
     vanishing = watch(server)
     try:
         n = 50
-        for i in range(n):  # each frame waits for its plan: 50 plans, 100 updates (pose, then plan)
-            plan = robot.step(frames[i % len(frames)], stamp=i, pose=[0.1 * i, 0.0, 0.0])
+        info = {f"key{j}": f"{j}" * 64 for j in range(8)}  # the most info a robot may send: 6 kB an update
+        for i in range(n):  # each frame waits for its plan: 50 plans, each an update with its frame's pose
+            plan = robot.step(frames[i % len(frames)], stamp=i, pose=[0.1 * i, 0.0, 0.0], info=info)
             assert plan["type"] == "plan" and plan["dropped"] == 0
             if i == 5:  # a viewer that vanishes without a word changes nothing for the robot
                 vanishing.socket.shutdown(socket.SHUT_RDWR)
@@ -272,7 +273,7 @@ def test_a_slow_viewer_skips_to_the_newest_state_and_a_gone_viewer_leaves_the_ro
         got = []
         while True:
             try:
-                got.append(json.loads(slow.recv(3)))
+                got.append(json.loads(slow.recv(1.5)))
             except TimeoutError:
                 break
         about = [m for m in got if m["name"] == "busy"]
@@ -303,6 +304,16 @@ def test_the_registry_keeps_one_slot_per_robot_per_viewer_and_forgets_a_gone_rob
         msg = json.loads(reg.message(viewer.take()))
         assert msg["plan"]["seq"] == 49 and msg["pose"] == [49.0, 0.0, 0.0] and msg["goal"] == [50.0, 0.0]
         assert viewer.take() is None
+        # The pose of a planning robot waits (hold_s) for its frame's plan, to go out with it as one update...
+        reg.control(session, (1.0, 0.0), (50.0, 0.0, 0.0), None)
+        assert viewer.take() is None
+        await asyncio.sleep(0.35)  # ...or alone when no plan came
+        assert json.loads(reg.message(viewer.take()))["pose"] == [50.0, 0.0, 0.0]
+        other, _ = reg.connect("pose-only")  # a robot that never planned: its poses go out at once
+        reg.control(other, None, (1.0, 1.0, 0.0), None)
+        assert list(viewer.dirty) == ["pose-only"] and json.loads(reg.message("pose-only"))["pose"] == [1.0, 1.0, 0.0]
+        reg.disconnect(other)
+        viewer.dirty.clear()
 
         reg.disconnect(session)
         assert json.loads(reg.message(viewer.take()))["connected"] is False
@@ -315,7 +326,7 @@ def test_the_registry_keeps_one_slot_per_robot_per_viewer_and_forgets_a_gone_rob
         await asyncio.sleep(0.1)
         assert reg.summary("a")["connected"] is False
         await asyncio.sleep(0.2)
-        assert reg.names() == ["b"] and reg.summary("a") is None
+        assert reg.names() == ["b"] and reg.summary("a") is None and reg.summary("pose-only") is None
         while (name := viewer.take()) != "a":
             assert name is not None
         assert json.loads(reg.message("a")) == {"type": "gone", "name": "a"}
