@@ -3,9 +3,9 @@ WebGL) driven by Playwright with ``executable_path``, so nothing is downloaded.
 
 ``SceneMessages`` counts what the page's viser WebSocket actually receives. A viser frame is
 ``[8 bytes size][8 bytes compressed size][zstd msgpack][binary buffers]``; each scene update in the
-msgpack names the node it changes; the UI moves a robot's costmap node (``/costmaps/r0``) to the pose
-of every new costmap, so counting that node's ``SetPositionMessage`` in every frame the page receives
-counts the costmap updates that reached the view.
+msgpack names the node it changes; the UI moves a robot's costmap node (``/costmaps/NAME``, the robot's
+name on the server) to the pose of every new costmap, so counting that node's ``SetPositionMessage`` in
+every frame the page receives counts the costmap updates that reached the view.
 """
 
 from __future__ import annotations
@@ -97,6 +97,17 @@ def browser_page(width: int = 1600, height: int = 1000):
             yield page
         finally:
             browser.close()
+
+
+def dismiss_software_webgl_notice(page, timeout_ms: float = 10_000) -> bool:
+    """Close viser's "Software WebGL rendering detected" notification (it covers the view's top-left corner in
+    screenshots); False when it did not show up within ``timeout_ms``."""
+    notice = page.locator(".mantine-Notification-root", has_text="Software WebGL rendering detected")
+    try:
+        notice.locator("button").first.click(timeout=timeout_ms)
+    except Exception:  # Playwright's TimeoutError: no such notice (a GPU, or another viser)
+        return False
+    return True
 
 
 def screenshot(page, out: Path) -> Path:

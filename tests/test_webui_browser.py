@@ -1,22 +1,31 @@
 """The operator UI in a real browser: Debian's chromium (headless, software WebGL) driven by Playwright,
-against a real ``alignav serve`` and a real ``alignav ui`` process. What the page does is checked over
-the API. Screenshots are kept in ``test-output/webui/`` (``ALIGNAV_TEST_OUTPUT`` moves it).
+against a real ``alignav serve`` and a real ``alignav ui`` process, with robots that stream to the server:
+one the page starts (an ``alignav sim drive`` process) and one it knows nothing of (a plain WebSocket
+client). What the page does is checked over the API and in the frames its viser WebSocket receives.
+Screenshots are kept in ``test-output/webui/`` (``ALIGNAV_TEST_OUTPUT`` moves it). One server, UI and page
+serve the whole module, in the order of its tests.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
+import threading
 import time
 from pathlib import Path
 
 import pytest
 from playwright.sync_api import expect
 
-from alignav.bench.browser import SceneMessages, browser_page, screenshot
+from alignav.bench.browser import SceneMessages, browser_page, dismiss_software_webgl_notice, screenshot
 from alignav.bench.live import REPO, TOKENS, UI, auth
 from tests.conftest import SMALL_PATERN, serve_copy
 
+pytestmark = pytest.mark.slow
+
 SHOTS = Path(os.environ.get("ALIGNAV_TEST_OUTPUT", REPO / "test-output")) / "webui"
+EXTERNAL = "ext-1"  # the robot the UI did not start
 
 
 @pytest.fixture(scope="module")
@@ -34,11 +43,16 @@ def ui(server, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def page(ui):
+def page(server, ui):
+    watch = {"/costmaps/r0": "SetPositionMessage", "/paths/r0/goal": "SetPositionMessage",
+             f"/costmaps/{EXTERNAL}": "SetPositionMessage"}
+    watch |= {f"/rank/c{c['id']}/grid": "ImageMessage" for c in server.pipeline["clusters"]}
     with browser_page() as page:
-        page.scene = SceneMessages(page, {"/costmaps/r0": "SetPositionMessage", "/paths/r0/goal": "SetPositionMessage"})
+        page.scene = SceneMessages(page, watch)
+
         page.goto(ui.url)
         page.get_by_text("Order (best first)").wait_for(timeout=60_000)
+        dismiss_software_webgl_notice(page)
         yield page
 
 
@@ -57,14 +71,14 @@ def _wait_for(predicate, timeout_s: float, page, what: str):
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def test_the_page_shows_every_clusters_image(server, page):
+def test_the_rank_board_shows_every_clusters_patches_large_in_the_3d_view(server, page):
     clusters = server.pipeline["clusters"]
-    for c in clusters:
-        page.get_by_text(f"Cluster {c['id']} · {c['size']} patches").wait_for(timeout=30_000)
-    images = page.locator("img")
-    loaded = _wait_for(lambda: sum(images.nth(i).evaluate("img => img.complete && img.naturalWidth > 100")
-                                   for i in range(images.count())), 30, page, "cluster images")
-    assert loaded >= len(clusters)
+    for c in clusters:  # the panel: one line per cluster, its rank buttons under it
+        page.get_by_text(f"Cluster {c['id']} · {c['size']} patches").first.wait_for(timeout=30_000)
+    # The 3-D view: every cluster's grid as an image on the board (what the page's viser socket received).
+    _wait_for(lambda: all(page.scene.count(f"/rank/c{c['id']}/grid") for c in clusters), 30, page, "the board's grids")
+    canvas = page.locator("canvas").first.bounding_box()
+    assert canvas["width"] >= 1100  # the panel is docked beside the view, not over it
     screenshot(page, SHOTS / "clusters.png")
 
 
@@ -89,7 +103,13 @@ def test_a_ranking_clicked_in_the_page_is_stored_on_the_server(server, page):
                        "the ranking on the server")
     assert stored["revision"] == 2
     page.get_by_text("Utility fitted", exact=True).wait_for(timeout=120_000)  # the result table's title
-    page.get_by_text("Costmaps of sample frames").wait_for(timeout=60_000)
+    # The planner's cost per cluster comes from the server (0 for the best-ranked, 1 for the worst) and is shown.
+    utility = _model(server)[0]["utility"]
+    costs = {c["id"]: c["planner_cost"] for c in utility["clusters"]}
+    assert max(costs[c] for c in expected[0]) < min(costs[c] for c in expected[-1]) == 1.0, costs
+    for c, cost in costs.items():
+        assert page.get_by_role("cell", name=f"{cost:.2f}", exact=True).count() >= 1, (c, cost)
+    page.get_by_text("Costmaps of sample frames").wait_for(timeout=60_000)  # of the model's own recorded frames
     expect(page.get_by_role("button", name="Deploy this ranking")).to_be_enabled(timeout=60_000)
     screenshot(page, SHOTS / "result.png")
 
@@ -116,15 +136,16 @@ def test_the_live_view_receives_costmap_updates_of_a_robot_started_in_the_page(s
                            headers=auth("operator"))
     assert r.status_code == 201
     page.get_by_role("tab", name="Robots").click()
-    page.get_by_role("button", name="Start robot").click()
+    page.get_by_role("button", name="Start robot").click()  # an `alignav sim drive` process
     start = time.monotonic()
     _wait_for(lambda: page.scene.count("/costmaps/r0") >= 10, 90, page, "10 costmap updates in the page")
     # Generous: with software WebGL drawing two costmap textures a second, the page's first query of a
     # status line that is already shown took over 10 s here (2 cores), a second one under 3 s.
-    page.get_by_text("costmap updates/s").wait_for(timeout=45_000)
-    page.wait_for_timeout(3000)
+    page.get_by_text("costmap updates/s").first.wait_for(timeout=45_000)
     screenshot(page, SHOTS / "live.png")
     assert page.scene.count("/costmaps/r0", since=start) >= 10
+    robots = server.client.get("/v1/robots", headers=auth("operator")).json()
+    assert [r["info"]["world"] for r in robots if r["name"] == "r0"] == ["marble_detour"]
     # The operator sets the goal by clicking the ground (the view looks at the world's centre).
     page.get_by_role("button", name="Pick goal: click the ground").click()
     page.get_by_text("Click the ground where the robots should go").wait_for(timeout=10_000)
@@ -135,14 +156,68 @@ def test_the_live_view_receives_costmap_updates_of_a_robot_started_in_the_page(s
     set_to.wait_for(timeout=10_000)
     x, y = (float(v) for v in set_to.inner_text().split("(")[1].split(")")[0].split(","))
     assert 0 <= x <= 14 and 0 <= y <= 10  # inside marble_detour (14 m x 10 m)
-    # The robot takes it: its next plans carry the new goal, and the view's goal marker is redrawn there.
+    assert "for r0" in set_to.inner_text()
+    # The robot takes it (POST /v1/robots/r0/goal): its next control messages carry the new goal, the server's
+    # watch stream reports it, and the view's goal marker is redrawn there.
     _wait_for(lambda: page.scene.count("/paths/r0/goal", since=clicked) >= 1, 30, page, "the goal marker moved")
     marker = page.scene.last["/paths/r0/goal"]
     position = marker["position"]
     assert abs(position[0] - x) < 0.06 and abs(position[1] - y) < 0.06, (position, x, y)
-    # Stopped from the page: the robot's process ends and the view says so (and the next tests run without it).
+    # Stopped from the page: the robot's process ends, and the server (so the view) says it is gone.
     page.get_by_role("button", name="Stop all robots").click()
-    page.get_by_text("No robots.").wait_for(timeout=30_000)
+    page.get_by_text("Stopped r0: the robots this UI started").wait_for(timeout=30_000)
+    page.get_by_text("disconnected (last seen").first.wait_for(timeout=30_000)
+
+
+def _external_robot(server, stop: threading.Event, plans: list) -> None:
+    """A robot the UI knows nothing of: a plain WebSocket client on /v1/stream with camera frames (a recording's,
+    from the server), a laser scan and its odometry pose, driving a slow circle."""
+    from websockets.sync.client import connect
+    rec = server.pipeline["recording"]["id"]
+    frames = [server.client.get(f"/v1/recordings/{rec}/frame?at={at}", headers=auth("robot")).content for at in (0.3, 0.7)]
+    assert all(f[:2] == b"\xff\xd8" for f in frames)  # JPEG
+    scan = {"angle_min": -math.pi / 2, "angle_increment": math.pi / 90, "range_max": 8.0, "ranges": [8.5] * 91}
+    url = f"{server.url.replace('http', 'ws', 1)}/v1/stream?robot={EXTERNAL}&costmap=true&token={TOKENS['robot']}"
+    with connect(url, max_size=None, open_timeout=10) as ws:
+        i = 0
+        while not stop.is_set():
+            t = 0.1 * i
+            pose = [2.0 * math.cos(t) - 2.0, 2.0 * math.sin(t), t + math.pi / 2]
+            ws.send(json.dumps({"goal_x": 3.0, "goal_y": 0.0, "stamp": i, "scan": scan, "pose": pose,
+                                "info": {"kind": "plain WebSocket client"}}))
+            ws.send(frames[i % 2])
+            while (msg := json.loads(ws.recv(timeout=30)))["type"] not in ("plan", "error"):
+                pass
+            plans.append(msg)
+            i += 1
+            stop.wait(0.1)
+
+
+def test_a_robot_the_ui_did_not_start_appears_in_the_live_view_with_its_costmap(server, page):
+    stop, plans = threading.Event(), []
+    robot = threading.Thread(target=_external_robot, args=(server, stop, plans), daemon=True)
+    start = time.monotonic()
+    robot.start()
+    try:
+        _wait_for(lambda: page.scene.count(f"/costmaps/{EXTERNAL}", since=start) >= 5, 60, page,
+                  "5 costmap updates of the external robot in the page")
+        line = page.get_by_text(f"{EXTERNAL} · ").first
+        line.wait_for(timeout=30_000)
+        expect(line).to_contain_text("costmap updates/s", timeout=30_000)
+        expect(line).to_contain_text("kind plain WebSocket client")
+        expect(line).not_to_contain_text("started here")
+        screenshot(page, SHOTS / "external.png")
+        # "Stop all robots" stops the robots this UI started, and no other.
+        page.get_by_role("button", name="Stop all robots").click()
+        page.get_by_text("This UI started no robot.").wait_for(timeout=10_000)
+        stopped = time.monotonic()
+        _wait_for(lambda: page.scene.count(f"/costmaps/{EXTERNAL}", since=stopped) >= 2, 30, page,
+                  "the external robot's costmaps after Stop all robots")
+    finally:
+        stop.set()
+        robot.join(30)
+    assert plans and all(p["type"] == "plan" for p in plans), plans[-1:]
+    page.get_by_text(f"{EXTERNAL} · disconnected").wait_for(timeout=30_000)
 
 
 def test_the_review_tab_places_new_terrain_and_approves_the_adaptation(server, page, tmp_path):

@@ -1,9 +1,12 @@
-"""The UI's pure parts: the ranking draft (clicks -> the API's ranking), and the geometry and colours the
-3-D view draws (arcs, costmap planes)."""
+"""The UI's parts without a browser: the ranking draft (clicks -> the API's ranking), the geometry and colours
+the 3-D view draws (arcs, costmap planes, grounds, the Rank tab's board), the robots' status lines, the watch
+stream's client, the simulated robots' command line, and what the UI does not import."""
 
 from __future__ import annotations
 
 import base64
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -104,37 +107,75 @@ def test_the_ground_under_a_costmap_is_the_ground_the_robot_stands_on():
     assert at(left, 1.0, -2.5) == (0, 0, 255)  # its right is +x
 
 
-def test_the_utility_table_shows_the_planners_cost_of_each_rank():
-    from alignav.webui.app import utility_table
+def test_the_server_reports_the_planners_cost_of_each_rank_and_the_ui_shows_it():
+    from alignav.server.routers.models import utility_out
+    from alignav.webui.rank_tab import utility_table
     c = [float(np.exp(-u)) for u in (3.48, 2.09, 0.50)]  # PATERN-'s mean utilities per rank
     clusters = [{"id": 7, "rank": 2, "mean_cost": c[2]}, {"id": 4, "rank": 0, "mean_cost": c[0]},
                 {"id": 5, "rank": 1, "mean_cost": c[1]}]
-    table = utility_table({"revision": 2, "clusters": clusters,
+    utility = utility_out({"revision": 2, "clusters": clusters,
                            "calibration": {"best_cost": c[0], "worst_cost": c[2], "rank_costs": c}})
+    assert {k["id"]: round(k["planner_cost"], 2) for k in utility["clusters"]} == {7: 1.0, 4: 0.0, 5: 0.5}
+    table = utility_table(utility)
     rows = [line for line in table.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert rows == ["| 4 | 1 | 0.00 |", "| 5 | 2 | 0.50 |", "| 7 | 3 | 1.00 |"]  # best first; middle rank 0.5
     # A utility fitted before rank_costs were stored: the two ends only (the middle rank at 0.16).
-    old = utility_table({"revision": 1, "clusters": clusters, "calibration": {"best_cost": c[0], "worst_cost": c[2]}})
-    assert "| 5 | 2 | 0.16 |" in old
+    old = utility_out({"revision": 1, "clusters": clusters, "calibration": {"best_cost": c[0], "worst_cost": c[2]}})
+    assert "| 5 | 2 | 0.16 |" in utility_table(old)
+    assert "| 5 | 2 | – |" in utility_table({"revision": 1, "clusters": clusters})  # a server that does not say
 
 
-def _live_robot(last: dict):
-    from alignav.webui.app import LiveRobot
-    return LiveRobot("r0", "marble_detour", (0.0, 0.0), (255, 0, 0), process=None, commands=None, last=last)
+def test_the_ui_imports_neither_the_models_nor_the_physics():
+    code = ("import sys, alignav.webui.app; "
+            "print(' '.join(m for m in ('pybullet', 'torch', 'alignav.models.utility') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == ""
 
 
-def test_the_costmap_rate_is_read_while_the_report_thread_appends():
+def test_the_drawn_chassis_is_the_simulated_huskys():
+    from alignav.sim.robot import CHASSIS_SIZE_M, CHASSIS_Z_M
+    from alignav.webui import draw
+    assert draw.CHASSIS_SIZE_M == CHASSIS_SIZE_M and draw.CHASSIS_Z_M == CHASSIS_Z_M
+
+
+def test_the_rank_board_lays_every_cluster_out_inside_the_view():
+    from alignav.webui.rank_tab import CAPTION_M, CELL_M, board_camera, board_cell, board_layout
+    for k in (1, 3, 8, 10, 16):
+        cols, rows = board_layout(k)
+        assert cols * rows >= k and cols * rows - k < cols  # no empty row
+        cells = [board_cell(i, cols, rows) for i in range(k)]
+        assert len({(round(x, 6), round(z, 6)) for x, z in cells}) == k
+        for (x0, z0), (x1, z1) in zip(cells, cells[1:]):  # row by row, left to right, top first
+            assert (z1 < z0) or (z1 == z0 and x1 > x0)
+        position, target = board_camera(cols, rows)
+        d = target[1] - position[1]
+        half_h, half_w = d * np.tan(np.radians(75.0) / 2), d * np.tan(np.radians(75.0) / 2) * 1.22
+        for x, z in cells:  # every grid and its caption within the camera's view
+            assert abs(x) + CELL_M / 2 <= half_w and z - CELL_M / 2 >= target[2] - half_h
+            assert z + CELL_M / 2 + CAPTION_M <= target[2] + half_h
+    assert board_layout(10) == (4, 3) and board_layout(8) == (4, 2)
+
+
+def _view(last: dict, started_here: bool = False, world: str | None = "marble_detour"):
+    from alignav.webui.robots_tab import Ground, RobotView
+    ground = Ground(world or "robot r0", world or "r0", (0.0, 0.0), (14.0, 10.0), (0.0, 0.0),
+                    np.zeros((10, 14, 3), np.uint8), world)
+    return RobotView("r0", ground, (255, 0, 0), started_here=started_here, last=last)
+
+
+def test_the_costmap_rate_is_read_while_the_drawing_thread_appends():
     # Iterating a deque that another thread appends to raises RuntimeError; that once stopped the status thread.
     import threading
     import time
-    robot = _live_robot({})
+    robot = _view({})
     stop = threading.Event()
 
-    def report_thread():
+    def drawing_thread():
         while not stop.is_set():
             robot.updates.append(time.time())
 
-    t = threading.Thread(target=report_thread)
+    t = threading.Thread(target=drawing_thread)
     t.start()
     try:
         rates = [robot.rate_hz() for _ in range(20_000)]
@@ -144,15 +185,82 @@ def test_the_costmap_rate_is_read_while_the_report_thread_appends():
     assert max(rates) > 0
 
 
-def test_the_status_line_names_the_rate_while_driving_and_at_the_goal():
-    from alignav.webui.app import status_line
-    plan = {"kind": "plan", "latency_ms": 41.0, "round_trip_ms": 60.0, "command": {"v": 0.5}, "model_version": 3,
-            "terrain": "cement"}
-    robot = _live_robot(plan)
+def test_the_status_line_says_what_the_server_reports_of_a_robot():
+    from alignav.webui.robots_tab import status_line
+    msg = {"type": "robot", "name": "r0", "connected": True, "rate_hz": 7.9, "info": {"world": "marble_detour",
+           "terrain": "cement", "battery": 0.8}, "plan": {"latency_ms": 41.0, "command": {"v": 0.5, "omega": 0.1},
+           "model_version": 3}, "error": None}
+    robot = _view(msg, started_here=True)
     robot.updates.extend([100.0, 100.5, 101.0])
     line = status_line(robot)
-    assert "costmap updates/s" in line and "plan 41 ms (round trip 60 ms)" in line and "on cement" in line
-    robot.last = {"kind": "reached"}
-    assert "reached the goal" in status_line(robot) and "costmap updates/s" in status_line(robot)
-    robot.last = {"kind": "error", "status": 409, "detail": "nothing deployed"}
-    assert status_line(robot) == "**r0** · marble_detour · waiting: nothing deployed (HTTP 409)"
+    assert line.startswith("**r0** · marble_detour · started here")
+    assert "costmap updates/s** here (7.9/s at the server)" in line and "plan 41 ms" in line
+    assert "model v3" in line and "on cement" in line and "battery 0.8" in line
+    robot.last = msg | {"error": {"status": 409, "detail": "nothing deployed"}}
+    assert status_line(robot).endswith("· waiting: nothing deployed (HTTP 409)")
+    robot.last = msg | {"connected": False, "last_seen": 90.0}
+    assert status_line(robot, now=100.0).endswith("· disconnected (last seen 10 s ago)")
+    assert status_line(robot, exit_code=2).endswith("its process exited (2); the UI's log says why")
+    real = _view({"type": "robot", "connected": True, "info": {}, "plan": None}, world=None)
+    assert status_line(real) == "**r0** · connected, no plan yet"  # a robot that names no world
+    assert status_line(_view({}, started_here=True)) == "**r0** · marble_detour · started here · starting"
+
+
+def test_a_plain_ground_puts_the_odometry_origin_at_its_centre():
+    from alignav.webui.draw import plain_ground
+    from alignav.webui.robots_tab import Ground
+    tex = plain_ground((16.0, 16.0), 4)
+    assert tex.shape == (64, 64, 3)
+    g = Ground("robot ext", "ext", (20.0, 0.0), (16.0, 16.0), (28.0, 8.0), tex)
+    assert g.contains(21.0, 15.0) and not g.contains(19.0, 5.0)
+    assert g.local(30.0, 7.0) == (2.0, -1.0)  # a click 2 m east and 1 m south of the origin
+    assert g.texture_pose((2.0, -1.0, 0.3)) == (10.0, 7.0, 0.3)
+
+
+def test_a_started_robot_is_an_alignav_sim_drive_process_with_the_protocols_arguments():
+    from alignav.webui.sim_robots import SimRobots
+    cmd = SimRobots("http://127.0.0.1:8000", "robot-token", renderer="tiny", physics_hz=200.0).command("grass_bush", "r1", 1)
+    assert cmd == [sys.executable, "-m", "alignav", "sim", "drive", "--server", "http://127.0.0.1:8000", "--token",
+                   "robot-token", "--world", "grass_bush", "--name", "r1", "--seed", "1", "--physics-hz", "200",
+                   "--renderer", "tiny"]
+
+
+def test_the_watch_hands_on_each_robots_newest_state_and_reconnects():
+    # A stand-in for /v1/robots/watch: a burst of updates for two robots, then it drops the connection.
+    import json
+    import threading
+
+    from websockets.sync.server import serve
+
+    from alignav.webui.watch import RobotWatch
+
+    connections = []
+
+    def handler(ws):
+        connections.append(ws)
+        for i in range(200):
+            ws.send(json.dumps({"type": "robot", "name": f"r{i % 2}", "i": i}))
+        ws.send(json.dumps({"type": "gone", "name": "r0"}))
+        ws.close()
+
+    got, states, done = [], [], threading.Event()
+
+    def on_message(msg):
+        got.append(msg)
+        if msg.get("type") == "gone" and len(connections) >= 2:
+            done.set()
+
+    with serve(handler, "127.0.0.1", 0) as server:
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        port = server.socket.getsockname()[1]
+        watch = RobotWatch(f"ws://127.0.0.1:{port}/v1/robots/watch", on_message, states.append, retry_s=0.1).start()
+        try:
+            assert done.wait(20)
+        finally:
+            watch.stop()
+            server.shutdown()
+    assert len(got) <= 2 * 203  # never more than what came; usually far fewer (each robot's newest only)
+    last_r1 = [m for m in got if m["name"] == "r1"]
+    assert last_r1 and all(m["i"] % 2 == 1 for m in last_r1)
+    assert max(m["i"] for m in last_r1) == 199  # the newest state always gets through
+    assert any("watching" in s for s in states) and any("reconnecting" in s for s in states)

@@ -109,7 +109,31 @@ class ApiClient:
                 return None
             raise
 
-    def stream_url(self, profile: str = "husky-sim", costmap: bool = True, token: str | None = None) -> str:
+    def dataset(self, dataset_id: str) -> dict:
+        return self._call("GET", f"/v1/datasets/{dataset_id}").json()
+
+    def frame(self, recording_id: str, at: float, profile: str = "husky-sim") -> bytes:
+        """A camera frame of a recording as JPEG, ``at`` a fraction of the way through it (0 first, 1 last)."""
+        return self._call("GET", f"/v1/recordings/{recording_id}/frame", params={"at": at, "profile": profile}).content
+
+    def robots(self) -> list[dict]:
+        """Every robot the server knows (streaming now or lately): name, connected, pose, goal, info, ..."""
+        return self._call("GET", "/v1/robots").json()
+
+    def set_goal(self, robot: str, x: float, y: float) -> None:
+        """Send a robot a goal in its odometry frame (404 unknown robot, 409 not connected)."""
+        self._call("POST", f"/v1/robots/{robot}/goal", json={"x": x, "y": y})
+
+    def _ws_base(self) -> str:
         ws = "wss" if self.base_url.startswith("https") else "ws"
-        host = self.base_url.split("://", 1)[1]
-        return f"{ws}://{host}/v1/stream?profile={profile}&costmap={str(costmap).lower()}&token={token or self.token}"
+        return f"{ws}://{self.base_url.split('://', 1)[1]}"
+
+    def watch_url(self) -> str:
+        """The robots' watch WebSocket: every robot's newest state, pushed as it changes."""
+        return f"{self._ws_base()}/v1/robots/watch?token={self.token}"
+
+    def stream_url(self, profile: str = "husky-sim", costmap: bool = True, token: str | None = None,
+                   robot: str | None = None) -> str:
+        name = f"&robot={robot}" if robot else ""
+        return (f"{self._ws_base()}/v1/stream?profile={profile}&costmap={str(costmap).lower()}{name}"
+                f"&token={token or self.token}")

@@ -1,8 +1,10 @@
-"""What the 3-D view shows, one ``draw_*`` function per thing: the terrain ground, a robot, its path, its
-costmap as a textured plane in its base frame, the candidate arcs coloured by cost, the goal.
+"""What the 3-D view shows, one ``draw_*`` function per thing: the ground (a world's terrain or a plain one),
+a robot, its path, its costmap as a textured plane in its base frame, the candidate arcs coloured by cost,
+the goal.
 
-Poses are world-frame (x, y in m, yaw in rad); ``offset`` shifts a world so several fit side by side.
-Costmaps follow the DESIGN.md contract (row 0 at min y, Nav2 values, 255 unseen).
+Poses are in a robot's odometry frame (x, y in m, yaw in rad; for a simulated robot that is its world's
+frame); ``offset`` shifts a ground so several fit side by side. Costmaps follow the DESIGN.md contract
+(row 0 at min y, Nav2 values, 255 unseen).
 """
 
 from __future__ import annotations
@@ -13,8 +15,9 @@ import cv2
 import numpy as np
 import viser
 
-from alignav.sim.robot import CHASSIS_SIZE_M, CHASSIS_Z_M
-
+CHASSIS_SIZE_M = (0.99, 0.67, 0.22)  # the simulated Husky's chassis (alignav.sim.robot), drawn for every robot
+CHASSIS_Z_M = 0.25
+PLAIN_GROUND_RGB = (222, 222, 218)
 GROUND_MAX_PX = 1400  # the ground image's long side sent to the browser
 COST_LUT = np.zeros((256, 4), dtype=np.uint8)
 
@@ -80,6 +83,18 @@ def costmap_over_ground(costmap: dict, ground: np.ndarray, px_per_cell: int) -> 
     rgba = costmap_image(costmap, px_per_cell).astype(np.float32)
     alpha = rgba[:, :, 3:4] / 255.0 * 0.75
     return (ground * (1 - alpha) + rgba[:, :, :3] * alpha).astype(np.uint8)
+
+
+def plain_ground(size_m: tuple[float, float], px_per_m: int, line_every_m: float = 1.0) -> np.ndarray:
+    """A ground without terrain (a robot that names no world): light grey with a line every metre, RGB, row 0
+    at min y like a world's texture."""
+    w, h = int(round(size_m[0] * px_per_m)), int(round(size_m[1] * px_per_m))
+    tex = np.empty((h, w, 3), np.uint8)
+    tex[:] = PLAIN_GROUND_RGB
+    step = max(1, int(round(line_every_m * px_per_m)))
+    tex[::step, :] = (196, 196, 192)
+    tex[:, ::step] = (196, 196, 192)
+    return tex
 
 
 def arc_points(curvature_per_m: float, length_m: float, n: int = 12) -> np.ndarray:
