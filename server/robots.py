@@ -192,7 +192,8 @@ class RobotRegistry:
 
     def connect(self, name: str, wake: asyncio.Event | None = None) -> tuple[Session, Session | None]:
         """A new connection under ``name`` (checked); it replaces any connection under that name (last one
-        wins). Returns the new session and the one it replaced (whose socket the caller closes), if any."""
+        wins). Returns the new session and the one it replaced, if any: that one is marked ``replaced`` and
+        woken, and its stream handler closes its socket."""
         check_name(name)
         session = Session(name, wake)
         old = self._robots.get(name)
@@ -269,6 +270,8 @@ class RobotRegistry:
         if result.get("costmap") is not None:
             state.costmap = strict(result["costmap"])
             state.costmap_times.append(mono)
+        self._trim(state.plan_times, mono)  # unread, the windows still hold only their last window_s
+        self._trim(state.costmap_times, mono)
         state.error = None  # the plan came through: whatever went wrong before is over
         self._changed(state)
 
@@ -321,10 +324,13 @@ class RobotRegistry:
     def names(self) -> list[str]:
         return list(self._robots)
 
-    def _rate(self, stamps: deque, state: RobotState) -> float:
-        now = time.monotonic()
+    def _trim(self, stamps: deque, now: float) -> None:
         while stamps and stamps[0] < now - self.window_s:
             stamps.popleft()
+
+    def _rate(self, stamps: deque, state: RobotState) -> float:
+        now = time.monotonic()
+        self._trim(stamps, now)
         if not stamps:
             return 0.0
         # Over the window, or over the time since the robot connected when that is shorter (at least 1 s).

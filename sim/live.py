@@ -62,6 +62,7 @@ class DriveConfig:
     jpeg_quality: int = 85
     profile: str = "husky-sim"
     reconnect_s: float = 2.0  # wait between connection attempts
+    stop_with_parent: bool = False  # stop when the process that started it is gone (a UI's robots)
 
 
 class Refused(Exception):
@@ -118,10 +119,14 @@ class _Driver:
         self.angles = laser_angles()
         self.steps = max(1, int(round(1.0 / (cfg.plan_hz * self.robot.dt))))
         self.deadline = None if cfg.duration_s is None else time.monotonic() + cfg.duration_s
+        self.parent = os.getppid() if cfg.stop_with_parent else None
         self.seq = 0
         self.last_error: tuple | None = None
 
     def done(self) -> bool:
+        if self.parent is not None and os.getppid() != self.parent:
+            log.info("robot %s: the process that started it is gone", self.name)
+            self.stop.set()
         return self.stop.is_set() or (self.deadline is not None and time.monotonic() >= self.deadline)
 
     def set_goal(self, xy) -> None:

@@ -50,7 +50,7 @@ def drive(args: argparse.Namespace) -> int:
         raise AlignavError("--duration must be positive")
     cfg = DriveConfig(server=args.server, token=token, world=args.world, name=args.name, seed=args.seed,
                       goal_xy=tuple(args.goal) if args.goal else None, physics_hz=args.physics_hz, renderer=args.renderer,
-                      duration_s=args.duration, patrol=not args.no_patrol)
+                      duration_s=args.duration, patrol=not args.no_patrol, stop_with_parent=args.stop_with_parent)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
@@ -94,4 +94,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="auto uses the EGL plugin where it loads, else TinyRenderer")
     d.add_argument("--duration", type=float, metavar="S", help="stop after S wall-clock seconds (default: run until stopped)")
     d.add_argument("--no-patrol", action="store_true", help="stay at the goal instead of driving back and forth")
+    d.add_argument("--stop-with-parent", action="store_true",
+                   help="stop when the process that started it exits (for robots a UI or a demo starts)")
     d.set_defaults(func=drive)
