@@ -5,8 +5,9 @@ API with the project's own pipeline: a simulated data-collection run is recorded
 would, turned into a STERLING dataset, trained on and clustered. A scripted operator then ranks the
 clusters once (the collection world's preference order applied to each cluster's majority terrain
 tag, the same operator the benchmarks use) and deploys the result, so the robot has something to
-drive by. Then the operator UI starts with a simulated robot streaming to ``/v1/stream``; re-rank the
-clusters in the browser, deploy, and watch the robot change its path. Later runs reuse the model.
+drive by. Then simulated robots start, each its own ``alignav sim drive`` process streaming to
+``/v1/stream`` like a real robot, and the operator UI, which shows them as the server reports them; re-rank
+the clusters in the browser, deploy, and watch the robots change their paths. Later runs reuse the model.
 
 Nothing is fetched and nothing pre-trained is shipped: the data directory (default ``runs/demo``)
 holds everything, ``--fresh`` starts it over.
@@ -149,20 +150,23 @@ def run_demo(data_dir: Path, port: int = 8000, ui_port: int = 8080, world: str =
             first_model(admin, data_dir, duration_s, epochs, seed)
             active = admin.active_deployment()
         print(f"deployed: model {active['model_id']} with ranking revision {active['utility_revision']}")
+        robot_env = env | {"ALIGNAV_ROBOT_TOKEN": tokens["robot"]}  # in the environment, not on the command line
+        for i in range(robots):
+            procs.append(_start(["sim", "drive", "--server", url, "--world", world, "--name", f"r{i}", "--seed", str(i)],
+                                robot_env, data_dir / f"robot-r{i}.log"))
         ui_log = data_dir / "ui.log"
-        ui_args = ["ui", "--server", url, "--token", tokens["operator"], "--robot-token", tokens["robot"],
-                   "--port", str(ui_port)]
-        for _ in range(robots):
-            ui_args += ["--robot", world]
-        procs.append(_start(ui_args, env, ui_log))
+        ui = _start(["ui", "--server", url, "--token", tokens["operator"], "--robot-token", tokens["robot"],
+                     "--port", str(ui_port)], env, ui_log)
+        procs.append(ui)
         deadline = time.monotonic() + 60
         while port_is_free("127.0.0.1", ui_port):
-            if procs[1].poll() is not None or time.monotonic() > deadline:
+            if ui.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError(f"the UI did not start; see {ui_log}:\n{ui_log.read_text()[-2000:]}")
             time.sleep(0.3)
         print(f"\n  operator UI:  {ui_url}   (Rank tab: rank the clusters, submit, deploy; Robots tab: the robot)\n"
               f"  API:          {url}/docs\n  tokens:       {data_dir / 'tokens.env'}\n"
-              f"  {robots} simulated robot(s) driving in {world} by {url}/v1/stream\n\nCtrl-C stops everything.",
+              f"  {robots} simulated robot(s) driving in {world} by {url}/v1/stream (logs {data_dir}/robot-*.log)\n\n"
+              "Ctrl-C stops everything.",
               flush=True)
         end = None if exit_after_s is None else time.monotonic() + exit_after_s
         while end is None or time.monotonic() < end:

@@ -17,8 +17,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     d = sub.add_parser("demo", help="the main job: API server + workers, operator UI and a simulated robot",
                        description="Start the API server (with job workers), make a first model through it on the "
                        "first run (record a simulated collection run, build its dataset, train STERLING, cluster, "
-                       "a scripted first ranking, deploy), then the operator UI with a simulated robot driving by "
-                       "/v1/stream. Prints the URLs; Ctrl-C stops everything. Later runs reuse the model.")
+                       "a scripted first ranking, deploy), then simulated robots (alignav sim drive processes) driving by "
+                       "/v1/stream and the operator UI that shows them. Prints the URLs; Ctrl-C stops everything. "
+                       "Later runs reuse the model.")
     d.add_argument("--data-dir", default="runs/demo", help="everything the demo keeps (default runs/demo)")
     d.add_argument("--port", type=int, default=8000, help="API port (default 8000)")
     d.add_argument("--ui-port", type=int, default=8080, help="operator UI port (default 8080)")
