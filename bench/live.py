@@ -1,5 +1,6 @@
 """Real processes for HTTP-level tests and the serving benchmark: ``alignav serve`` under uvicorn on a free
-loopback port, ``alignav worker``, and a throwaway ``redis-server``."""
+loopback port, ``alignav worker``, ``alignav sim drive`` (a simulated robot), ``alignav ui``, and a
+throwaway ``redis-server``."""
 
 from __future__ import annotations
 
@@ -159,6 +160,16 @@ def run_pipeline(server: Server, bag_file: Path, epochs: int = 3) -> dict:
                                 201, "deploy")
     out["model"] = _expect(c.get(f"/v1/models/{model_id}", headers=auth("operator")), 200, "model")
     return out
+
+
+class SimRobot(Process):
+    """``alignav sim drive``: a simulated robot named ``name`` streaming to ``server`` with the robot token."""
+
+    def __init__(self, server: Server, log: Path, world: str, name: str, seed: int = 0,
+                 extra_args: tuple[str, ...] = ()):
+        self.name = name
+        super().__init__(["sim", "drive", "--server", server.url, "--world", world, "--name", name, "--seed", str(seed),
+                          *extra_args], _env({"ALIGNAV_ROBOT_TOKEN": TOKENS["robot"]}), log)
 
 
 class UI(Process):

@@ -3,9 +3,10 @@
     alignav bench live-view --out bench/results/live_view.json [--robots 2] [--seconds 30]
 
 Everything real and on this machine: ``alignav serve`` with a model deployed through the API (a 30 s
-simulated collection run, 5 epochs), ``alignav ui`` with N robots streaming to ``/v1/stream`` (one
-process each), and Debian's chromium rendering the 3-D view in software WebGL on the same cores. The
-count is taken in the browser: every viser WebSocket frame the page receives is decoded and the
+simulated collection run, 5 epochs), N simulated robots (``alignav sim drive``, one process each)
+streaming to ``/v1/stream``, ``alignav ui`` drawing them from the server's watch stream
+(``/v1/robots/watch``), and Debian's chromium rendering the 3-D view in software WebGL on the same cores.
+The count is taken in the browser: every viser WebSocket frame the page receives is decoded and the
 costmap node's updates counted per robot (``bench.browser.SceneMessages``). Each configuration is run
 after a warm-up; per robot the mean rate and the median and minimum over one-second bins are kept.
 """
@@ -18,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from alignav.bench.browser import SceneMessages, browser_page, screenshot
-from alignav.bench.live import UI, Server, run_pipeline
+from alignav.bench.browser import SceneMessages, browser_page, dismiss_software_webgl_notice, screenshot
+from alignav.bench.live import UI, Server, SimRobot, run_pipeline
 from alignav.bench.report import save
 
 WORLDS = ("marble_detour", "trail_narrow", "grass_bush", "sidewalk_lawn")
@@ -31,7 +32,9 @@ def measure(server: Server, work: Path, robots: int, physics_hz: float, seconds:
     but draws no frame: the stand-in for a browser whose rendering happens on another machine (the
     operator's laptop with a GPU), which headless chromium cannot be here."""
     worlds = tuple(WORLDS[i % len(WORLDS)] for i in range(robots))
-    ui = UI(server, work / f"ui-{physics_hz:g}.log", robots=worlds, extra_args=("--physics-hz", str(physics_hz)))
+    sims = [SimRobot(server, work / f"robot-r{i}-{physics_hz:g}.log", world, f"r{i}", seed=i,
+                     extra_args=("--physics-hz", str(physics_hz))) for i, world in enumerate(worlds)]
+    ui = UI(server, work / f"ui-{physics_hz:g}.log")
     names = [f"/costmaps/r{i}" for i in range(robots)]
     try:
         with browser_page(*viewport) as page:
@@ -41,6 +44,9 @@ def measure(server: Server, work: Path, robots: int, physics_hz: float, seconds:
             page.goto(ui.url)
             if rendered:  # (the panel's own animations need requestAnimationFrame too)
                 page.get_by_role("tab", name="Robots").click()
+                page.get_by_text("costmap updates/s").first.wait_for(timeout=120_000)  # the robots stream
+                page.get_by_role("button", name="Look at the robots").click()
+                dismiss_software_webgl_notice(page, timeout_ms=2000)
             page.wait_for_timeout(int(warmup_s * 1000))
             start = time.monotonic()
             page.wait_for_timeout(int(seconds * 1000))
@@ -56,6 +62,8 @@ def measure(server: Server, work: Path, robots: int, physics_hz: float, seconds:
                                       "median_per_second": float(np.median(bins)), "min_per_second": int(bins.min())}
     finally:
         ui.kill()
+        for sim in sims:
+            sim.kill()
     return {"robots": robots, "physics_hz": physics_hz, "rendered": rendered, "viewport": list(viewport),
             "seconds": seconds, "per_robot": per_robot,
             "min_rate_hz": min(r["rate_hz"] for r in per_robot.values())}
