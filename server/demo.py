@@ -152,8 +152,8 @@ def run_demo(data_dir: Path, port: int = 8000, ui_port: int = 8080, world: str =
         print(f"deployed: model {active['model_id']} with ranking revision {active['utility_revision']}")
         robot_env = env | {"ALIGNAV_ROBOT_TOKEN": tokens["robot"]}  # in the environment, not on the command line
         for i in range(robots):
-            procs.append(_start(["sim", "drive", "--server", url, "--world", world, "--name", f"r{i}", "--seed", str(i)],
-                                robot_env, data_dir / f"robot-r{i}.log"))
+            procs.append(_start(["sim", "drive", "--server", url, "--world", world, "--name", f"r{i}", "--seed", str(i),
+                                 "--stop-with-parent"], robot_env, data_dir / f"robot-r{i}.log"))
         ui_log = data_dir / "ui.log"
         ui = _start(["ui", "--server", url, "--token", tokens["operator"], "--robot-token", tokens["robot"],
                      "--port", str(ui_port)], env, ui_log)

@@ -222,7 +222,7 @@ def test_a_started_robot_is_an_alignav_sim_drive_process_with_the_protocols_argu
     cmd = SimRobots("http://127.0.0.1:8000", "robot-token", renderer="tiny", physics_hz=200.0).command("grass_bush", "r1", 1)
     assert cmd == [sys.executable, "-m", "alignav", "sim", "drive", "--server", "http://127.0.0.1:8000", "--token",
                    "robot-token", "--world", "grass_bush", "--name", "r1", "--seed", "1", "--physics-hz", "200",
-                   "--renderer", "tiny"]
+                   "--renderer", "tiny", "--stop-with-parent"]
 
 
 def test_the_watch_hands_on_each_robots_newest_state_and_reconnects():

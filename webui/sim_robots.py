@@ -34,10 +34,10 @@ class SimRobots:
         self.started: dict[str, SimRobot] = {}
 
     def command(self, world: str, name: str, seed: int) -> list[str]:
-        """The command line of one simulated robot (``alignav sim drive``)."""
+        """The command line of one simulated robot (``alignav sim drive``); it stops by itself if the UI is gone."""
         return [sys.executable, "-m", "alignav", "sim", "drive", "--server", self.server_url, "--token",
                 self.robot_token, "--world", world, "--name", name, "--seed", str(seed), "--physics-hz",
-                f"{self.physics_hz:g}", "--renderer", self.renderer]
+                f"{self.physics_hz:g}", "--renderer", self.renderer, "--stop-with-parent"]
 
     def start(self, world: str, name: str, seed: int) -> SimRobot:
         """Launch a robot process; its output goes to the UI's own (its log says what went wrong)."""
