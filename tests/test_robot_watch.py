@@ -256,6 +256,7 @@ def slow_link_socket(port: int) -> socket.socket:
     return s
 
 
+@pytest.mark.slow  # 50 plans: 15 to 24 s on two busy cores (the registry test checks the slots in 1 s)
 def test_a_slow_viewer_skips_to_the_newest_state_and_a_gone_viewer_leaves_the_robot_be(server, frames):
     robot = Robot(server, "busy")
     slow = connect(ws_url(server, "/v1/robots/watch", "operator"), sock=slow_link_socket(server.port), max_size=None,
