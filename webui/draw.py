@@ -187,7 +187,12 @@ def draw_path(server: viser.ViserServer, name: str, path_xy: np.ndarray, offset:
     server.scene.add_line_segments(name, np.stack([p3[:-1], p3[1:]], axis=1), colour, thickness=0.05)
 
 
-def draw_goal(server: viser.ViserServer, name: str, goal_xy: tuple[float, float],
-              offset: tuple[float, float]) -> None:
-    server.scene.add_icosphere(name, radius=0.3, color=(230, 40, 200),
-                               position=(goal_xy[0] + offset[0], goal_xy[1] + offset[1], 0.3))
+def draw_goal(server: viser.ViserServer, name: str, goal_xy: tuple[float, float], offset: tuple[float, float],
+              handle: viser.IcosphereHandle | None = None) -> viser.IcosphereHandle:
+    """The goal marker, made once and then moved (a node made again and again can show up at the origin: the
+    browser may apply the move before it has made the node again)."""
+    position = (goal_xy[0] + offset[0], goal_xy[1] + offset[1], 0.3)
+    if handle is not None:
+        handle.position = position
+        return handle
+    return server.scene.add_icosphere(name, radius=0.3, color=(230, 40, 200), position=position)

@@ -74,6 +74,7 @@ class RobotView:
     frame: viser.FrameHandle | None = None
     costmap_frame: viser.FrameHandle | None = None
     costmap: viser.ImageHandle | None = None
+    goal_marker: viser.IcosphereHandle | None = None
     status: viser.GuiMarkdownHandle | None = None
     path: list = field(default_factory=list)
     updates: deque = field(default_factory=lambda: deque(maxlen=40))  # wall times of the costmaps drawn
@@ -290,7 +291,8 @@ class RobotsTab:
             goal = msg.get("goal")
             if goal is not None and (view.goal is None or np.hypot(goal[0] - view.goal[0], goal[1] - view.goal[1]) > 0.01):
                 view.goal = tuple(goal)  # (recomputed from each control message, so it jitters by 1e-15: not redrawn)
-                draw.draw_goal(self.server, f"/paths/{view.node}/goal", view.goal, g.origin)
+                view.goal_marker = draw.draw_goal(self.server, f"/paths/{view.node}/goal", view.goal, g.origin,
+                                                  view.goal_marker)
         view.last = msg
 
     def free_name(self) -> str:
