@@ -72,6 +72,11 @@ def upgrade(engine: Engine, migrations: Sequence[Migration] = MIGRATIONS) -> int
     if [m.version for m in migrations] != list(range(FIRST_VERSION + 1, current + 1)):
         raise ValueError(f"migration steps must go up one version at a time from {FIRST_VERSION + 1}: "
                          f"{[m.version for m in migrations]}")
+    with engine.connect() as conn:  # the common case, a DB at this version, takes no write lock
+        seen = _version(conn)
+    if seen is not None and seen >= current:
+        _refuse_newer(engine, seen, current)
+        return current
     with _transaction(engine) as conn:
         version = _version(conn, lock=True)
         if version is None:  # a new database: this release's tables, at this release's version
@@ -82,10 +87,7 @@ def upgrade(engine: Engine, migrations: Sequence[Migration] = MIGRATIONS) -> int
         if not inspect(conn).has_table(SchemaInfo.__tablename__):  # alignav 0.1's tables: stamp them version 1
             Base.metadata.tables[SchemaInfo.__tablename__].create(conn)
             conn.execute(insert(SchemaInfo).values(id=1, version=FIRST_VERSION, release="0.1", updated_at=now()))
-    if version > current:
-        release = schema_release(engine)
-        raise SchemaTooNew(f"the metadata DB {where(engine)} is at schema version {version} (written by alignav {release}); "
-                           f"this alignav {__version__} knows versions up to {current}: run a newer alignav on it")
+    _refuse_newer(engine, version, current)
     for step in migrations:
         if step.version <= version:
             continue
@@ -105,6 +107,13 @@ def upgrade(engine: Engine, migrations: Sequence[Migration] = MIGRATIONS) -> int
         log.info("metadata DB %s: upgraded to schema version %d (%s)", where(engine), step.version, step.what)
         version = step.version
     return version
+
+
+def _refuse_newer(engine: Engine, version: int, current: int) -> None:
+    if version > current:
+        raise SchemaTooNew(f"the metadata DB {where(engine)} is at schema version {version} (written by alignav "
+                           f"{schema_release(engine)}); this alignav {__version__} knows versions up to {current}: "
+                           "run a newer alignav on it")
 
 
 def schema_release(engine: Engine) -> str:

@@ -23,7 +23,9 @@ from alignav.workers.queue import JobQueue
 def cluster(tmp_path_factory):
     root = tmp_path_factory.mktemp("queue")
     redis = Redis(root)
-    env = {"ALIGNAV_QUEUE_URL": redis.url, "ALIGNAV_STALE_JOB_S": 4}
+    # Heartbeats come every 3 s: 8 s without one is a dead worker, with room for a live one starved of CPU
+    # (at 4 s, on a machine loaded by other test runs, the resumed run once ended failed, most likely reaped).
+    env = {"ALIGNAV_QUEUE_URL": redis.url, "ALIGNAV_STALE_JOB_S": 8}
     server = Server(root / "data", workers=0, **env)
     workers = []
 
@@ -95,7 +97,7 @@ def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_change
     # A new worker picks the re-queued job up and finishes it from the last checkpoint.
     start_worker()
     job = server.wait_job(job_id, timeout=300)
-    assert job["state"] == "succeeded" and job["attempts"] == 2, job
+    assert job["state"] == "succeeded" and job["attempts"] == 2, (job["state"], job["attempts"], job["message"])
     assert c.get(f"/v1/models/{long_model}", headers=h).json()["state"] == "ready"
     assert c.get("/v1/deployments/active", headers=h).json() == deployed
 
