@@ -16,17 +16,19 @@ def worlds(args: argparse.Namespace) -> int:
 
 
 def show(args: argparse.Namespace) -> int:
-    from alignav.bench.plots import draw_world_map
     from alignav.sim.worlds import load_world
-    draw_world_map(load_world(args.world), args.out)
+    world = load_world(args.world)  # a bad file is refused before matplotlib loads
+    from alignav.bench.plots import draw_world_map
+    draw_world_map(world, args.out)
     print(args.out)
     return 0
 
 
 def record(args: argparse.Namespace) -> int:
-    from alignav.sim.record import record as record_run
     from alignav.sim.worlds import load_world
-    summary = record_run(load_world(args.world), args.duration, args.seed, args.out, driver=args.driver,
+    world = load_world(args.world)  # a bad file is refused before the simulator loads
+    from alignav.sim.record import record as record_run
+    summary = record_run(world, args.duration, args.seed, args.out, driver=args.driver,
                          renderer=args.renderer, progress=not args.quiet)
     print(json.dumps(summary.__dict__, indent=1))
     return 0
