@@ -12,17 +12,19 @@ import json
 import pickle
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
-from alignav.models.costmodel import TerrainCostModel
 from alignav.models.encoders import VISUAL_ARCH
 from alignav.models.errors import ModelError
 from alignav.models.patern import PATERN_VISUAL_ARCH, PaternNetworks
 from alignav.models.sterling import TerrainModel
 from alignav.models.utility import UtilityMLP, rank_costs_of
+
+if TYPE_CHECKING:  # the cost model brings the planner, which training (and its cache key) never needs
+    from alignav.models.costmodel import TerrainCostModel
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -70,6 +72,7 @@ def load_model(model_dir: str | Path) -> TerrainModel | PaternNetworks:
 
 def load_cost_model(model_dir: str | Path, utility_dir: str | Path) -> TerrainCostModel:
     """The deployable cost model: the model's visual encoder and a fitted utility with its calibration."""
+    from alignav.models.costmodel import TerrainCostModel
     utility_dir = Path(utility_dir)
     if not (utility_dir / "utility.pt").exists():
         raise ModelError(f"{utility_dir}: no fitted utility (utility.pt)")
