@@ -56,6 +56,7 @@ class PlannerSettings:
     cost_to_go_clearance: float = 1.0  # in the cost-to-go, a cell within robot radius of a laser hit costs this much more
     blocked_cost: float = 0.5  # terrain cost of an arc's points past where an obstacle cuts it
     escape_tolerance_m: float = 0.05  # pressed nearer than the radius, arcs may come this much nearer (laser jitter)
+    stall_mark_radius_m: float = 0.4  # arcs are cut this near a stall mark (a spot where the wheels spun; not a wall)
     rotations: int = 7  # headings (besides the current one) a turn in place may face, evenly round the circle
     rotation_cost_per_rad: float = 0.1  # what turning in place adds to J, per radian turned
     rotate_above: float = 0.6  # a turn in place is considered only when the best arc's J is above this
@@ -97,8 +98,10 @@ def sample_arcs(s: PlannerSettings) -> tuple[np.ndarray, np.ndarray]:
     return k, np.stack([x, y], axis=-1)
 
 
-def arc_clearance(points: np.ndarray, obstacles: np.ndarray, s: PlannerSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per arc: free length (m), min clearance (m) over the free part, and the per-point distances."""
+def arc_clearance(points: np.ndarray, obstacles: np.ndarray, s: PlannerSettings, radius_m: float | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per arc: free length (m), min clearance (m) over the free part, and the per-point distances.
+    radius_m: how near an arc may come to the obstacles (m); None: the robot's radius."""
     k, n = points.shape[:2]
     if len(obstacles) == 0:
         return np.full(k, s.horizon_m), np.full(k, np.inf), np.full((k, n), np.inf)
@@ -106,7 +109,7 @@ def arc_clearance(points: np.ndarray, obstacles: np.ndarray, s: PlannerSettings)
     # Already nearer than the radius (a slip on rough ground pushed the robot against a wall): an arc is cut
     # only where it comes nearer still. Else every arc is cut at its start, the robot is "boxed in", and
     # turning in place is what a body flush against a wall cannot do: it would stay there for good.
-    limit = min(s.robot_radius_m, float(d[0, 0]) - s.escape_tolerance_m)
+    limit = min(s.robot_radius_m if radius_m is None else radius_m, float(d[0, 0]) - s.escape_tolerance_m)
     blocked = d < limit
     first = np.where(blocked.any(1), blocked.argmax(1), n)
     step = s.horizon_m / (n - 1)
@@ -211,15 +214,18 @@ def time_optimal_command(curvature: float, distance_to_goal_m: float, s: Planner
 def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[[np.ndarray], np.ndarray] | None,
                s: PlannerSettings = PlannerSettings(),
                distance_at: Callable[[np.ndarray], np.ndarray] | None = None,
-               previous_curvature: float | None = None) -> Plan:
+               previous_curvature: float | None = None, previous_turn: float | None = None,
+               marks_xy: np.ndarray | None = None) -> Plan:
     """Plan one step. goal_xy: goal in the base frame (m); obstacles_xy: laser points ``[M, 2]`` in the base frame;
     cost_at: terrain cost of base-frame points ``[P, 2]`` (NaN unseen), None for geometric-only;
-    distance_at: cost-to-go (m) of base-frame points for the progress term, None for the straight line."""
+    distance_at: cost-to-go (m) of base-frame points for the progress term, None for the straight line;
+    previous_turn: the last plan's turn in place (rad/s, + left), None if it drove: boxed in, it keeps its side;
+    marks_xy: stall marks ``[S, 2]`` in the base frame, where the robot's wheels spun (``score_arcs``)."""
     goal_xy = np.asarray(goal_xy, dtype=float)
     obstacles_xy = np.asarray(obstacles_xy, dtype=float).reshape(-1, 2)
     k, pts = sample_arcs(s)
     free, clearance, j_geom, progress, j_terrain, total = score_arcs(pts, k, goal_xy, obstacles_xy, cost_at, s,
-                                                                    distance_at)
+                                                                    distance_at, marks_xy)
     if previous_curvature is not None and s.commitment_weight > 0:
         total = total + s.commitment_weight * np.abs(k - previous_curvature) / (2 * s.max_curvature_per_m)
     distance, bearing = float(np.linalg.norm(goal_xy)), float(np.arctan2(goal_xy[1], goal_xy[0]))
@@ -231,11 +237,13 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
     total = np.where(ok, total, np.inf)
     if not ok.any():  # boxed in: turn in place towards the goal's side. (Towards the most open arc, as
         # before, dithered left-right-left facing a wall with the goal behind: which arc is most open flips.)
-        side = float(np.sign(bearing) or 1.0)
+        # Already turning, the same side until an arc opens: boxed in by stall marks with the goal ahead, the
+        # goal's side flips as the heading crosses its bearing.
+        side = float(np.sign(previous_turn)) if previous_turn else float(np.sign(bearing) or 1.0)
         best = int(np.argmin(np.abs(k - side * s.max_curvature_per_m)))
         return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0, side * s.max_omega_rad_s * 0.5)
     best = int(np.argmin(total))
-    turn = best_rotation(pts, k, goal_xy, obstacles_xy, cost_at, s, distance_at, float(total[best]))
+    turn = best_rotation(pts, k, goal_xy, obstacles_xy, cost_at, s, distance_at, float(total[best]), marks_xy)
     if turn is not None:
         return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0,
                     float(np.sign(turn)) * 0.6 * s.max_omega_rad_s)
@@ -245,9 +253,13 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
 
 def score_arcs(pts: np.ndarray, k: np.ndarray, goal_xy: np.ndarray, obstacles_xy: np.ndarray,
                cost_at: Callable[[np.ndarray], np.ndarray] | None, s: PlannerSettings,
-               distance_at: Callable[[np.ndarray], np.ndarray] | None):
-    """Free length, clearance, J_geom, progress, J_terrain and J of arcs ``pts [K, N+1, 2]`` in the base frame."""
+               distance_at: Callable[[np.ndarray], np.ndarray] | None, marks_xy: np.ndarray | None = None):
+    """Free length, clearance, J_geom, progress, J_terrain and J of arcs ``pts [K, N+1, 2]`` in the base frame.
+    marks_xy: stall marks ``[S, 2]`` (base frame): they cut arcs at ``stall_mark_radius_m``, as laser points do
+    at the robot's radius, and do not count in the clearance."""
     free, clearance, _ = arc_clearance(pts, obstacles_xy, s)
+    if marks_xy is not None and len(marks_xy):
+        free = np.minimum(free, arc_clearance(pts, marks_xy, s, s.stall_mark_radius_m)[0])
     j_geom, progress = geometric_term(pts, free, clearance, goal_xy, s, distance_at)
     if cost_at is None or s.alpha >= 1.0:
         return free, clearance, j_geom, progress, np.zeros(len(k)), j_geom.copy()
@@ -267,7 +279,8 @@ def long_enough(free_m: np.ndarray, goal_xy: np.ndarray, s: PlannerSettings) -> 
 
 def best_rotation(pts: np.ndarray, k: np.ndarray, goal_xy: np.ndarray, obstacles_xy: np.ndarray,
                   cost_at: Callable[[np.ndarray], np.ndarray] | None, s: PlannerSettings,
-                  distance_at: Callable[[np.ndarray], np.ndarray] | None, forward_total: float) -> float | None:
+                  distance_at: Callable[[np.ndarray], np.ndarray] | None, forward_total: float,
+                  marks_xy: np.ndarray | None = None) -> float | None:
     """The turn in place (rad, + left) whose arcs ``pts`` (``sample_arcs``) from the new heading, plus
     ``rotation_cost_per_rad`` per radian, beat the best arc from this one; None if none does. A robot cornered
     between a fence and unwanted ground has no arc but through that ground (the tightest turns hit the fence),
@@ -279,7 +292,7 @@ def best_rotation(pts: np.ndarray, k: np.ndarray, goal_xy: np.ndarray, obstacles
         turn = float(np.arctan2(np.sin(turn), np.cos(turn)))  # -pi .. pi: the shorter way round
         c, si = np.cos(turn), np.sin(turn)
         rotated = pts @ np.array([[c, si], [-si, c]])
-        free, *_, total = score_arcs(rotated, k, goal_xy, obstacles_xy, cost_at, s, distance_at)
+        free, *_, total = score_arcs(rotated, k, goal_xy, obstacles_xy, cost_at, s, distance_at, marks_xy)
         total = np.where(long_enough(free, goal_xy, s), total, np.inf)
         j = float(total.min()) + s.rotation_cost_per_rad * abs(turn)
         if j < best_j:

@@ -165,16 +165,55 @@ def test_pressed_against_a_wall_it_drives_out_instead_of_turning_in_place():
     assert free[15] < s.min_horizon_m
 
 
-def test_closed_loop_pressed_against_the_fence_on_rocks_it_gets_out_and_reaches_the_goal():
-    # As in a PATERN benchmark trial: on marble rocks, 0.38 m from the fence (nearer than the 0.6 m radius),
-    # heading along it. Under the old rule every arc was cut at its start, the robot turned in place,
-    # which its body against the fence could not do, and it sat there until the timeout.
+# Start poses (x, y, yaw) 0.35-0.42 m from the fence's centre line (nearer than the 0.6 m radius; the chassis
+# is 0.335 m wide each side) and scene seeds, each a different rock field. At the commit before stall recovery,
+# three of these stayed stuck at the fence (one at (3.53, 5.08), where the AMD machine's run stuck); over 22 such
+# starts (these, four more, and 12 held out while tuning) 14 reached the goal in 25 s then, 20 now.
+FENCE_STARTS = [((2.0, 5.62, -0.08), 0), ((2.0, 5.62, -0.08), 1), ((2.0, 5.62, -0.08), 3), ((3.0, 5.62, -0.15), 0),
+                ((1.5, 5.58, 0.05), 1), ((3.5, 5.08, 0.0), 0)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("start,seed", FENCE_STARTS, ids=[f"{x}-{y}-seed{s}" for (x, y, _), s in FENCE_STARTS])
+def test_closed_loop_pressed_against_the_fence_on_rocks_it_gets_out_and_reaches_the_goal(start, seed):
+    # As in a PATERN benchmark trial: on marble rocks, pressed against the fence, heading along it. The wheels
+    # spin in a hollow between rocks or the body is held against the fence: the base reports a stall, the loop
+    # marks the spot, backs off and plans round it (sim/navigate.py, stall recovery).
+    x, y, yaw = start
     world = parse_world({"size_m": [10, 6], "ground": "marble_rocks", "fence": True,
-                         "start": {"center": [2.0, 5.62]}, "goal": {"center": [8.0, 3.0], "radius_m": 0.5}})
-    with Scene(world, seed=0, renderer="tiny", photos=False) as scene:
-        robot = HuskyRobot(scene, (2.0, 5.62), -0.08, np.random.default_rng(0))
+                         "start": {"center": [x, y]}, "goal": {"center": [8.0, 3.0], "radius_m": 0.5}})
+    with Scene(world, seed=seed, renderer="tiny", photos=False) as scene:
+        robot = HuskyRobot(scene, (x, y), yaw, np.random.default_rng(seed))
         result = navigate(scene, robot, (8.0, 3.0), 0.5, None, timeout_s=25)
-    assert result.reached, result.path[-1]
+    assert result.reached, (result.path[-1], result.stall_recoveries)
+
+
+def test_a_stall_mark_cuts_the_arcs_through_it_and_a_boxed_in_turn_keeps_its_side():
+    s = PlannerSettings()
+    k, pts = sample_arcs(s)
+    mark = np.array([[1.5, 0.0]])  # where the wheels spun, 1.5 m ahead after the back-off
+    plan = choose_arc(np.array([6.0, 0.0]), np.zeros((0, 2)), None, s, marks_xy=mark)
+    assert plan.lengths[k == 0][0] < 1.5  # the straight arc is cut before the mark
+    assert plan.v > 0 and abs(plan.curvatures[plan.chosen]) > 0  # and the robot goes round it
+    # Marks cut at their own radius (0.4 m), not the robot's: an arc passing 0.5 m from one stays whole.
+    free, _, _ = arc_clearance(pts, np.zeros((0, 2)), s)
+    assert plan.lengths[np.argmin(np.abs(k - 0.6))] == free[np.argmin(np.abs(k - 0.6))]
+    # Boxed in (a wall 1 m ahead), the goal ahead-left: it turns left; already turning right, it goes on right.
+    wall = np.column_stack([np.full(200, 1.0), np.linspace(-5, 5, 200)])
+    assert choose_arc(np.array([10.0, 0.5]), wall, None, s).omega > 0
+    assert choose_arc(np.array([10.0, 0.5]), wall, None, s, previous_turn=-0.6).omega < 0
+
+
+def test_stall_recovery_backs_off_as_far_as_the_laser_says_is_clear_behind():
+    from alignav.sim.navigate import StallRecovery, back_off_distance
+    r = StallRecovery()
+    assert back_off_distance(np.zeros((0, 2)), r) == r.back_off_m  # nothing behind: the whole back-off
+    wall_behind = np.column_stack([np.full(50, -1.2), np.linspace(-2, 2, 50)])
+    assert back_off_distance(wall_behind, r) == pytest.approx(1.2 - 0.495 - r.rear_margin_m, abs=1e-6)
+    assert back_off_distance(np.column_stack([np.full(50, -0.6), np.linspace(-2, 2, 50)]), r) == 0.0  # no room
+    # Pressed against a fence alongside (0.36 m, inside the strip the chassis sweeps), the fence is not "behind".
+    fence = np.column_stack([np.linspace(-3, 3, 120), np.full(120, 0.36)])
+    assert back_off_distance(fence, r) == r.back_off_m
 
 
 def test_commitment_keeps_the_side_it_chose_when_two_ways_round_tie():
