@@ -9,12 +9,13 @@ the arcs it planned. It stops within the goal radius or on the timeout.
 Stall recovery: when the base reports a stall (told to move, the odometry says it does not: its wheels
 spin in a hollow between rocks, or its body is held against the fence), nothing the planner reads changes
 and it would command the same arc until the timeout. The loop then marks the ground just ahead of the
-bumper as an obstacle for the rest of the run (``stall_marks``; a stalled turn in place marks
-nothing, and turns the other way next), backs off as far as the laser says is clear behind (straight; a
-stalled turn in place reverses turning the same way, so the wheels meet other ground) (``back_off_distance``), and plans again: the arcs through the marks are cut, and
-the planner takes another way (round, or a turn in place where it is boxed in). A robot that moves but
-goes nowhere (``no_progress``: a rock turns its nose back each time it drives on, and it turns in place
-again) is recovered the same way, as nav2's progress checker does.
+bumper as an obstacle for the rest of the run (``stall_marks``; a stalled turn in place marks nothing,
+and turns the other way next), backs off as far as the laser says is clear behind (``back_off_distance``;
+straight, or for a stalled turn in place turning the same way, so the wheels meet other ground), and
+plans again: the arcs through the marks are cut, and the planner takes another way (round, or a turn in
+place where it is boxed in). A robot that moves but goes nowhere (``no_progress``: a rock turns its nose
+back each time it drives on, and it turns in place again) is recovered the same way, as nav2's progress
+checker does.
 """
 
 from __future__ import annotations

@@ -220,13 +220,9 @@ def test_a_robot_the_ui_did_not_start_appears_in_the_live_view_with_its_costmap(
     page.get_by_text(f"{EXTERNAL} · disconnected").wait_for(timeout=30_000)
 
 
-def test_the_review_tab_places_new_terrain_and_approves_the_adaptation(server, page, tmp_path):
-    from tests.conftest import run_cli
+def test_the_review_tab_places_new_terrain_and_approves_the_adaptation(server, page, new_ground_bag):
     base = server.pipeline["model"]["id"]
-    bag = tmp_path / "new-ground.mcap"
-    r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "16", "--seed", "7", "--out", str(bag), "--quiet")
-    assert r.returncode == 0, r.stderr
-    r = server.client.post("/v1/recordings?name=new-ground", content=bag.read_bytes(),
+    r = server.client.post("/v1/recordings?name=new-ground", content=new_ground_bag.read_bytes(),
                            headers=auth("robot") | {"content-type": "application/octet-stream"})
     assert r.status_code == 201, r.text
     # An adaptation with a threshold nothing lies within: PATERN asks the operator about every feel cluster.
