@@ -7,6 +7,7 @@ import copy
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -22,6 +23,12 @@ def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     """Run ``alignav ARGS`` in a fresh interpreter, as a user would."""
     return subprocess.run([sys.executable, "-m", "alignav", *args], cwd=REPO, capture_output=True, text=True,
                           timeout=timeout)
+
+
+def cli_process(*args: str) -> subprocess.Popen:
+    """Start ``alignav ARGS`` in a fresh interpreter and return at once (``communicate`` waits for it)."""
+    return subprocess.Popen([sys.executable, "-m", "alignav", *args], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
 
 
 @pytest.fixture(scope="session")
@@ -56,14 +63,40 @@ def deployed_data(short_bag, tmp_path_factory) -> tuple[Path, dict]:
     return data, pipeline
 
 
+NEW_GROUND_RECORDING = ("sim", "record", "--world", "patern_pebble", "--duration", "20", "--seed", "6", "--quiet")
+NEW_GROUND_KEY = pytest.StashKey[tuple[subprocess.Popen, Path]]()
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Where a collected test needs ``new_ground_bag``, its recording starts now, in the background: it takes
+    the core that the tests before it leave idle (they run one at a time) instead of holding up the first
+    test that needs it."""
+    if any("new_ground_bag" in getattr(item, "fixturenames", ()) for item in session.items):
+        out = Path(tempfile.mkdtemp(prefix="alignav-test-pebble-")) / "pebble.mcap"
+        session.config.stash[NEW_GROUND_KEY] = (cli_process(*NEW_GROUND_RECORDING, "--out", str(out)), out)
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    started = session.config.stash.get(NEW_GROUND_KEY, None)
+    if started is not None:
+        started[0].kill()  # a session cut short (-x, Ctrl-C) leaves no recorder behind
+        started[0].communicate()
+        shutil.rmtree(started[1].parent, ignore_errors=True)
+
+
 @pytest.fixture(scope="session")
-def new_ground_bag(tmp_path_factory) -> Path:
+def new_ground_bag(request, tmp_path_factory) -> Path:
     """20 s in ``patern_pebble`` (seed 6): pebble pavement, which the deployed model never saw, beside cement,
-    grass and marble rocks."""
-    out = tmp_path_factory.mktemp("rec") / "pebble.mcap"
-    r = run_cli("sim", "record", "--world", "patern_pebble", "--duration", "20", "--seed", "6", "--out", str(out),
-                "--quiet")
-    assert r.returncode == 0, r.stderr
+    grass and marble rocks. Recorded from the session's start (``pytest_collection_finish``)."""
+    started = request.config.stash.get(NEW_GROUND_KEY, None)
+    if started is None:  # asked for without being collected (getfixturevalue): record it now
+        out = tmp_path_factory.mktemp("rec") / "pebble.mcap"
+        r = run_cli(*NEW_GROUND_RECORDING, "--out", str(out))
+        assert r.returncode == 0, r.stderr
+        return out
+    process, out = started
+    _, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err
     return out
 
 

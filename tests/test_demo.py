@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import httpx
 
 from alignav.bench.live import REPO, free_port
@@ -37,6 +38,7 @@ def _plans_streamed(api: httpx.Client) -> float:
     return 0.0
 
 
+@pytest.mark.slow  # a first model, the UI and a robot: about a minute
 def test_the_demo_serves_a_deployed_model_the_ui_and_a_driving_robot(tmp_path):
     port, ui_port = free_port(), free_port()
     proc = _demo(tmp_path / "demo", port, ui_port, exit_after=600)

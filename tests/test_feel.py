@@ -5,6 +5,7 @@ Scored on the samples whose whole 2 s window lies on one terrain (see ``single_t
 import json
 from pathlib import Path
 
+import pytest
 import numpy as np
 from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import make_pipeline
@@ -13,23 +14,24 @@ from sklearn.preprocessing import StandardScaler
 from alignav.bench.foundation import single_terrain_windows
 from alignav.store.datasets import open_dataset
 
-from .conftest import run_cli
+from .conftest import cli_process, run_cli
 
 WORLD = {"name": "two_feels", "size_m": [14, 6], "ground": "cement",
          "regions": [{"terrain": "marble_rocks", "rect": [3.5, 0, 7, 6]}, {"terrain": "marble_rocks", "rect": [10.5, 0, 14, 6]}],
          "start": {"center": [1.5, 3], "yaw_deg": 0}}
 
 
+@pytest.mark.slow  # two recordings and a dataset: about 30 s
 def test_ipt_tells_cement_from_marble_rocks_on_a_held_out_run(tmp_path):
     world = tmp_path / "two_feels.json"
     world.write_text(json.dumps(WORLD))
-    bags = []
-    for seed in (11, 12):
-        bag = tmp_path / f"run{seed}.mcap"
-        r = run_cli("sim", "record", "--world", str(world), "--duration", "18", "--seed", str(seed), "--out", str(bag),
-                    "--renderer", "tiny", "--quiet")
-        assert r.returncode == 0, r.stderr
-        bags.append(str(bag))
+    bags = [str(tmp_path / f"run{seed}.mcap") for seed in (11, 12)]
+    # The two runs record side by side (a recorder keeps one core busy).
+    runs = [cli_process("sim", "record", "--world", str(world), "--duration", "18", "--seed", str(seed), "--out", bag,
+                        "--renderer", "tiny", "--quiet") for seed, bag in zip((11, 12), bags)]
+    for run in runs:
+        _, err = run.communicate(timeout=600)
+        assert run.returncode == 0, err
     r = run_cli("dataset", "build", *bags, "--profile", "husky-sim", "--out", str(tmp_path / "ds"), "--quiet")
     assert r.returncode == 0, r.stderr
     ds = open_dataset(tmp_path / "ds")

@@ -256,9 +256,10 @@ def test_clearance_penalty_makes_the_way_round_beside_a_wall_dearer():
 def _driven_radius(ground: str, closed_loop: bool, v: float = 0.9, k: float = 0.6) -> float:
     """Radius (m) the robot drives, seconds 1.5 to 5 of a steady command of speed v and curvature k."""
     from alignav.sim.base_control import BaseController
-    world = parse_world({"size_m": [20, 20], "ground": ground, "goal": {"center": [18.0, 10.0]}})
+    # The 1.67 m circle (k = 0.6) from (4, 2) spans x 2.3 to 5.7 and y 2 to 5.3: an 8 x 8 m world holds it.
+    world = parse_world({"size_m": [8, 8], "ground": ground, "goal": {"center": [7.0, 4.0]}})
     with Scene(world, seed=0, renderer="tiny", photos=False) as scene:
-        robot = HuskyRobot(scene, (10.0, 5.0), 0.0, np.random.default_rng(0))
+        robot = HuskyRobot(scene, (4.0, 2.0), 0.0, np.random.default_rng(0))
         base = BaseController(robot)
         base.set(v, v * k)
         poses = []

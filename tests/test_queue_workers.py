@@ -62,6 +62,7 @@ def test_a_worker_in_another_process_runs_jobs_from_redis(built):
     assert built["job"]["worker"].endswith(f":{built['worker'].proc.pid}")  # run by the other process
 
 
+@pytest.mark.slow  # two trainings and a killed worker: about 35 s
 def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_changed(cluster, built):
     server, start_worker = cluster
     c, h = server.client, auth("admin")

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 import numpy as np
 import torch
 
@@ -29,6 +30,7 @@ def test_visual_encoder_shape_and_size():
     assert 150_000 < count_parameters(enc) < 300_000
 
 
+@pytest.mark.slow  # three trainings: about 25 s
 def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out", str(killed), *SMALL]
