@@ -9,8 +9,8 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
 import httpx
+import pytest
 
 from alignav.bench.live import REPO, free_port
 from alignav.server.demo import load_or_make_tokens, port_is_free, scripted_ranking

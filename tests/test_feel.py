@@ -5,8 +5,8 @@ Scored on the samples whose whole 2 s window lies on one terrain (see ``single_t
 import json
 from pathlib import Path
 
-import pytest
 import numpy as np
+import pytest
 from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler

@@ -7,8 +7,8 @@ import subprocess
 import sys
 import time
 
-import pytest
 import numpy as np
+import pytest
 import torch
 
 from alignav.models.encoders import VisualEncoder, calibration_sample, count_parameters, prepare_patches, quantize_int8
