@@ -15,6 +15,7 @@ from alignav.store.service import AdaptationPolicy, Limits, Service
 from alignav.workers.queue import JobQueue, start_reaper
 
 from .errors import alignav_error_handler, validation_error_handler
+from .guard import RequestGuard
 from .inference import InferencePool
 from .metrics import LatencyMiddleware, Metrics
 from .robots import RobotRegistry
@@ -59,7 +60,8 @@ def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
     app.state.metrics = Metrics(service)
     app.state.inference = InferencePool(settings.inference_lanes or None)
     app.state.robots = RobotRegistry()  # who streams to /v1/stream, for /v1/robots and its watchers
-    app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)
+    app.add_middleware(RequestGuard, max_json_bytes=int(settings.max_json_kb * 1024), body_timeout_s=settings.body_timeout_s)
+    app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)  # outside the guard: it counts its 408s and 413s
     app.add_exception_handler(AlignavError, alignav_error_handler)
     app.add_exception_handler(RequestValidationError, validation_error_handler)
     for r in (health, recordings, frames, datasets, models, jobs, deployments, costs, robots):

@@ -17,10 +17,12 @@ from alignav.store.errors import (
     PreconditionRequired,
     QueueUnavailable,
     TooLarge,
+    UnsupportedMedia,
 )
 
+MAX_DETAIL_CHARS = 2000
 STATUS: list[tuple[type, int]] = [
-    (NotFound, 404), (Conflict, 409), (PreconditionFailed, 412), (PreconditionRequired, 428), (TooLarge, 413),
+    (NotFound, 404), (Conflict, 409), (PreconditionFailed, 412), (PreconditionRequired, 428), (TooLarge, 413), (UnsupportedMedia, 415),
     (BadInput, 400), (BagError, 400), (InvalidRequest, 422), (RankingError, 422), (ProfileError, 422),
     (QueueUnavailable, 503), (DatasetError, 409), (ModelError, 409),
 ]
@@ -36,7 +38,10 @@ def status_of(err: AlignavError) -> int:
 async def alignav_error_handler(_: Request, err: AlignavError) -> JSONResponse:
     code = status_of(err)
     headers = {"Retry-After": "5"} if code == 503 else None
-    return JSONResponse({"detail": str(err), "error": err.__class__.__name__}, status_code=code, headers=headers)
+    detail = str(err)
+    if len(detail) > MAX_DETAIL_CHARS:  # a message quoting user input never echoes all of it
+        detail = detail[:MAX_DETAIL_CHARS] + "..."
+    return JSONResponse({"detail": detail, "error": err.__class__.__name__}, status_code=code, headers=headers)
 
 
 async def validation_error_handler(_: Request, err: RequestValidationError) -> JSONResponse:

@@ -3,16 +3,22 @@ errors by where they happened (read at scrape)."""
 
 from __future__ import annotations
 
+import logging
 import time
 
 from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
+from starlette.requests import ClientDisconnect
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from alignav.store.background import background_error_counts
 from alignav.store.errors import Conflict
 from alignav.store.service import Service
 
+log = logging.getLogger(__name__)
+
+HTTP_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
+CLIENT_CLOSED = 499  # nginx's status for a request whose client closed the connection first
 LATENCY_BUCKETS = (0.005, 0.01, 0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.25, 0.5, 1, 2.5, 5, 10, 30)
 
 
@@ -72,7 +78,13 @@ class LatencyMiddleware:
             await send(message)
         try:
             await self.app(scope, receive, send_wrapper)
+        except ClientDisconnect:
+            # The client went away mid-request (an upload cut off): nothing to answer, not a server error.
+            status["code"] = CLIENT_CLOSED
+            log.info("%s %s: the client disconnected before the request was read", scope["method"], scope["path"][:200])
         finally:
             route = scope.get("route")
             name = getattr(route, "path", "unmatched")
-            self.metrics.latency.labels(scope["method"], name, str(status["code"])).observe(time.perf_counter() - t0)
+            # Only known methods get a label of their own: a made-up one per request would add series for good.
+            method = scope["method"] if scope["method"] in HTTP_METHODS else "other"
+            self.metrics.latency.labels(method, name, str(status["code"])).observe(time.perf_counter() - t0)

@@ -217,7 +217,7 @@ class ArcOut(BaseModel):
     length: float
     terrain_cost: float
     goal_cost: float
-    clearance_m: float
+    clearance_m: float | None = Field(description="nearest obstacle along the arc, m; null with none in sight")
     total: float | None
 
 

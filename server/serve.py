@@ -46,11 +46,13 @@ def serve(host: str, port: int, **overrides) -> int:
     import uvicorn
 
     from .app import create_app
+    from .connections import with_header_timeout
     settings = ensure_tokens(load_settings(**overrides))
     app = create_app(settings)
     log.info("alignav API on http://%s:%d (docs: /docs), data in %s, %d in-process worker(s), queue %s", host, port,
              settings.data_dir, settings.workers, settings.queue_url or "sqlite (embedded)")
-    uvicorn.run(app, host=host, port=port, log_level="warning", ws_max_size=WS_MAX_BYTES)
+    uvicorn.run(app, host=host, port=port, log_level="warning", ws_max_size=WS_MAX_BYTES,
+                http=with_header_timeout(settings.header_timeout_s))
     return 0
 
 

@@ -54,6 +54,9 @@ class Settings(BaseSettings):
     queue_url: str = ""
     tokens: str = ""
     max_upload_mb: float = Field(2048.0, gt=0, le=1 << 20)
+    max_json_kb: float = Field(1024.0, gt=0, le=1 << 20)  # a JSON request body (IDs, a ranking): 413 past it
+    body_timeout_s: float = Field(30.0, gt=0, le=3600)  # a request body that stalls this long is answered 408
+    header_timeout_s: float = Field(30.0, gt=0, le=3600)  # a connection whose request headers take longer is closed
     workers: int = Field(1, ge=0, le=16)
     stale_job_s: float = Field(15.0, ge=2, le=3600)
     max_job_attempts: int = Field(2, ge=1, le=10)

@@ -8,14 +8,31 @@ root (NFS or any POSIX file system with atomic rename).
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
+import socket
+import time
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+log = logging.getLogger(__name__)
+
 KINDS = ("recordings", "datasets", "models", "utilities")
+FOREIGN_UPLOAD_MAX_AGE_S = 24 * 3600.0  # another machine's upload file this old is gone with its process
+RECORDING_WRITE_MAX_S = 600.0  # storing an uploaded recording takes less (it is copied and indexed once)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 class ArtifactStore:
@@ -34,7 +51,43 @@ class ArtifactStore:
         return self.root / "work" / f"{kind}-{key.replace('/', '-')}"
 
     def temp_file(self, suffix: str = "") -> Path:
-        return self.root / "work" / f"upload-{uuid.uuid4().hex}{suffix}"
+        """A scratch file for an upload being received, named by this host and process, so that a sweep
+        (``sweep_work``) can tell one whose process died (SIGKILL mid-upload) from one still being written."""
+        return self.root / "work" / f"upload-{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex}{suffix}"
+
+    def remove_work(self, key: str) -> list[str]:
+        """Remove everything under ``work/`` that belongs to ``key`` (a dataset's or model's ID): its job's
+        scratch directory and any half-written artifact. Returns the names removed."""
+        gone = []
+        for p in (self.root / "work").iterdir():
+            if not p.name.startswith("upload-") and key in p.name:
+                shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+                gone.append(p.name)
+        return gone
+
+    def sweep_work(self, live_keys: set[str]) -> list[str]:
+        """Remove from ``work/`` what nothing alive owns (at start, after a crash): upload files of a dead
+        process of this host (or of another host's, a day old), and scratch directories whose name carries
+        none of ``live_keys`` (the targets of queued and running jobs, whose checkpoints must survive).
+        Returns the names removed."""
+        host, gone = socket.gethostname(), []
+        for p in (self.root / "work").iterdir():
+            if p.name.startswith("upload-"):
+                owner = p.name[len("upload-"):].rsplit("-", 2)
+                if len(owner) == 3 and owner[0] == host and owner[1].isdigit():
+                    if _pid_alive(int(owner[1])):
+                        continue
+                elif time.time() - p.stat().st_mtime < FOREIGN_UPLOAD_MAX_AGE_S:
+                    continue
+            elif any(key in p.name for key in live_keys):
+                continue
+            elif p.name.startswith("tmp-recordings-") and time.time() - p.stat().st_mtime < RECORDING_WRITE_MAX_S:
+                continue  # a recording is written by a request, not a job: another server may be storing it
+            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+            gone.append(p.name)
+        if gone:
+            log.info("swept %d leftover(s) from %s: %s", len(gone), self.root / "work", ", ".join(sorted(gone)[:10]))
+        return gone
 
     @contextmanager
     def writing(self, kind: str, key: str) -> Iterator[Path]:

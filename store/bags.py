@@ -20,8 +20,10 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from alignav.models.errors import BagError
+from alignav.models.errors import AlignavError, BagError
 from alignav.models.profile import RobotProfile
+
+from .images import MAX_DECODE_PIXELS, decode_image, read_header
 
 log = logging.getLogger(__name__)
 
@@ -135,9 +137,11 @@ class Streams:
 def _image_from_msg(msg, msgtype: str) -> np.ndarray | None:
     """RGB uint8 image from a CompressedImage or Image message (None when it does not decode)."""
     data = np.asarray(msg.data, dtype=np.uint8)
-    if msgtype.endswith("CompressedImage"):
-        img = cv2.imdecode(data, cv2.IMREAD_COLOR)
-        return None if img is None else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    if msgtype.endswith("CompressedImage"):  # JPEG or PNG (sensor_msgs' formats), size checked before decoding
+        try:
+            return decode_image(data.tobytes())
+        except AlignavError:
+            return None
     enc = msg.encoding.lower()
     channels = {"rgb8": 3, "bgr8": 3, "mono8": 1, "rgba8": 4, "bgra8": 4}.get(enc)
     if channels is None or data.size < msg.height * msg.step:
@@ -150,10 +154,18 @@ def _image_from_msg(msg, msgtype: str) -> np.ndarray | None:
 
 
 def _quick_size(msg, msgtype: str) -> tuple[int, int] | None:
-    """(width, height) of a frame without a full decode (JPEG: a 1/8 decode), None when unreadable."""
+    """(width, height) of a frame without a full decode (a compressed one: its header, then a 1/8 decode if it is
+    of a camera's size), None when unreadable."""
     if msgtype.endswith("CompressedImage"):
-        small = cv2.imdecode(np.asarray(msg.data, dtype=np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_8)
-        return None if small is None else (small.shape[1] * 8, small.shape[0] * 8)
+        data = np.asarray(msg.data, dtype=np.uint8)
+        try:
+            header = read_header(data.tobytes())
+        except AlignavError:
+            return None
+        if header.width * header.height > MAX_DECODE_PIXELS:
+            return header.width, header.height  # of another size than any camera's: not decoded
+        small = cv2.imdecode(data, cv2.IMREAD_REDUCED_GRAYSCALE_8)  # a 1/8 decode: does the body decode?
+        return None if small is None else (header.width, header.height)
     img = _image_from_msg(msg, msgtype)
     return None if img is None else (img.shape[1], img.shape[0])
 

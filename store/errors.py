@@ -29,6 +29,10 @@ class BadInput(AlignavError):
     """Bytes that are not what they claim: a corrupt image or bag."""
 
 
+class UnsupportedMedia(AlignavError):
+    """Bytes of a format the route does not take (a BMP or TIFF frame where JPEG or PNG is documented)."""
+
+
 class TooLarge(AlignavError):
     """An upload over the configured size limit."""
 

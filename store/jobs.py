@@ -32,10 +32,12 @@ FINAL_STATES = ("succeeded", "failed", "cancelled")
 
 
 class JobLedger:
-    def __init__(self, sessions: sessionmaker, limits: Limits, enqueue: Callable[[str], None] | None = None):
+    def __init__(self, sessions: sessionmaker, limits: Limits, enqueue: Callable[[str], None] | None = None,
+                 on_failed: Callable[[Job], None] | None = None):
         self.sessions = sessions
         self.limits = limits
         self.enqueue = enqueue  # set by workers.queue.JobQueue; None: jobs are only recorded (tests, tools)
+        self.on_failed = on_failed  # called with a job the reaper failed (its partial output goes)
 
     # ------------------------------------------------------------------ creating and queueing
     def create(self, s: Session, kind: str, target_id: str, params: dict | None = None) -> Job:
@@ -58,6 +60,11 @@ class JobLedger:
             raise QueueUnavailable(f"the job queue is unavailable ({err.__class__.__name__}); try again") from None
 
     # ------------------------------------------------------------------ reading
+    def live_targets(self) -> set[str]:
+        """IDs of what queued and running jobs build: their scratch space under ``work/`` must stay."""
+        with self.sessions() as s:
+            return set(s.scalars(select(Job.target_id).where(Job.state.in_(("queued", "running")))))
+
     def get(self, job_id: str) -> Job:
         with self.sessions() as s:
             job = s.get(Job, job_id)
@@ -159,6 +166,8 @@ class JobLedger:
                     self._fail_target(s, job)
             if done.rowcount == 1 and again:
                 requeued.append(job.id)
+            elif done.rowcount == 1 and self.on_failed is not None:
+                self.on_failed(job)
         for job_id in requeued:
             try:
                 self.submit(job_id)

@@ -12,13 +12,13 @@ queue lives in ``workers/``). Opening a service brings its metadata DB to this r
 from __future__ import annotations
 
 import base64
+import logging
 import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
@@ -36,9 +36,12 @@ from .bags import topic_summary
 from .costcache import CostCache
 from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_sessions, new_id
 from .errors import BadInput, Conflict, InvalidRequest, NotFound, PreconditionFailed, PreconditionRequired
+from .images import decode_image
 from .jobs import JobLedger
 from .profiles import builtin_profiles, load_profile
 from .schema import upgrade
+
+log = logging.getLogger(__name__)
 
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -51,6 +54,11 @@ class Limits:
     max_frame_bytes: int = 8 << 20  # a camera frame for costmap, plan, stream: never more than 8 MiB
     max_attempts: int = 2  # a job whose worker died is re-queued until it has been tried this often
     stale_after_s: float = 15.0  # a running job without a heartbeat for this long has lost its worker
+
+
+def short(text: str, limit: int = 64) -> str:
+    """User input as it may be quoted in an error: at most ``limit`` characters."""
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def etag(revision: int) -> str:
@@ -66,15 +74,12 @@ def sniff_bag_format(head: bytes) -> str:
 
 
 def decode_frame(data: bytes, profile: RobotProfile) -> np.ndarray:
-    """An RGB image from JPEG or PNG bytes, of the size the profile's camera has, or BadInput."""
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if data else None
-    if img is None:
-        raise BadInput("the body is not a decodable JPEG or PNG image")
-    h, w = img.shape[:2]
-    if (w, h) != (profile.image_width, profile.image_height):
-        raise BadInput(f"the frame is {w}x{h}; profile {profile.name!r} has a {profile.image_width}x"
-                       f"{profile.image_height} camera")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    """An RGB image from JPEG or PNG bytes of the size the profile's camera has: the size is read from the
+    header and checked before decoding (``store.images``); UnsupportedMedia or BadInput otherwise."""
+    if not data:
+        raise BadInput("the body is empty: send the frame as JPEG or PNG bytes")
+    return decode_image(data, (profile.image_width, profile.image_height),
+                        what=f"the frame (profile {profile.name!r}'s camera is {profile.image_width}x{profile.image_height})")
 
 
 @dataclass(frozen=True, kw_only=True)  # by name only: five numbers in a row are easy to misplace
@@ -101,15 +106,29 @@ class Service:
         self.artifacts = ArtifactStore(self.data_dir / "artifacts")
         self.limits = limits
         self.adaptation = adaptation
-        self.jobs = JobLedger(self.sessions, limits, enqueue)
+        self.jobs = JobLedger(self.sessions, limits, enqueue, on_failed=self._discard_work)
+        self.artifacts.sweep_work(self.jobs.live_targets())  # what a crash left behind
         self.costs = CostCache(self._load_cost_model)
         self._profiles: dict[str, RobotProfile] = {}
 
     # ------------------------------------------------------------------ helpers
+    def public_message(self, message: str) -> str:
+        """A job's message as every reader may see it: paths inside the data directory relative to it
+        (``artifacts/recordings/ID/...`` names the resource by its ID), never the server's own layout."""
+        for root in {str(self.data_dir.resolve()), str(self.data_dir.absolute()), str(self.data_dir)}:
+            if root not in (".", ""):
+                message = message.replace(root + "/", "").replace(root, "the data directory")
+        return message
+
+    def _discard_work(self, job: Job) -> None:
+        gone = self.artifacts.remove_work(job.target_id)
+        if gone:
+            log.info("job %s failed: its partial output %s removed", job.id, ", ".join(gone))
+
     def _get(self, s, cls, key: str, what: str):
         row = s.get(cls, key)
         if row is None:
-            raise NotFound(f"no {what} {key!r}")
+            raise NotFound(f"no {what} {short(key)!r}")
         return row
 
     def profile(self, name: str) -> RobotProfile:
@@ -329,14 +348,17 @@ class Service:
         raise NotFound(f"model {model_id} has no cluster {cluster_id}")
 
     def put_ranking(self, model_id: str, ranking, if_match: str | None) -> tuple[Model, Job]:
-        if if_match is None:
-            raise PreconditionRequired("send If-Match with the model's ETag (its ranking revision)")
+        """Store a ranking based on revision ``if_match``; the job's ``params["revision"]`` is the one written
+        (the model re-read after commit may already be at a later one)."""
+        if if_match is None or if_match.strip() == "*":
+            # "*" (any revision) would skip the lost-update check: a ranking is always based on one the operator saw.
+            raise PreconditionRequired("send If-Match with the model's ETag (its ranking revision); * is not taken")
         with self.sessions.begin() as s:
             model = self._get(s, Model, model_id, "model")
             if model.state != "ready":
                 raise Conflict(f"model {model_id} is {model.state}: it has no clusters to rank yet")
-            if if_match.strip() != "*" and if_match.strip() != etag(model.revision):
-                raise PreconditionFailed(f"stale revision {if_match.strip()}: the ranking is at {etag(model.revision)} "
+            if if_match.strip() != etag(model.revision):
+                raise PreconditionFailed(f"stale revision {if_match.strip()[:40]}: the ranking is at {etag(model.revision)} "
                                          "(someone else ranked meanwhile); reload it and rank again")
             try:
                 groups = validate_ranking(ranking, [c["id"] for c in model.clusters])
@@ -420,11 +442,12 @@ class Service:
         """The costmap of one JPEG/PNG frame (DESIGN.md contract, cells base64 uint8) under the deployed model,
         or under ``model_id``'s newest utility."""
         profile, projector = self.projector(profile_name)
+        image = decode_frame(frame, profile)  # a bad frame is refused before any model is loaded
         if model_id is None:
             _, model, cost_model = self.deployed_cost_model()
         else:
             model, cost_model = self.model_cost_model(model_id)
-        grid = terrain_cost_grid(projector, decode_frame(frame, profile), cost_model.patch_cost)
+        grid = terrain_cost_grid(projector, image, cost_model.patch_cost)
         return self._costmap_json(grid, projector.spec, model, profile_name, raw)
 
     def plan_for(self, frame: bytes, profile_name: str, goal_xy: tuple[float, float],
@@ -432,8 +455,8 @@ class Service:
         """One planning step on a frame: the arcs with their cost terms, the chosen one, the command (v, omega)."""
         t0 = time.perf_counter()
         profile, projector = self.projector(profile_name)
+        image = decode_frame(frame, profile)  # a bad frame is refused before any model is loaded
         dep, model, cost_model = self.deployed_cost_model()
-        image = decode_frame(frame, profile)
         obstacles = np.zeros((0, 2)) if obstacles_xy is None else obstacles_xy
         plan, grid = plan_frame(image, np.asarray(goal_xy, float), obstacles, cost_model, projector, PlannerSettings())
         out = {"model_id": model.id, "model_version": model.version, **plan.as_json()}

@@ -25,6 +25,7 @@ def _write_run(folder, run_id, freq_hz, current, seed, seconds=30.0):
     np.savetxt(folder / f"pro_{run_id}.csv", pro, delimiter=",", header="time,curL,curR,velL,velR", comments="")
 
 
+@pytest.mark.slow  # the benchmark's whole run: about 10 s
 def test_bench_ipt_separates_two_synthetic_feels_on_another_folder(tmp_path):
     for root, seeds in (("train", (0, 1, 2)), ("test", (10, 11))):
         for s in seeds:

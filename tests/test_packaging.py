@@ -78,6 +78,7 @@ def test_the_wheel_installs_only_the_alignav_package_with_its_data(wheel):
     assert not any(n.startswith("alignav/tests") or "/results/" in n for n in names)
 
 
+@pytest.mark.slow  # builds and installs a wheel
 def test_the_installed_wheel_imports_its_own_modules_beside_a_users_models_folder(wheel, tmp_path):
     site = tmp_path / "site"
     r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
@@ -102,6 +103,7 @@ def test_the_help_loads_no_numerical_or_simulator_code():
     assert not {"torch", "numpy", "pybullet", "viser", "cv2"} & loaded
 
 
+@pytest.mark.slow  # a server and the deployed model
 def test_serve_answers_a_plan_without_loading_the_simulator_ui_or_benchmarks(deployed_data, tmp_path):
     srv = serve_copy(deployed_data, tmp_path / "data", PYTHONPROFILEIMPORTTIME=1)
     try:
@@ -116,6 +118,7 @@ def test_serve_answers_a_plan_without_loading_the_simulator_ui_or_benchmarks(dep
     assert _heavy(loaded) == []
 
 
+@pytest.mark.slow  # a worker process
 def test_a_worker_starts_without_loading_the_simulator_ui_or_benchmarks(tmp_path):
     log = tmp_path / "worker.log"
     worker = Worker(tmp_path / "data", log, PYTHONPROFILEIMPORTTIME=1)

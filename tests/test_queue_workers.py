@@ -56,6 +56,7 @@ def built(cluster, short_bag) -> dict:
             "job": server.wait_job(r.json()["job_id"], timeout=120)}
 
 
+@pytest.mark.slow  # redis, a worker process and a dataset build
 def test_a_worker_in_another_process_runs_jobs_from_redis(built):
     assert built["queued"]["state"] == "queued"  # nothing in the API process consumes
     assert built["job"]["state"] == "succeeded", built["job"]

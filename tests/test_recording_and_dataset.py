@@ -95,6 +95,7 @@ def test_a_recording_named_otherwise_is_a_rosbag2_directory_and_a_failed_one_lea
     assert (tmp_path / "run.mcap").read_bytes() == b"mine"
 
 
+@pytest.mark.slow  # two recordings
 def test_same_seed_same_bag(tmp_path):
     world = parse_world({"size_m": [8, 6], "ground": "grass", "regions": [{"terrain": "cement", "rect": [0, 2, 8, 4]}],
                          "start": {"center": [2, 3]}})
@@ -232,6 +233,7 @@ def test_night_lighting_is_darker(tmp_path, renderer):
     assert means["night"] < 0.5 * means["day"]
 
 
+@pytest.mark.slow  # a drive on rocks
 def test_odometry_keeps_its_heading_on_rocks_that_tilt_the_chassis():
     """On marble rocks the chassis pitches and rolls by several degrees; odometry's heading must not pay
     for it. Integrating the chassis-frame gyro z rate (the flat-ground model) turned the heading by 1 to

@@ -92,9 +92,11 @@ def test_whole_flow_from_a_simulated_bag_to_a_plan(server, pipeline, frames):
     assert np.isnan(raw[~seen]).all() and np.allclose(cells[seen], np.round(raw[seen] * 252), atol=1)
 
 
-def test_a_frame_that_is_not_an_image_of_the_camera_gets_400_413_or_422(server, pipeline, frames):
+def test_a_frame_that_is_not_an_image_of_the_camera_gets_400_413_415_or_422(server, pipeline, frames):
     c = server.client
+    image = np.zeros((480, 640, 3), np.uint8)
     bad = [
+        *[(cv2.imencode(ext, image)[1].tobytes(), 415) for ext in (".bmp", ".tiff", ".webp")],  # JPEG and PNG only
         (b"\xff\xd8\xff\xe0 definitely not a jpeg", 400),
         (frames[0][: len(frames[0]) // 3], 400),  # truncated JPEG: decodes to nothing usable
         (cv2.imencode(".png", np.zeros((100, 120, 3), np.uint8))[1].tobytes(), 400),  # wrong size for the profile
@@ -234,7 +236,7 @@ def test_the_websocket_plans_the_newest_frame_and_counts_the_dropped(server, pip
         assert first["type"] == "plan" and first["dropped"] == 0 and first["stamp"] == 1.0 and len(first["arcs"]) == 31
         ws.send(b"not a jpeg")
         err = json.loads(ws.recv(30))
-        assert err["type"] == "error" and err["status"] == 400
+        assert err["type"] == "error" and err["status"] == 415
         ws.send(json.dumps({"goal_x": float("nan"), "goal_y": 0}))
         assert json.loads(ws.recv(30))["status"] == 422
         ws.send(json.dumps({"goal_x": 4.0, "goal_y": -1.0, "stamp": 2.0}))
@@ -268,6 +270,10 @@ def test_a_running_training_job_can_be_cancelled_and_leaves_nothing(server, pipe
     while c.get(f"/v1/jobs/{job_id}", headers=h).json()["progress"] <= 0:
         assert time.monotonic() < deadline
         time.sleep(0.3)
+    for role in ("robot", "operator"):  # only a role that may start a training may cancel one
+        r = c.post(f"/v1/jobs/{job_id}/cancel", headers=auth(role))
+        assert r.status_code == 403 and "train_model" in r.json()["detail"], r.text
+    assert c.get(f"/v1/jobs/{job_id}", headers=h).json()["state"] == "running"
     assert c.post(f"/v1/jobs/{job_id}/cancel", headers=h).status_code == 200
     job = server.wait_job(job_id, timeout=60)
     assert job["state"] == "cancelled"
@@ -287,6 +293,7 @@ def test_metrics_report_latency_jobs_and_the_deployed_version(server, pipeline, 
     assert float(version.split()[-1]) == pipeline["model"]["version"]
 
 
+@pytest.mark.slow  # hundreds of generated requests
 def test_schemathesis_finds_no_server_error(server, pipeline, tmp_path):
     """>= 500 generated requests, authenticated, against a copy of the trained server (no workers, so the
     training jobs schemathesis creates stay queued instead of taking the CPU)."""

@@ -235,6 +235,7 @@ def test_this_releases_data_directory_upgrades_under_the_next_and_is_then_refuse
     assert version_of(f"sqlite:///{data / 'alignav.db'}") == SCHEMA_VERSION + 1
 
 
+@pytest.mark.slow  # two processes started
 def test_serve_and_worker_refuse_a_newer_data_directory_in_one_line(tmp_path):
     data = tmp_path / "data"
     Service(data).engine.dispose()

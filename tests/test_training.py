@@ -63,6 +63,7 @@ def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_data
     assert r.returncode == 2 and "never overwritten" in r.stderr
 
 
+@pytest.mark.slow  # a training, clustering and two utility fits
 def test_cluster_and_utility_write_their_outputs(tmp_path, short_dataset):
     model = train_model(short_dataset, tmp_path / "m", TrainConfig(epochs=2, batch_size=32), progress=False)
     summary = cluster(model, short_dataset, k_max=4)

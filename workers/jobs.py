@@ -13,7 +13,6 @@ import json
 import logging
 import shutil
 import threading
-import traceback
 from collections.abc import Callable
 
 from alignav.models.errors import AlignavError
@@ -125,7 +124,7 @@ class _Heartbeat:
     def report(self, progress: float, message: str) -> None:
         if self.lost.is_set():
             raise JobLost(f"job {self.job.id} is no longer held by this run")
-        self.service.jobs.heartbeat(self.job, progress, message)
+        self.service.jobs.heartbeat(self.job, progress, self.service.public_message(message))
 
 
 def run_job(service: Service, job_id: str, worker: str | None = None) -> str | None:
@@ -153,13 +152,13 @@ def run_job(service: Service, job_id: str, worker: str | None = None) -> str | N
     except AlignavError as err:
         state, message = "failed", str(err)
         _discard_work(service, job)
-    except Exception as err:  # a bug: keep the trace in the job, do not take the worker down
-        record_background_error(f"job {job.kind}", log)
-        state, message = "failed", f"internal error: {err.__class__.__name__}: {err}\n{traceback.format_exc(limit=5)}"
+    except Exception as err:  # a bug: the trace goes to the worker's log (readers of the job see no code paths)
+        record_background_error(f"job {job.kind} {job.id}", log)
+        state, message = "failed", f"internal error: {err.__class__.__name__}: {err} (the worker's log has the traceback)"
         _discard_work(service, job)
     finally:
         beat.stop.set()
-    service.jobs.finish(job, state, message)
+    service.jobs.finish(job, state, service.public_message(message))
     return state
 
 

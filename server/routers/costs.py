@@ -28,7 +28,9 @@ ERRORS = {400: {"description": "not a decodable JPEG/PNG of the profile's size"}
           409: {"description": "nothing deployed yet"}, 413: {"description": "frame over 8 MiB"},
           422: {"description": "unknown profile, non-finite number"}}
 Profile = Annotated[str, Query(max_length=100, description="robot profile (camera intrinsics and mount)")]
-GoalM = Annotated[float, Query(allow_inf_nan=False, ge=-1000, le=1000, description="goal in the frame's base frame, m")]
+GOAL_LIMIT_M = 1000.0  # a goal further than this on either axis is refused, on HTTP and on the stream alike
+GoalM = Annotated[float, Query(allow_inf_nan=False, ge=-GOAL_LIMIT_M, le=GOAL_LIMIT_M,
+                               description="goal in the frame's base frame, m")]
 
 
 @router.post("/v1/costmap", response_model=CostmapOut, openapi_extra=FRAME_BODY, responses=ERRORS)
@@ -63,13 +65,20 @@ def _finite(x) -> float:
     return v
 
 
+def _goal(x) -> float:
+    v = _finite(x)
+    if abs(v) > GOAL_LIMIT_M:
+        raise ValueError(f"goal_x and goal_y are within {GOAL_LIMIT_M:g} m (as on POST /v1/plan)")
+    return v
+
+
 def _parse_control(text: str) -> dict:
     """The client's JSON text message: goal (base frame, m), stamp, optional laser scan, pose (odometry frame)
     and info. All of it is checked before any of it is used: a bad message changes nothing."""
     msg = json.loads(text)
     if not isinstance(msg, dict):
         raise ValueError("a control message is a JSON object {goal_x, goal_y, stamp}")
-    out = {"goal": (_finite(msg["goal_x"]), _finite(msg["goal_y"])), "stamp": msg.get("stamp"), "obstacles": None,
+    out = {"goal": (_goal(msg["goal_x"]), _goal(msg["goal_y"])), "stamp": msg.get("stamp"), "obstacles": None,
            "pose": None, "info": None}
     stamp = out["stamp"]
     if isinstance(stamp, float) and not math.isfinite(stamp):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter
+from fastapi import APIRouter, HTTPException, status
 
 from alignav.store.db import Job
 
@@ -12,6 +12,10 @@ from ..deps import ReaderRole, ServiceDep
 from ..schemas import JobOut
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+
+# Who may cancel a job: the roles that may start its kind (the routes that create them admit the same).
+CANCELLED_BY = {"build_dataset": {"admin"}, "train_model": {"admin"}, "adapt_model": {"operator", "admin"},
+                "fit_utility": {"operator", "admin"}}
 
 
 def job_out(j: Job) -> JobOut:
@@ -31,7 +35,12 @@ def get_job(job_id: str, service: ServiceDep, _: ReaderRole) -> JobOut:
 
 
 @router.post("/{job_id}/cancel", response_model=JobOut,
-             responses={404: {"description": "unknown ID"}, 409: {"description": "the job has already ended"}})
-def cancel_job(job_id: str, service: ServiceDep, _: ReaderRole) -> JobOut:
-    """A queued job is cancelled at once; a running one stops at its next progress report."""
+             responses={403: {"description": "this role may not start, so not cancel, a job of this kind"},
+                        404: {"description": "unknown ID"}, 409: {"description": "the job has already ended"}})
+def cancel_job(job_id: str, service: ServiceDep, role: ReaderRole) -> JobOut:
+    """A queued job is cancelled at once; a running one stops at its next progress report. Only a role that
+    may start a job of its kind may cancel it (a robot cancels nothing; an operator its fits and adaptations)."""
+    kind = service.jobs.get(job_id).kind
+    if role not in CANCELLED_BY.get(kind, {"admin"}):
+        raise HTTPException(status.HTTP_403_FORBIDDEN, f"a {role} token may not cancel a {kind} job")
     return job_out(service.jobs.cancel(job_id))

@@ -109,10 +109,10 @@ def cluster_samples(model_id: str, cluster_id: int, service: ServiceDep, _: Read
 @router.put("/{model_id}/ranking", status_code=status.HTTP_202_ACCEPTED, response_model=JobRef,
             responses={404: {"description": "unknown ID"}, 409: {"description": "no clusters yet"},
                        412: {"description": "stale If-Match"}, 422: {"description": "unknown, missing or repeated clusters"},
-                       428: {"description": "If-Match missing"}})
+                       428: {"description": "If-Match missing, or * (a ranking names the revision it is based on)"}})
 def put_ranking(model_id: str, body: RankingIn, response: Response, service: ServiceDep, _: OperatorRole,
                 if_match: Annotated[str | None, Header(max_length=100)] = None) -> JobRef:
     """Store the operator's ranking (best first, a group is a tie) and queue the utility fit."""
-    model, job = service.put_ranking(model_id, body.ranking, if_match)
-    response.headers["ETag"] = etag(model.revision)
+    _, job = service.put_ranking(model_id, body.ranking, if_match)
+    response.headers["ETag"] = etag(job.params["revision"])  # the revision this request wrote
     return JobRef(job_id=job.id)
