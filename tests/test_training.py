@@ -2,10 +2,12 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +23,13 @@ from alignav.workers.training import train_model
 from .conftest import REPO, run_cli
 
 SMALL = ["--epochs", "6", "--batch-size", "32", "--checkpoint-every", "1", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def two_epoch_model(short_dataset, tmp_path_factory) -> Path:
+    """A 2-epoch model of ``short_dataset``, trained once for this module (read it, or copy it to change it)."""
+    return train_model(short_dataset, tmp_path_factory.mktemp("train") / "two-epochs",
+                       TrainConfig(epochs=2, batch_size=32), progress=False)
 
 
 def test_visual_encoder_shape_and_size():
@@ -64,8 +73,8 @@ def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_data
 
 
 @pytest.mark.slow  # a training, clustering and two utility fits
-def test_cluster_and_utility_write_their_outputs(tmp_path, short_dataset):
-    model = train_model(short_dataset, tmp_path / "m", TrainConfig(epochs=2, batch_size=32), progress=False)
+def test_cluster_and_utility_write_their_outputs(tmp_path, short_dataset, two_epoch_model):
+    model = shutil.copytree(two_epoch_model, tmp_path / "m")
     summary = cluster(model, short_dataset, k_max=4)
     files = {p.name for p in (model / "clusters").iterdir()}
     assert {"clusters.json", "clustering.npz", "embedding.png"} <= files
@@ -83,8 +92,8 @@ def test_cluster_and_utility_write_their_outputs(tmp_path, short_dataset):
     fit_ranking_utility(model, [ids], overwrite=True)  # all tied is a valid ranking
 
 
-def test_the_served_int8_encoder_matches_float32_on_patches_it_was_not_calibrated_on(tmp_path, short_dataset):
-    model_dir = train_model(short_dataset, tmp_path / "m", TrainConfig(epochs=2, batch_size=32), progress=False)
+def test_the_served_int8_encoder_matches_float32_on_patches_it_was_not_calibrated_on(short_dataset, two_epoch_model):
+    model_dir = two_epoch_model
     calibration = np.load(model_dir / "calibration_views.npy")
     assert calibration.dtype == np.uint8 and calibration.shape[1:] == (64, 64, 3) and len(calibration) >= 50
     ds = open_dataset(short_dataset)
