@@ -5,10 +5,11 @@ cd "$(dirname "$0")/.."
 
 # System packages: photographic ground textures (GPL, installed, never copied into the repo) and
 # Mesa's EGL for the faster renderer (both optional at run time: alignav falls back to procedural
-# textures and TinyRenderer), redis-server for the multi-machine job queue and its test, and Debian's
+# textures and TinyRenderer), redis-server for the multi-machine job queue and its test, postgresql
+# (the tests start a throwaway server of their own: the multi-machine metadata DB), and Debian's
 # chromium, the real browser the UI tests drive through Playwright (no browser download).
 need=()
-for pkg in extremetuxracer-data libegl1 libgl1-mesa-dri redis-server chromium; do
+for pkg in extremetuxracer-data libegl1 libgl1-mesa-dri redis-server postgresql chromium; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then

@@ -4,6 +4,7 @@ data directory with a model made from it and deployed, which HTTP-level tests co
 from __future__ import annotations
 
 import copy
+import os
 import shutil
 import subprocess
 import sys
@@ -134,3 +135,65 @@ def serve_copy(deployed_data: tuple[Path, dict], data_dir: Path, **env):
     srv = Server(data_dir, workers=1, **env)
     srv.pipeline = copy.deepcopy(pipeline)
     return srv
+
+
+def _postgres_bin() -> Path | None:
+    """The newest Debian PostgreSQL's bin directory (``/usr/lib/postgresql/N/bin``), None if not installed."""
+    found = sorted(Path("/usr/lib/postgresql").glob("*/bin/initdb"), key=lambda p: int(p.parts[-3]) if p.parts[-3].isdigit() else 0)
+    return found[-1].parent if found else None
+
+
+@pytest.fixture(scope="session")
+def postgres_url():
+    """A real PostgreSQL server: ALIGNAV_TEST_POSTGRES_URL if set, else Debian's ``postgresql`` (installed by
+    scripts/setup.sh) started for this session on a free loopback port, in a throwaway cluster (as the
+    ``postgres`` user when the tests run as root: the server refuses to run as root). A database in it that
+    tests may create databases from."""
+    if os.environ.get("ALIGNAV_TEST_POSTGRES_URL"):
+        yield os.environ["ALIGNAV_TEST_POSTGRES_URL"]
+        return
+    pytest.importorskip("psycopg", reason="PostgreSQL tests need psycopg (the [test] extra)")
+    bindir = _postgres_bin()
+    if bindir is None:
+        pytest.skip("PostgreSQL is not installed (scripts/setup.sh installs Debian's postgresql)")
+    from alignav.bench.live import free_port
+    root = Path(tempfile.mkdtemp(prefix="alignav-test-pg-"))
+    as_user: list[str] = []
+    if os.geteuid() == 0:
+        import pwd
+        pg = pwd.getpwnam("postgres")
+        os.chown(root, pg.pw_uid, pg.pw_gid)
+        as_user = ["runuser", "-u", "postgres", "--"]
+    data, port = root / "data", free_port()
+    subprocess.run([*as_user, str(bindir / "initdb"), "-D", str(data), "-A", "trust", "-U", "postgres", "-E", "UTF8",
+                    "--no-sync"], check=True, capture_output=True)
+    options = f"-p {port} -k {root} -c listen_addresses=127.0.0.1 -c fsync=off -c full_page_writes=off"
+    subprocess.run([*as_user, str(bindir / "pg_ctl"), "-D", str(data), "-l", str(root / "server.log"), "-w", "-o",
+                    options, "start"], check=True, capture_output=True)
+    try:
+        yield f"postgresql+psycopg://postgres@127.0.0.1:{port}/postgres"
+    finally:
+        subprocess.run([*as_user, str(bindir / "pg_ctl"), "-D", str(data), "-m", "immediate", "stop"],
+                       capture_output=True)
+        shutil.rmtree(root, ignore_errors=True)
+
+
+@pytest.fixture
+def postgres_db(postgres_url):
+    """The URL of a new, empty database on ``postgres_url``'s server, dropped afterwards."""
+    import uuid
+
+    from sqlalchemy import text
+    from sqlalchemy.engine import make_url
+
+    from alignav.store.db import make_engine
+    name = f"alignav_test_{uuid.uuid4().hex[:8]}"
+    admin = make_engine(postgres_url).execution_options(isolation_level="AUTOCOMMIT")
+    with admin.connect() as c:
+        c.execute(text(f"CREATE DATABASE {name}"))
+    try:
+        yield make_url(postgres_url).set(database=name).render_as_string(hide_password=False)
+    finally:
+        with admin.connect() as c:
+            c.execute(text(f"DROP DATABASE {name} WITH (FORCE)"))
+        admin.dispose()

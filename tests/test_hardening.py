@@ -253,6 +253,7 @@ def _upload_until_killed(srv: Server, size: int, sent: int) -> None:
     s.close()
 
 
+@pytest.mark.slow  # a training, two servers and a SIGKILL
 def test_after_sigkill_mid_upload_and_mid_training_a_restart_leaves_no_leftovers(tmp_path, deployed_data):
     data = tmp_path / "data"
     env = {"ALIGNAV_STALE_JOB_S": 2, "ALIGNAV_MAX_JOB_ATTEMPTS": 1}

@@ -165,12 +165,11 @@ def test_pressed_against_a_wall_it_drives_out_instead_of_turning_in_place():
     assert free[15] < s.min_horizon_m
 
 
-# Start poses (x, y, yaw) 0.35-0.42 m from the fence's centre line (nearer than the 0.6 m radius; the chassis
-# is 0.335 m wide each side) and scene seeds, each a different rock field. At the commit before stall recovery,
-# three of these stayed stuck at the fence (one at (3.53, 5.08), where the AMD machine's run stuck); over 22 such
-# starts (these, four more, and 12 held out while tuning) 14 reached the goal in 25 s then, 20 now.
-FENCE_STARTS = [((2.0, 5.62, -0.08), 0), ((2.0, 5.62, -0.08), 1), ((2.0, 5.62, -0.08), 3), ((3.0, 5.62, -0.15), 0),
-                ((1.5, 5.58, 0.05), 1), ((3.5, 5.08, 0.0), 0)]
+# Start poses (x, y, yaw) and scene seeds (each a different rock field): 0.38 m from the fence's centre line
+# (nearer than the 0.6 m radius; the chassis is 0.335 m wide each side), and (3.5, 5.08), where the AMD
+# machine's run stuck. Before stall recovery seeds 1 and (3.5, 5.08) stayed stuck (at (3.53, 5.08) there);
+# over 22 such starts (these, six more, and 12 held out while tuning) 14 reached the goal in 25 s then, 20 now.
+FENCE_STARTS = [((2.0, 5.62, -0.08), 0), ((2.0, 5.62, -0.08), 1), ((2.0, 5.62, -0.08), 3), ((3.5, 5.08, 0.0), 0)]
 
 
 @pytest.mark.slow

@@ -1,9 +1,9 @@
 """The metadata DB's schema versions: an older data directory is upgraded on start and still serves; a newer
 one is refused in one line; an upgrade that fails or is killed part-way leaves the version before that step.
 
-Every test runs on SQLite; those given ``db`` also run on PostgreSQL where ALIGNAV_TEST_POSTGRES_URL names a
-server (a database there that they may create databases from, e.g. postgresql+psycopg://postgres@127.0.0.1/postgres)
-and a driver is installed.
+Every test runs on SQLite; those given ``db`` also run on PostgreSQL: a real server conftest starts (Debian's
+postgresql), or the one ALIGNAV_TEST_POSTGRES_URL names (a database there that they may create databases from,
+e.g. postgresql+psycopg://postgres@127.0.0.1/postgres); psycopg is in the [test] extra.
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ import subprocess
 import sys
 import threading
 import time
-import uuid
 
 import pytest
 from sqlalchemy import inspect, make_url, text
@@ -68,37 +67,14 @@ INSERT INTO jobs VALUES ('job_1', 'build_dataset', 'ds_1', '{}', 'succeeded', 1.
 INSERT INTO jobs VALUES ('job_3', 'fit_utility', 'mdl_1', '{"revision": 1}', 'queued', 0.0, 'queued', FALSE, 0, NULL,
 	NULL, NULL, 5.0, NULL, NULL)"""
 
-POSTGRES_URL = os.environ.get("ALIGNAV_TEST_POSTGRES_URL", "")
-
-
-def _postgres_ready() -> bool:
-    if not POSTGRES_URL:
-        return False
-    try:
-        import psycopg  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.fixture(params=["sqlite", "postgresql"])
+@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.slow)])  # slow: a server starts
 def db(request, tmp_path):
-    """(data directory, DB URL) of an empty metadata DB on either backend."""
+    """(data directory, DB URL) of an empty metadata DB on either backend (PostgreSQL: conftest's real server)."""
     data = tmp_path / "data"
     data.mkdir()
     if request.param == "sqlite":
-        yield data, f"sqlite:///{data / 'alignav.db'}"
-        return
-    if not _postgres_ready():
-        pytest.skip("PostgreSQL: set ALIGNAV_TEST_POSTGRES_URL and install psycopg")
-    name = f"alignav_test_{uuid.uuid4().hex[:8]}"
-    admin = make_engine(POSTGRES_URL).execution_options(isolation_level="AUTOCOMMIT")
-    with admin.connect() as c:
-        c.execute(text(f"CREATE DATABASE {name}"))
-    yield data, make_url(POSTGRES_URL).set(database=name).render_as_string(hide_password=False)
-    with admin.connect() as c:
-        c.execute(text(f"DROP DATABASE {name} WITH (FORCE)"))
-    admin.dispose()
+        return data, f"sqlite:///{data / 'alignav.db'}"
+    return data, request.getfixturevalue("postgres_db")
 
 
 def make_v1(url: str, rows: bool = True) -> None:

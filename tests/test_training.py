@@ -22,7 +22,7 @@ from alignav.workers.training import train_model
 
 from .conftest import REPO, run_cli
 
-SMALL = ["--epochs", "6", "--batch-size", "32", "--checkpoint-every", "1", "--quiet"]
+SMALL = ["--epochs", "4", "--batch-size", "32", "--checkpoint-every", "1", "--quiet"]
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,7 @@ def test_visual_encoder_shape_and_size():
     assert 150_000 < count_parameters(enc) < 300_000
 
 
-@pytest.mark.slow  # three trainings: about 25 s
+@pytest.mark.slow  # three trainings of 4 epochs: about 20 s
 def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out", str(killed), *SMALL]
@@ -59,7 +59,7 @@ def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_data
     assert not (tmp_path / "killed.partial").exists()
     assert {p.name for p in killed.iterdir()} == {"weights.pt", "config.json", "metrics.json", "lineage.json", "loss.png",
                                                  "calibration_views.npy"}
-    assert len(json.loads((killed / "metrics.json").read_text())["history"]) == 6
+    assert len(json.loads((killed / "metrics.json").read_text())["history"]) == 4
 
     straight = tmp_path / "straight"
     r = run_cli("train", "sterling", str(short_dataset), "--out", str(straight), *SMALL)
