@@ -43,11 +43,11 @@ def ensure_tokens(settings: Settings) -> Settings:
 
 
 def serve(host: str, port: int, **overrides) -> int:
+    settings = ensure_tokens(load_settings(**overrides))  # a bad setting stops it before the app (torch) loads
     import uvicorn
 
     from .app import create_app
     from .connections import with_header_timeout
-    settings = ensure_tokens(load_settings(**overrides))
     app = create_app(settings)
     log.info("alignav API on http://%s:%d (docs: /docs), data in %s, %d in-process worker(s), queue %s", host, port,
              settings.data_dir, settings.workers, settings.queue_url or "sqlite (embedded)")
@@ -57,10 +57,10 @@ def serve(host: str, port: int, **overrides) -> int:
 
 
 def worker(threads: int, **overrides) -> int:
+    settings = load_settings(**overrides)  # as serve: a bad setting stops it before the service loads
     from alignav.workers.queue import JobQueue, start_reaper
 
     from .app import make_service
-    settings = load_settings(**overrides)
     service = make_service(settings)
     queue = JobQueue(service, settings.queue_url)
     start_reaper(service, threading.Event())
