@@ -152,6 +152,7 @@ def test_a_ranking_answers_the_revision_it_wrote_and_refuses_a_wildcard(server):
     assert stored.headers["etag"] == f'"r{int(etag.strip(chr(34))[1:]) + 1}"'
 
 
+@pytest.mark.slow  # a dataset build that fails
 def test_a_failed_jobs_message_names_resources_not_server_paths(server):
     c = server.client
     bag = (SHARED / "data" / "bags" / "husky_outdoor_imu_odom.bag").read_bytes()  # a real bag with no camera

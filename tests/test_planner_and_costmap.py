@@ -90,6 +90,7 @@ def test_planner_prefers_cheap_terrain_over_the_straight_line():
     assert plan.as_json()["command"]["v"] == plan.v
 
 
+@pytest.mark.slow  # a closed loop in the simulator
 def test_closed_loop_reaches_the_goal_around_an_obstacle():
     world = parse_world({"size_m": [10, 6], "ground": "cement",
                          "obstacles": [{"kind": "box", "center": [5.0, 3.0], "size": [0.6, 1.6, 1.0]}],
@@ -275,6 +276,7 @@ def _driven_radius(ground: str, closed_loop: bool, v: float = 0.9, k: float = 0.
     return float(length / (np.unwrap(p[:, 2])[-1] - p[0, 2]))
 
 
+@pytest.mark.slow  # four drives in the simulator
 @pytest.mark.parametrize("ground", ["cement", "grass"])
 def test_the_base_drives_the_arc_the_planner_chose(ground):
     # Open-loop, the skid-steer's slip makes it turn tighter than told (1.23 m for 1.67 on cement), so the robot

@@ -110,6 +110,7 @@ def background_errors(server: Server) -> dict[str, float]:
     return {m[0]: float(m[1]) for m in re.findall(r'^alignav_background_errors_total\{where="([^"]*)"\} (\S+)$', text, re.M)}
 
 
+@pytest.mark.slow  # a server and a worker process
 def test_a_job_the_worker_cannot_run_fails_and_is_counted_in_metrics(tmp_path):
     """A job of a kind this worker has no function for (as one queued by a newer API would be) reaches the
     server's in-process consumer through the embedded queue: the job fails saying so, and the error is logged
