@@ -39,6 +39,11 @@ def patern(args: argparse.Namespace) -> int:
                 args.cost_shape)
 
 
+def fence(args: argparse.Namespace) -> int:
+    from alignav.bench.fence import main
+    return main(args.out, recovery=not args.no_recovery)
+
+
 def planning(args: argparse.Namespace) -> int:
     from alignav.bench.planning import main
     return main(args.out, args.frames)
@@ -115,6 +120,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "groups only, which leaves a middle rank nearly free)")
     bpt.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     bpt.set_defaults(func=patern)
+
+    bfe = bench.add_parser("fence", help="closed-loop escapes from against the fence on marble rocks, 22 starts")
+    bfe.add_argument("--out", default="bench/results/fence.json", help=OUT_HELP)
+    bfe.add_argument("--no-recovery", action="store_true", help="hold the planner's command whatever happens (as "
+                    "before stall recovery)")
+    bfe.set_defaults(func=fence)
 
     bp = bench.add_parser("planning", help="one planning step from a 640x480 JPEG: p50, p99, FLOPs, CPU GFLOP/s")
     bp.add_argument("--out", default="bench/results/planning.json", help=OUT_HELP)
