@@ -136,7 +136,7 @@ class _Recovery:
         base.clear_stall()
         return False
 
-    def start(self, robot: HuskyRobot, base: BaseController, memory: CostMemory, goal: np.ndarray, step: int,
+    def start(self, robot: HuskyRobot, base: BaseController, memory: CostMemory, step: int,
               stuck: bool = False) -> None:
         """Stalled: driving, or stuck (``no_progress``), a mark ahead of the bumper (the planner's obstacles
         and the memory's hits); either way, reverse as far as ``back_off_distance`` allows (none: it plans again
@@ -212,7 +212,7 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
         if not backing_off and recovery is not None and (base.stalled or stuck):
             # A turn in place that stalled goes the other way next time it is boxed in.
             previous = (None, -base.omega if abs(base.v) <= base.gains.moving_command else None)
-            stalls.start(robot, base, memory, goal, k, stuck=stuck and not base.stalled)
+            stalls.start(robot, base, memory, k, stuck=stuck and not base.stalled)
             backing_off, next_plan = stalls.backing_off(robot, base, k), k
         if not backing_off and k >= next_plan:
             next_plan = k + steps_per_plan

@@ -25,6 +25,10 @@ FOREIGN_UPLOAD_MAX_AGE_S = 24 * 3600.0  # another machine's upload file this old
 RECORDING_WRITE_MAX_S = 600.0  # storing an uploaded recording takes less (it is copied and indexed once)
 
 
+def _remove(p: Path) -> None:
+    shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -61,7 +65,7 @@ class ArtifactStore:
         gone = []
         for p in (self.root / "work").iterdir():
             if not p.name.startswith("upload-") and key in p.name:
-                shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+                _remove(p)
                 gone.append(p.name)
         return gone
 
@@ -83,7 +87,7 @@ class ArtifactStore:
                 continue
             elif p.name.startswith("tmp-recordings-") and time.time() - p.stat().st_mtime < RECORDING_WRITE_MAX_S:
                 continue  # a recording is written by a request, not a job: another server may be storing it
-            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+            _remove(p)
             gone.append(p.name)
         if gone:
             log.info("swept %d leftover(s) from %s: %s", len(gone), self.root / "work", ", ".join(sorted(gone)[:10]))

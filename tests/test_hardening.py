@@ -71,12 +71,13 @@ def test_decompression_bombs_are_refused_from_the_header(server, frame):
     c = server.client
     before = _peak_rss_mib(server.proc.pid)
     bombs = {"jpeg": _jpeg_claiming(30000, 30000), "png": _png_claiming(20000, 20000)}
+    claims = {"jpeg": "30000x30000", "png": "20000x20000"}
     for kind, bomb in bombs.items():
         assert len(bomb) < 2000, kind
         for path in ("/v1/plan?goal_x=3&goal_y=0", "/v1/costmap", f"/v1/models/{server.pipeline['model']['id']}/costmap"):
             t0 = time.monotonic()
             r = c.post(path, content=bomb, headers=auth("operator" if "models" in path else "robot") | JPEG)
-            assert r.status_code == 400 and "30000x30000" in r.text or "20000x20000" in r.text, (path, r.text)
+            assert r.status_code == 400 and claims[kind] in r.text, (path, r.text)
             assert time.monotonic() - t0 < 1.0, path
     with ThreadPoolExecutor(4) as pool:  # four at once, and the service still plans
         codes = list(pool.map(lambda b: c.post("/v1/plan?goal_x=3&goal_y=0", content=b, headers=auth("robot") | JPEG)
