@@ -4,16 +4,17 @@ the table printed."""
 from __future__ import annotations
 
 import json
-import os
 import platform
 import subprocess
-import sys
 from collections.abc import Callable
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-STAMPED_PACKAGES = ("alignav", "torch", "numpy", "opencv-python-headless", "scikit-learn", "pybullet", "viser", "rosbags")
+from alignav.store.machine import describe_machine
+
+STAMPED_PACKAGES = ("alignav", "torch", "onnxruntime", "numpy", "opencv-python-headless", "scikit-learn", "pybullet",
+                    "viser", "rosbags")
 
 
 def git_commit() -> str | None:
@@ -30,16 +31,6 @@ def git_commit() -> str | None:
     return head.stdout.strip() + ("+dirty" if dirty else "")
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def provenance() -> dict:
     """Where and with what a figure was measured: commit, package versions, machine."""
     packages = {}
@@ -50,13 +41,7 @@ def provenance() -> dict:
             packages[name] = None
     return {"measured_at": datetime.now(UTC).isoformat(timespec="seconds"), "git_commit": git_commit(),
             "packages": packages, "python": platform.python_version(),
-            "machine": {"cpu_model": cpu_model(), "cores": os.cpu_count(), "arch": platform.machine(),
-                        "torch_threads": _torch_threads()}}
-
-
-def _torch_threads() -> int | None:
-    torch = sys.modules.get("torch")  # only if the benchmark used it: stamping must not import torch
-    return int(torch.get_num_threads()) if torch is not None else None
+            "machine": describe_machine()}
 
 
 def save(out: str | Path, results: dict, markdown: Callable[[dict], str]) -> int:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import time
 from pathlib import Path
 
@@ -24,8 +25,7 @@ from sklearn.preprocessing import StandardScaler
 
 from alignav.bench.report import save
 from alignav.models.clustering import kmeans, majority_tags, matched_accuracy, nmi, select_k
-from alignav.models.config import TRAINED_METHODS, TrainConfig
-from alignav.models.encoders import VISUAL_ARCH
+from alignav.models.config import TRAINED_METHODS, VISUAL_ARCH, TrainConfig
 from alignav.models.sterling import encode_patches, pixel_features
 from alignav.models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
 from alignav.sim.record import record
@@ -36,6 +36,7 @@ from alignav.store.registry import load_model
 from alignav.workers.clustering import representative_views
 from alignav.workers.training import train_model
 
+log = logging.getLogger(__name__)
 METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 
 
@@ -120,8 +121,44 @@ def utility_check(z_train: np.ndarray, tags_train: np.ndarray, z_test: np.ndarra
     return {"k": clusters.k, "ranking": groups, "clusters": per, "order_violations": violations}
 
 
+def method_entry(method: str, train_ds, test_views: np.ndarray, test_tags: np.ndarray, epochs: int, seed: int,
+                 arch: str, cache_dir: Path, preference: dict[str, int]) -> dict:
+    """One method trained (or reused from the cache) at one training seed, scored on the held-out views."""
+    if method == "pixels":
+        t0 = time.perf_counter()
+        scaler = StandardScaler().fit(pixel_features(representative_views(train_ds)))
+        z = scaler.transform(pixel_features(test_views))
+        return evaluate(z, test_tags, seed) | {"train_seconds": time.perf_counter() - t0}
+    model_dir = cache_dir / "models" / f"{train_ds.root.name}-{method}-{arch}-e{epochs}-s{seed}"
+    if not model_dir.exists():
+        train_model(train_ds.root, model_dir, TrainConfig(method=method, epochs=epochs, seed=seed, visual_arch=arch))
+    metrics = json.loads((model_dir / "metrics.json").read_text())
+    visual = load_model(model_dir).visual
+    z = encode_patches(visual, test_views)
+    entry = evaluate(z, test_tags, seed) | {"train_seconds": metrics["train_seconds"]}
+    if method == "sterling":
+        z_train = encode_patches(visual, representative_views(train_ds))
+        entry["utility_check"] = utility_check(z_train, np.array(train_ds.tags), z, test_tags, preference, seed)
+    return entry
+
+
+SEED_MEANS = ("kmeans_accuracy", "nmi", "silhouette_k_accuracy", "train_seconds")
+
+
+def over_seeds(per_seed: dict[int, dict]) -> dict:
+    """The first seed's entry with each figure of ``SEED_MEANS`` replaced by its mean over the seeds, its
+    standard deviation beside it (``<figure>_std``, population) and every seed's entry under ``per_seed``."""
+    first = per_seed[min(per_seed)]
+    out = dict(first)
+    for key in SEED_MEANS:
+        values = np.array([e[key] for e in per_seed.values()], dtype=float)
+        out[key], out[f"{key}_std"] = float(values.mean()), float(values.std())
+    out["per_seed"] = {str(s): {k: v for k, v in e.items() if k != "utility_check"} for s, e in per_seed.items()}
+    return out
+
+
 def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[int], duration_s: float, epochs: int,
-         cache: str, methods: list[str], seed: int = 0) -> int:
+         cache: str, methods: list[str], seeds: list[int], arch: str = VISUAL_ARCH) -> int:
     cache_dir = Path(cache)
     tag = "+".join(Path(w).stem for w in worlds)
     train_bags = [b for w in worlds for b in recordings(w, train_seeds, duration_s, cache_dir)]
@@ -130,44 +167,38 @@ def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[i
     test_ds = open_dataset(dataset_for(test_bags, f"{tag}-test-{len(test_seeds)}x{int(duration_s)}s", cache_dir))
     test_tags = np.array(test_ds.tags)
     test_views = representative_views(test_ds)
+    preference = load_world(worlds[0]).preference_rank()
     results = {"worlds": worlds, "train_samples": len(train_ds), "test_samples": len(test_ds),
-               "terrains": sorted(set(test_tags)), "epochs": epochs, "methods": {}}
+               "terrains": sorted(set(test_tags)), "epochs": epochs, "seeds": list(seeds), "visual_arch": arch,
+               "methods": {}}
     for method in [m for m in METHOD_ORDER if m in methods]:
-        if method == "pixels":
-            t0 = time.perf_counter()
-            scaler = StandardScaler().fit(pixel_features(representative_views(train_ds)))
-            z = scaler.transform(pixel_features(test_views))
-            entry = evaluate(z, test_tags, seed) | {"train_seconds": time.perf_counter() - t0}
-        else:
-            model_dir = cache_dir / "models" / f"{train_ds.root.name}-{method}-{VISUAL_ARCH}-e{epochs}-s{seed}"
-            if not model_dir.exists():
-                train_model(train_ds.root, model_dir, TrainConfig(method=method, epochs=epochs, seed=seed))
-            metrics = json.loads((model_dir / "metrics.json").read_text())
-            visual = load_model(model_dir).visual
-            z = encode_patches(visual, test_views)
-            entry = evaluate(z, test_tags, seed) | {"train_seconds": metrics["train_seconds"]}
-            if method == "sterling":
-                z_train = encode_patches(visual, representative_views(train_ds))
-                spec = load_world(worlds[0])
-                entry["utility_check"] = utility_check(z_train, np.array(train_ds.tags), z, test_tags,
-                                                       spec.preference_rank(), seed)
-        results["methods"][method] = entry
-        print(f"{method:12s} accuracy {entry['kmeans_accuracy']:.3f}  nmi {entry['nmi']:.3f}  k {entry['k']}  "
-              f"train {entry['train_seconds']:.0f} s", flush=True)
+        per_seed = {}
+        for seed in seeds:
+            per_seed[seed] = e = method_entry(method, train_ds, test_views, test_tags, epochs, seed, arch, cache_dir,
+                                              preference)
+            log.info("%-12s seed %d: accuracy %.3f  nmi %.3f  k %d  train %.0f s", method, seed,
+                     e["kmeans_accuracy"], e["nmi"], e["k"], e["train_seconds"])
+        results["methods"][method] = entry = over_seeds(per_seed)
+        log.info("%-12s accuracy %.3f +- %.3f over %d seeds", method, entry["kmeans_accuracy"],
+                 entry["kmeans_accuracy_std"], len(seeds))
     return save(out, results, markdown)
 
 
 def markdown(r: dict) -> str:
     lines = [f"Held-out k-means accuracy over {len(r['terrains'])} terrains ({', '.join(r['terrains'])}); "
              f"{r['train_samples']} training and {r['test_samples']} held-out samples, {r['epochs']} epochs.", "",
-             "| method | k-means accuracy (k = terrains) | NMI | silhouette k | accuracy at silhouette k | train s |",
-             "| --- | --- | --- | --- | --- | --- |"]
+             f"Means and standard deviations over training seeds {', '.join(map(str, r.get('seeds', [0])))}; "
+             f"visual encoder {r.get('visual_arch', 'stride2-4stage')}.", "",
+             "| method | k-means accuracy (k = terrains) | per seed | NMI | silhouette k (first seed) "
+             "| accuracy at silhouette k | train s |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for m, e in r["methods"].items():
-        lines.append(f"| {m} | {e['kmeans_accuracy']:.3f} | {e['nmi']:.3f} | {e['k']} | "
-                     f"{e['silhouette_k_accuracy']:.3f} | {e['train_seconds']:.0f} |")
+        seeds = " / ".join(f"{s['kmeans_accuracy']:.3f}" for s in e.get("per_seed", {}).values())
+        lines.append(f"| {m} | {e['kmeans_accuracy']:.3f} +- {e.get('kmeans_accuracy_std', 0.0):.3f} | {seeds} | "
+                     f"{e['nmi']:.3f} | {e['k']} | {e['silhouette_k_accuracy']:.3f} | {e['train_seconds']:.0f} |")
     u = r["methods"].get("sterling", {}).get("utility_check")
     if u:
-        lines += ["", f"Utility (STERLING, scripted operator, {u['k']} clusters): held-out mean cost per cluster, "
+        lines += ["", f"Utility (STERLING at the first seed, scripted operator, {u['k']} clusters): held-out mean cost per cluster, "
                       f"{u['order_violations']} order violations.", "", "| cluster | majority tag | rank | held-out samples | mean cost |",
                   "| --- | --- | --- | --- | --- |"]
         for c, e in sorted(u["clusters"].items(), key=lambda kv: kv[1]["rank"]):

@@ -9,6 +9,11 @@ from dataclasses import asdict, dataclass, field
 TRAINED_METHODS = ("sterling", "vi_only", "mm_only", "autoencoder")
 METHODS = TRAINED_METHODS + ("pixels",)
 UTILITY_LOSSES = ("margin", "bradley_terry")
+VISUAL_ARCHS = ("stride2-4stage", "strided-4stage", "thin-4stage")  # the visual encoder's architectures (models/encoders.py)
+VISUAL_ARCH = "stride2-4stage"  # what training builds unless told otherwise
+INT8_ENGINES = ("x86", "fbgemm", "onednn", "qnnpack")  # torch's quantised engines
+# How a visual encoder can serve (models/serving.py); "auto" measures them on the serving machine.
+SERVING_PATHS = ("float32", *(f"int8-{e}" for e in INT8_ENGINES), "onnxruntime-float32")
 
 
 @dataclass(frozen=True)
@@ -33,6 +38,7 @@ class TrainConfig:
     lr: float = 3e-4
     weight_decay: float = 5e-5
     seed: int = 0
+    visual_arch: str = VISUAL_ARCH
     w_vi: float = 1.0
     w_mm: float = 1.0
     vicreg_invariance: float = 25.0
@@ -44,6 +50,8 @@ class TrainConfig:
     def __post_init__(self):
         if self.method not in TRAINED_METHODS:
             raise ValueError(f"method must be one of {TRAINED_METHODS}, got {self.method!r}")
+        if self.visual_arch not in VISUAL_ARCHS:
+            raise ValueError(f"visual_arch must be one of {VISUAL_ARCHS}, got {self.visual_arch!r}")
         if self.epochs < 1 or self.batch_size < 2 or not self.lr > 0:
             raise ValueError("epochs >= 1, batch_size >= 2 and lr > 0 are required")
 

@@ -76,14 +76,15 @@ class CostmapProjector:
     def bird_eye(self, image: np.ndarray) -> np.ndarray:
         return bird_eye_view(image, self.camera, self.x_range, self.y_range, self.px_per_m)
 
-    def patches(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Patches ``[M, 64, 64, 3]`` of the visible cells and the flat cell indices they belong to."""
+    def patches(self, image: np.ndarray, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Patches ``[M, 64, 64, 3]`` of the visible cells (or of those at positions ``which`` among them) and
+        the flat cell indices they belong to."""
         bev = self.bird_eye(image)
         px = self.spec.patch_px
         windows = np.lib.stride_tricks.sliding_window_view(bev, (px, px), axis=(0, 1))  # [H', W', 3, px, px]
-        rc = self.window_rc
+        rc = self.window_rc if which is None else self.window_rc[which]
         batch = windows[rc[:, 0], rc[:, 1]].transpose(0, 2, 3, 1)
-        return np.ascontiguousarray(batch), self.visible_index
+        return np.ascontiguousarray(batch), self.visible_index if which is None else self.visible_index[which]
 
 
 def terrain_cost_grid(projector: CostmapProjector, image: np.ndarray,
@@ -94,6 +95,65 @@ def terrain_cost_grid(projector: CostmapProjector, image: np.ndarray,
     if len(flat):
         out[flat] = np.clip(cost_of_patches(patches), 0.0, 1.0)
     return out.reshape(projector.spec.shape)
+
+
+class StreamCellCosts:
+    """What one robot's stream has already costed: the terrain cost of each world cell (odometry frame) and
+    how far from the robot it was when its patch was encoded. A frame then encodes only its visible cells
+    that are new, or that are now seen much nearer (``refresh_ratio`` of the distance they were costed at:
+    a patch from 5 m is a few blurred pixels, the same ground from 2 m is sharp). The rest keep their cost:
+    between two frames at 10 Hz a robot moves a few centimetres, and most of the 86 cells in view are the
+    ones the last frame saw. The cost of a cell is keyed by its world cell, so after a turn of the robot
+    a base-frame cell takes the cost of the world cell its centre falls in (at most half a cell away).
+
+    owner: what made the costs (model and utility revision); costs made by another are dropped.
+    A pose that jumps (odometry reset, a robot carried) or goes back in time drops everything."""
+
+    def __init__(self, resolution_m: float = 0.5, refresh_ratio: float = 0.6, max_jump_m: float = 2.0,
+                 keep_within_m: float = 20.0):
+        self.res, self.refresh_ratio, self.max_jump_m, self.keep_within_m = resolution_m, refresh_ratio, max_jump_m, keep_within_m
+        self.cells: dict[tuple[int, int], tuple[float, float]] = {}  # world cell -> (cost, distance costed at, m)
+        self.owner: object = None
+        self.pose: tuple[float, float, float] | None = None
+        self.last_encoded = 0  # cells the last frame encoded
+
+    def reset(self) -> None:
+        self.cells.clear()
+        self.pose = None
+
+    def _follow(self, pose: tuple[float, float, float], owner: object) -> None:
+        if owner != self.owner or (self.pose is not None
+                                   and np.hypot(pose[0] - self.pose[0], pose[1] - self.pose[1]) > self.max_jump_m):
+            self.reset()
+        self.owner, self.pose = owner, pose
+        if len(self.cells) > 4096:  # the ground left behind: forget it (bounded memory on a long drive)
+            far = [key for key in self.cells
+                   if np.hypot((key[0] + 0.5) * self.res - pose[0], (key[1] + 0.5) * self.res - pose[1]) > self.keep_within_m]
+            for key in far:
+                del self.cells[key]
+
+    def cost_grid(self, projector: CostmapProjector, image: np.ndarray, pose: tuple[float, float, float],
+                  cost_of_patches: Callable[[np.ndarray], np.ndarray], owner: object = None) -> np.ndarray:
+        """As ``terrain_cost_grid`` for a frame taken at odometry ``pose`` (x, y, yaw), encoding only the cells
+        that need it (how many: ``last_encoded``)."""
+        self._follow(pose, owner)
+        spec = projector.spec
+        centres = spec.cell_centres().reshape(-1, 2)[projector.visible_index]
+        distance = np.linalg.norm(centres, axis=1)
+        world = np.floor(to_world(centres, pose) / self.res).astype(np.int64)
+        keys = [(int(i), int(j)) for i, j in world]
+        known = [self.cells.get(key) for key in keys]
+        need = np.array([k is None or d < self.refresh_ratio * k[1] for k, d in zip(known, distance)], dtype=bool)
+        values = np.array([np.nan if k is None else k[0] for k in known], dtype=np.float32)
+        if need.any():
+            patches = projector.patches(image, np.flatnonzero(need))[0]
+            values[need] = np.clip(cost_of_patches(patches), 0.0, 1.0)
+            for n in np.flatnonzero(need):
+                self.cells[keys[n]] = (float(values[n]), float(distance[n]))
+        out = np.full(spec.shape[0] * spec.shape[1], np.nan, dtype=np.float32)
+        out[projector.visible_index] = values
+        self.last_encoded = int(need.sum())
+        return out.reshape(spec.shape)
 
 
 def to_nav2(cost: np.ndarray) -> np.ndarray:

@@ -8,33 +8,36 @@ simulator and benchmarks all plan with ``plan_frame`` so they measure the same s
 
 from __future__ import annotations
 
-from dataclasses import InitVar, dataclass
+from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 import torch
 from torch import nn
 
-from .costmap import CostmapProjector, CostmapSpec, terrain_cost_grid, to_nav2
-from .encoders import fold_batchnorm, prepare_patches, quantize_int8
+from .costmap import CostmapProjector, CostmapSpec, StreamCellCosts, terrain_cost_grid, to_nav2
+from .encoders import prepare_patches
 from .planner import Plan, PlannerSettings, choose_arc
+from .serving import Encoder, ServingReport, SpeedTable, choose_serving
 from .utility import UtilityMLP, rank_calibrated_cost
 
 
 @dataclass
 class TerrainCostModel:
-    """calibration: uint8 patches to calibrate the int8 encoder on; None serves it in float32 (BatchNorm folded)."""
+    """calibration: uint8 patches the serving paths are calibrated and checked on (None: float32 only);
+    serving: "auto" (the fastest path that keeps the representation, measured here) or a path's name;
+    speeds: timings already measured in this process (``serving.SpeedTable``), reused by architecture."""
 
-    visual: nn.Module  # a visual encoder; after __post_init__ its int8 (or BatchNorm-folded) inference copy
+    visual: nn.Module  # the trained visual encoder (float32); ``encoder`` serves it
     utility: UtilityMLP
     rank_costs: tuple[float, ...]  # mean C of each ranked group of clusters, best first
     calibration: InitVar[np.ndarray | None] = None
+    serving: InitVar[str] = "auto"
+    speeds: InitVar[SpeedTable | None] = None
+    encoder: Encoder = field(init=False)
+    report: ServingReport = field(init=False)
 
-    def __post_init__(self, calibration: np.ndarray | None):
-        if calibration is not None and len(calibration):
-            self.visual = quantize_int8(self.visual, calibration)
-        else:
-            # torch's stubs give Module.to no memory_format keyword; Module.to takes it (and converts 4-d parameters)
-            self.visual = fold_batchnorm(self.visual.eval()).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+    def __post_init__(self, calibration: np.ndarray | None, serving: str, speeds: SpeedTable | None):
+        self.encoder, self.report = choose_serving(self.visual, calibration, serving, speeds=speeds)
         self.utility.eval()
 
     @torch.no_grad()
@@ -42,7 +45,7 @@ class TerrainCostModel:
         """uint8 ``[N, 64, 64, 3]`` -> cost in [0, 1] per patch."""
         if len(patches) == 0:
             return np.zeros(0, np.float32)
-        u = self.utility(self.visual(prepare_patches(patches))).numpy()
+        u = self.utility(self.encoder(prepare_patches(patches))).numpy()
         return rank_calibrated_cost(u, self.rank_costs)
 
 
@@ -60,11 +63,24 @@ def grid_lookup(grid: np.ndarray, spec: CostmapSpec):
     return cost_at
 
 
+def plan_on_grid(grid: np.ndarray, goal_base_xy: np.ndarray, obstacles_xy: np.ndarray, spec: CostmapSpec,
+                 settings: PlannerSettings = PlannerSettings()) -> Plan:
+    """The arcs scored on a base-frame cost grid (NaN = unseen), the goal and the laser's points."""
+    return choose_arc(np.asarray(goal_base_xy, float), obstacles_xy, grid_lookup(grid, spec), settings)
+
+
 def plan_frame(image: np.ndarray, goal_base_xy: np.ndarray, obstacles_xy: np.ndarray, model: TerrainCostModel,
-               projector: CostmapProjector, settings: PlannerSettings = PlannerSettings()) -> tuple[Plan, np.ndarray]:
-    """One planning step on an RGB frame; returns the plan and the float cost grid (NaN = unseen)."""
-    grid = terrain_cost_grid(projector, image, model.patch_cost)
-    return choose_arc(np.asarray(goal_base_xy, float), obstacles_xy, grid_lookup(grid, projector.spec), settings), grid
+               projector: CostmapProjector, settings: PlannerSettings = PlannerSettings(),
+               stream: StreamCellCosts | None = None, pose: tuple[float, float, float] | None = None,
+               owner: object = None) -> tuple[Plan, np.ndarray]:
+    """One planning step on an RGB frame; returns the plan and the float cost grid (NaN = unseen).
+    stream and pose (odometry, of this frame): encode only the cells the stream has not costed yet, under
+    ``owner`` (what made the costs: the stream forgets them when it changes)."""
+    if stream is not None and pose is not None:
+        grid = stream.cost_grid(projector, image, pose, model.patch_cost, owner)
+    else:
+        grid = terrain_cost_grid(projector, image, model.patch_cost)
+    return plan_on_grid(grid, goal_base_xy, obstacles_xy, projector.spec, settings), grid
 
 
 def costmap_message(grid: np.ndarray, spec: CostmapSpec) -> dict:

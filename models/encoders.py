@@ -1,14 +1,15 @@
 """STERLING's networks: the visual encoder, the IPT encoder, the shared projector, and a patch decoder
 for the reconstruction-autoencoder baseline.
 
-The visual encoder follows the released code's shape (convolution, BatchNorm and pooling stages down
-to 2 x 2, then a linear layer to a 64-d L2-normalised representation), with ReLU rather than Mish and
-a strided 5 x 5 first layer (0.24 M parameters). It trains in float32, ``channels_last``
-(``prepare_patches`` does that). It is served as int8 (``quantize_int8``: BatchNorm folded, weights
-per channel, activations calibrated on the model's own training patches): 4-5 ms for the 86 patches
-of a costmap instead of about 40 ms in float32 on this CPU, the difference between a 40 Hz planner and
-a 20 Hz one. A narrower network (stages at 16 x 16 and below) was as fast in float32 but lost the
-grass/bush distinction at one seed in two (held-out k-means accuracy 0.768 at seed 0, 0.907 at seed 1).
+The visual encoder follows the released code's shape (convolution, BatchNorm and downsampling stages to
+2 x 2, then a linear layer to a 64-d L2-normalised representation), with ReLU rather than Mish and a
+strided 5 x 5 first layer (0.24 M parameters). It trains in float32, ``channels_last`` (``prepare_patches``
+does that); how it is served (float32, int8 on one of torch's engines, ONNX Runtime) is measured on the
+machine that serves it (``serving.py``). Two architectures (``VISUAL_ARCHS``) differ in where the
+convolutions run: ``stride2-4stage`` pools after two convolutions at each of 32, 16, 8 and 4 px (71 MFLOP a
+patch); ``strided-4stage`` downsamples with each stage's first convolution, so the stages run at 16, 8, 4
+and 2 px (19 MFLOP). A narrower network (stages at 16 x 16 and below, max-pooled) lost the grass/bush
+distinction at one seed in two (held-out k-means accuracy 0.768 at seed 0, 0.907 at seed 1).
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
+
+from .config import VISUAL_ARCH, VISUAL_ARCHS
 
 REPRESENTATION_DIM = 64
 
@@ -28,24 +31,40 @@ def prepare_patches(patches: np.ndarray | Tensor) -> Tensor:
     return t.contiguous(memory_format=torch.channels_last)
 
 
+def _conv_bn_relu(c_in: int, c_out: int, kernel: int = 3, stride: int = 1) -> list[nn.Module]:
+    return [nn.Conv2d(c_in, c_out, kernel, stride=stride, padding=kernel // 2, bias=False), nn.BatchNorm2d(c_out),
+            nn.ReLU(inplace=True)]
+
+
 def _stage(c_in: int, c_out: int) -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(c_in, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True),
-                         nn.Conv2d(c_out, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True),
-                         nn.MaxPool2d(2))
+    return nn.Sequential(*_conv_bn_relu(c_in, c_out), *_conv_bn_relu(c_out, c_out), nn.MaxPool2d(2))
 
 
-VISUAL_ARCH = "stride2-4stage"  # stored with weights: an artifact of another architecture is refused, not misread
+def _downsampling_stage(c_in: int, c_out: int) -> nn.Sequential:
+    """Halve the resolution with a strided convolution, then one convolution at the new size."""
+    return nn.Sequential(*_conv_bn_relu(c_in, c_out, stride=2), *_conv_bn_relu(c_out, c_out))
+
+
+# The architectures' names are stored with the weights (an artifact of an unknown one is refused, not
+# misread); they and the default are in config.py, which the command line reads without importing torch.
 
 
 class VisualEncoder(nn.Module):
     """64 x 64 RGB patch -> 64-d unit vector (about 0.24 M parameters)."""
 
-    def __init__(self, dim: int = REPRESENTATION_DIM, width: int = 16):
+    def __init__(self, dim: int = REPRESENTATION_DIM, width: int = 16, arch: str = VISUAL_ARCH):
         super().__init__()
+        if arch not in VISUAL_ARCHS:
+            raise ValueError(f"visual encoder architecture must be one of {VISUAL_ARCHS}, got {arch!r}")
+        self.arch = arch
         w = width
-        self.stem = nn.Sequential(nn.Conv2d(3, w, 5, stride=2, padding=2, bias=False), nn.BatchNorm2d(w),
-                                  nn.ReLU(inplace=True))
-        self.stages = nn.Sequential(_stage(w, 2 * w), _stage(2 * w, 4 * w), _stage(4 * w, 4 * w), _stage(4 * w, 4 * w))
+        self.stem = nn.Sequential(*_conv_bn_relu(3, w, kernel=5, stride=2))
+        if arch == "thin-4stage":  # one convolution at 32 px and half the channels at 16 px: 24 MFLOP a patch
+            first = nn.Sequential(*_conv_bn_relu(w, w), nn.MaxPool2d(2))
+            self.stages = nn.Sequential(first, _stage(w, 2 * w), _stage(2 * w, 4 * w), _stage(4 * w, 4 * w))
+        else:
+            stage = _stage if arch == "stride2-4stage" else _downsampling_stage
+            self.stages = nn.Sequential(stage(w, 2 * w), stage(2 * w, 4 * w), stage(4 * w, 4 * w), stage(4 * w, 4 * w))
         self.head = nn.Linear(4 * w * 2 * 2, dim)
 
     def features(self, x: Tensor) -> Tensor:
@@ -73,32 +92,9 @@ def fold_batchnorm(module: nn.Module) -> nn.Module:
 def calibration_sample(patches: np.ndarray, n: int = 256, seed: int = 0) -> np.ndarray:
     """``n`` of ``patches`` (all of them when fewer), drawn without replacement and kept in order: the set
     an int8 encoder is calibrated on. Draw it from the ground the model will serve: activation ranges
-    fitted to bright daytime patches leave night-time ones a few int8 steps (see ``quantize_int8``)."""
+    fitted to bright daytime patches leave night-time ones a few int8 steps (see ``serving.int8_encoder``)."""
     pick = np.random.default_rng(seed).choice(len(patches), min(n, len(patches)), replace=False)
     return patches[np.sort(pick)]
-
-
-def quantize_int8(visual: nn.Module, calibration: np.ndarray) -> nn.Module:
-    """An int8 inference copy of the encoder (FX graph mode, x86 back end): convolutions, BatchNorm and
-    ReLU fused, weights quantised per channel, activation ranges observed on ``calibration`` patches
-    (uint8 ``[N, 64, 64, 3]``, a few hundred of the model's own training views from where it will serve:
-    PATERN+ adapted to a night world and calibrated on its day-and-night training set costs night pebble
-    pavement 0.40 and night marble rocks 0.45; calibrated on the night adaptation set, 0.18 and 0.63, as in
-    float32). Same inputs and outputs."""
-    import copy
-    import warnings
-
-    from torch.ao.quantization import get_default_qconfig_mapping
-    from torch.ao.quantization.quantize_fx import convert_fx, prepare_fx
-    float_model = copy.deepcopy(visual).eval()
-    x = prepare_patches(calibration[:8])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # FX's notices about its own API
-        prepared = prepare_fx(float_model, get_default_qconfig_mapping("x86"), (x,))
-        with torch.no_grad():
-            for i in range(0, len(calibration), 64):
-                prepared(prepare_patches(calibration[i:i + 64]))
-        return convert_fx(prepared)
 
 
 class IptEncoder(nn.Module):

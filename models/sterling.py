@@ -17,7 +17,7 @@ from torch.nn import functional as F
 
 from .augment import augment
 from .config import TrainConfig
-from .encoders import IptEncoder, PatchDecoder, Projector, VisualEncoder, prepare_patches
+from .encoders import VISUAL_ARCH, IptEncoder, PatchDecoder, Projector, VisualEncoder, prepare_patches
 from .vicreg import SterlingWeights, VICRegWeights, sterling_loss
 
 
@@ -32,10 +32,10 @@ def sterling_weights(config: TrainConfig) -> SterlingWeights:
 class TerrainModel(nn.Module):
     """The trained networks: the visual encoder (what is deployed), and what training needs besides."""
 
-    def __init__(self, method: str, modalities: list[tuple[list[int], int]]):
+    def __init__(self, method: str, modalities: list[tuple[list[int], int]], visual_arch: str = VISUAL_ARCH):
         super().__init__()
         self.method = method
-        self.visual = VisualEncoder()
+        self.visual = VisualEncoder(arch=visual_arch)
         self.ipt = IptEncoder(modalities) if method in ("sterling", "mm_only") else None
         self.projector = Projector() if method != "autoencoder" else None
         self.decoder = PatchDecoder() if method == "autoencoder" else None

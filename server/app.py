@@ -35,7 +35,8 @@ def make_service(settings: Settings) -> Service:
     policy = AdaptationPolicy(threshold=settings.patern_threshold, auto_deploy=settings.auto_deploy_adaptations,
                               visual_steps=settings.patern_visual_steps, proprio_steps=settings.patern_proprio_steps,
                               ambiguity_ratio=settings.patern_ambiguity)
-    return Service(settings.data_dir, settings.db_url or None, limits, adaptation=policy)
+    return Service(settings.data_dir, settings.db_url or None, limits, adaptation=policy,
+                   encoder_serving=settings.encoder_serving)
 
 
 def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
@@ -57,8 +58,8 @@ def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
 
     app = FastAPI(title="alignav", version=__version__, description=API_DESCRIPTION, lifespan=lifespan)
     app.state.settings, app.state.service, app.state.queue = settings, service, queue
-    app.state.metrics = Metrics(service)
-    app.state.inference = InferencePool(settings.inference_lanes or None)
+    app.state.inference = InferencePool(settings.inference_lanes or None, max_waiting=settings.max_waiting_queries)
+    app.state.metrics = Metrics(service, app.state.inference)
     app.state.robots = RobotRegistry()  # who streams to /v1/stream, for /v1/robots and its watchers
     app.add_middleware(RequestGuard, max_json_bytes=int(settings.max_json_kb * 1024), body_timeout_s=settings.body_timeout_s)
     app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)  # outside the guard: it counts its 408s and 413s

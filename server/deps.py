@@ -25,9 +25,10 @@ AdminRole = Annotated[str, Depends(allow())]
 ReaderRole = Annotated[str, Depends(allow("robot", "operator"))]
 
 
-async def run_inference(app, fn, *args):
-    """Run a cost query on the app's inference threads."""
-    return await app.state.inference.run(fn, *args)
+async def run_inference(app, fn, *args, robot: str | None = None, sheddable: bool = True):
+    """Run a cost query on the app's inference threads (``server.inference``: a robot's newer query
+    supersedes its waiting one; past the waiting limit a sheddable query is refused)."""
+    return await app.state.inference.run(fn, *args, key=robot, sheddable=sheddable)
 
 
 def _too_large(limit: int) -> TooLarge:

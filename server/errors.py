@@ -13,9 +13,11 @@ from alignav.store.errors import (
     Conflict,
     InvalidRequest,
     NotFound,
+    Overloaded,
     PreconditionFailed,
     PreconditionRequired,
     QueueUnavailable,
+    Superseded,
     TooLarge,
     UnsupportedMedia,
 )
@@ -24,7 +26,7 @@ MAX_DETAIL_CHARS = 2000
 STATUS: list[tuple[type, int]] = [
     (NotFound, 404), (Conflict, 409), (PreconditionFailed, 412), (PreconditionRequired, 428), (TooLarge, 413), (UnsupportedMedia, 415),
     (BadInput, 400), (BagError, 400), (InvalidRequest, 422), (RankingError, 422), (ProfileError, 422),
-    (QueueUnavailable, 503), (DatasetError, 409), (ModelError, 409),
+    (QueueUnavailable, 503), (Overloaded, 503), (Superseded, 409), (DatasetError, 409), (ModelError, 409),
 ]
 
 
@@ -37,7 +39,7 @@ def status_of(err: AlignavError) -> int:
 
 async def alignav_error_handler(_: Request, err: AlignavError) -> JSONResponse:
     code = status_of(err)
-    headers = {"Retry-After": "5"} if code == 503 else None
+    headers = {"Retry-After": "1" if isinstance(err, Overloaded) else "5"} if code == 503 else None
     detail = str(err)
     if len(detail) > MAX_DETAIL_CHARS:  # a message quoting user input never echoes all of it
         detail = detail[:MAX_DETAIL_CHARS] + "..."

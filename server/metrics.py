@@ -15,6 +15,8 @@ from alignav.store.background import background_error_counts
 from alignav.store.errors import Conflict
 from alignav.store.service import Service
 
+from .inference import InferencePool
+
 log = logging.getLogger(__name__)
 
 HTTP_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
@@ -23,10 +25,22 @@ LATENCY_BUCKETS = (0.005, 0.01, 0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.25, 0.5, 1
 
 
 class _StateCollector:
-    def __init__(self, service: Service):
-        self.service = service
+    def __init__(self, service: Service, inference: InferencePool):
+        self.service, self.inference = service, inference
 
     def collect(self):
+        waiting = GaugeMetricFamily("alignav_inference_waiting", "cost queries waiting for an inference thread")
+        waiting.add_metric([], self.inference.waiting)
+        yield waiting
+        running = GaugeMetricFamily("alignav_inference_running", "cost queries being answered now")
+        running.add_metric([], self.inference.running)
+        yield running
+        dropped = CounterMetricFamily("alignav_inference_dropped", "cost queries answered without being run: "
+                                      "superseded by a newer frame of the same robot (409), or refused with "
+                                      "too many waiting (503)", labels=["reason"])
+        for reason in ("superseded", "overloaded"):
+            dropped.add_metric([reason], self.inference.dropped[reason])
+        yield dropped
         jobs = GaugeMetricFamily("alignav_jobs", "jobs by state", labels=["state"])
         for state, n in self.service.jobs.counts().items():
             jobs.add_metric([state], n)
@@ -38,6 +52,18 @@ class _StateCollector:
         except Conflict:
             version.add_metric([], 0)
         yield version
+        serving = GaugeMetricFamily("alignav_encoder_serving", "1 per loaded cost model: the path its visual encoder "
+                                    "serves on (chosen by measurement at load, models/serving.py)",
+                                    labels=["model", "revision", "path"])
+        for (model_id, revision), report in self.service.costs.serving().items():
+            serving.add_metric([model_id, str(revision), report.chosen], 1)
+        yield serving
+        path_ms = GaugeMetricFamily("alignav_encoder_path_milliseconds", "median time of each serving path on one "
+                                    "costmap's patches, as measured in this process", labels=["arch", "batch", "path"])
+        for (arch, batch), timings in list(self.service.serving_speeds.timings.items()):
+            for path, ms in timings.items():
+                path_ms.add_metric([arch, str(batch), path], ms)
+        yield path_ms
         # Counted since this process started (job bugs, heartbeats, the reaper, queue consumers: store.background).
         errors = CounterMetricFamily("alignav_background_errors", "errors in background threads of this process, "
                                      "by where they happened (each logged with its traceback)", labels=["where"])
@@ -47,13 +73,13 @@ class _StateCollector:
 
 
 class Metrics:
-    def __init__(self, service: Service):
+    def __init__(self, service: Service, inference: InferencePool):
         self.registry = CollectorRegistry()
         self.latency = Histogram("alignav_request_seconds", "HTTP request latency", ["method", "route", "status"],
                                  buckets=LATENCY_BUCKETS, registry=self.registry)
         self.stream_messages = Counter("alignav_stream_messages", "messages sent on /v1/stream", ["type"],
                                        registry=self.registry)
-        self.registry.register(_StateCollector(service))
+        self.registry.register(_StateCollector(service, inference))
 
     def render(self) -> bytes:
         return generate_latest(self.registry)

@@ -233,6 +233,9 @@ class PlanOut(BaseModel):
     chosen: int
     command: Command
     latency_ms: float
+    cells_encoded: int = Field(description="costmap cells whose patches this frame encoded (a stream with poses "
+                               "reuses the cells it costed already)")
+    cells_in_view: int = Field(description="costmap cells the camera sees")
     costmap: CostmapOut | None = None
 
 

@@ -7,6 +7,12 @@
     ALIGNAV_MAX_UPLOAD_MB   largest recording upload
     ALIGNAV_WORKERS         in-process job consumers of ``alignav serve`` (0: only ``alignav worker``s)
     ALIGNAV_INFERENCE_LANES threads answering costmap/plan/stream queries (default: one per core)
+    ALIGNAV_MAX_WAITING_QUERIES     cost queries (costmap, plan) that may wait for an inference thread; past
+                                    it a query is refused at once with 503 and Retry-After (default 16)
+    ALIGNAV_ENCODER_SERVING how the visual encoder runs: auto (default: each way this machine offers is
+                            measured when a model loads, the fastest that keeps the representation serves)
+                            or one of float32, int8-x86, int8-fbgemm, int8-onednn, int8-qnnpack,
+                            onnxruntime-float32
     ALIGNAV_PATERN_THRESHOLD        PATERN: farthest feel distance (f_pro) at which a novel terrain inherits
                                     the nearest known terrain's preference (default 1.0, the thesis's margin)
     ALIGNAV_PATERN_AMBIGUITY        PATERN: a novel terrain inherits only if it feels nearer its nearest known
@@ -25,7 +31,7 @@ from pathlib import Path
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from alignav.models.config import PaternConfig
+from alignav.models.config import SERVING_PATHS, PaternConfig
 
 ROLES = ("robot", "operator", "admin")
 PATERN = PaternConfig()  # the algorithm's defaults, written once there
@@ -61,11 +67,20 @@ class Settings(BaseSettings):
     stale_job_s: float = Field(15.0, ge=2, le=3600)
     max_job_attempts: int = Field(2, ge=1, le=10)
     inference_lanes: int = Field(0, ge=0, le=64)  # threads answering cost queries; 0: one per core
+    max_waiting_queries: int = Field(16, ge=1, le=4096)  # past this many waiting, a cost query is refused (503)
     patern_threshold: float = Field(PATERN.threshold, gt=0, le=100)  # how near a known terrain a novel one must feel
     patern_ambiguity: float = Field(PATERN.ambiguity_ratio, gt=0, le=1)  # distance ratio (nearest / differently ranked runner-up)
     patern_visual_steps: int = Field(PATERN.visual_steps, ge=1, le=100_000)  # triplet steps of f_vis (PATERN- and PATERN+)
     patern_proprio_steps: int = Field(PATERN.proprio_steps, ge=1, le=100_000)  # triplet steps of f_pro
     auto_deploy_adaptations: bool = False  # deploy an adaptation that needs no operator answer without approval
+    encoder_serving: str = "auto"  # or one serving path (models/serving.py)
+
+    @field_validator("encoder_serving")
+    @classmethod
+    def _serving_path(cls, v: str) -> str:
+        if v not in ("auto", *SERVING_PATHS):
+            raise ValueError(f"encoder_serving: use auto or one of {', '.join(SERVING_PATHS)}")
+        return v
 
     @field_validator("tokens")
     @classmethod

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from alignav.models.costmap import CostmapProjector, CostmapSpec
 from alignav.models.costmodel import TerrainCostModel
 from alignav.models.profile import RobotProfile
+from alignav.models.serving import ServingReport
 
 from .db import Deployment, Model
 from .errors import InvalidRequest
@@ -57,6 +58,11 @@ class CostCache:
         """(model id, utility revision) of the cost models held, least recently used first."""
         with self._lock:
             return list(self._models)
+
+    def serving(self) -> dict[tuple[str, int], ServingReport]:
+        """How each cost model held serves its encoder (what was measured when it loaded)."""
+        with self._lock:
+            return {key: model.report for key, model in self._models.items()}
 
     def _cost_model(self, model_id: str, revision: int) -> TerrainCostModel:
         key = (model_id, revision)

@@ -43,6 +43,18 @@ class QueueUnavailable(AlignavError):
     retriable = True
 
 
+class Overloaded(AlignavError):
+    """More cost queries wait than the server takes: refused at once rather than answered late."""
+
+    retriable = True
+
+
+class Superseded(AlignavError):
+    """A query a newer one of the same robot took the place of, before it was run."""
+
+    retriable = True
+
+
 class JobCancelled(AlignavError):
     """Raised inside a job when its cancellation was requested."""
 

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from alignav.models.encoders import VISUAL_ARCH
+from alignav.models.config import VISUAL_ARCHS
 from alignav.models.errors import ModelError
 from alignav.models.patern import PATERN_VISUAL_ARCH, PaternNetworks
 from alignav.models.sterling import TerrainModel
@@ -25,6 +25,7 @@ from alignav.models.utility import UtilityMLP, rank_costs_of
 
 if TYPE_CHECKING:  # the cost model brings the planner, which training (and its cache key) never needs
     from alignav.models.costmodel import TerrainCostModel
+    from alignav.models.serving import SpeedTable
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -61,17 +62,20 @@ def load_model(model_dir: str | Path) -> TerrainModel | PaternNetworks:
         nets = PaternNetworks(blob["proprio_in"])
         nets.load_state_dict(blob["state"])
         return nets.eval()
-    if blob.get("visual_arch", "stride2-4stage") != VISUAL_ARCH:  # artifacts before the field was added
-        raise ModelError(f"{model_dir}: trained with visual encoder {blob.get('visual_arch', 'stride2-4stage')!r}, "
-                         f"this version runs {VISUAL_ARCH!r}: retrain it")
-    model = TerrainModel(blob["method"], blob["modalities"])
+    arch = blob.get("visual_arch", "stride2-4stage")  # artifacts before the field was added
+    if arch not in VISUAL_ARCHS:
+        raise ModelError(f"{model_dir}: trained with visual encoder {arch!r}, this version runs "
+                         f"{', '.join(map(repr, VISUAL_ARCHS))}: retrain it")
+    model = TerrainModel(blob["method"], blob["modalities"], arch)
     model.load_state_dict(blob["state"])
     model.eval()
     return model
 
 
-def load_cost_model(model_dir: str | Path, utility_dir: str | Path) -> TerrainCostModel:
-    """The deployable cost model: the model's visual encoder and a fitted utility with its calibration."""
+def load_cost_model(model_dir: str | Path, utility_dir: str | Path, serving: str = "auto",
+                    speeds: SpeedTable | None = None) -> TerrainCostModel:
+    """The deployable cost model: the model's visual encoder and a fitted utility with its calibration, the
+    encoder served as ``serving`` says (``models.serving.choose_serving``; ``speeds``: timings to reuse)."""
     from alignav.models.costmodel import TerrainCostModel
     utility_dir = Path(utility_dir)
     if not (utility_dir / "utility.pt").exists():
@@ -82,4 +86,4 @@ def load_cost_model(model_dir: str | Path, utility_dir: str | Path) -> TerrainCo
     cal = json.loads((utility_dir / "utility.json").read_text())["calibration"]
     patches = Path(model_dir) / "calibration_views.npy"
     return TerrainCostModel(load_model(model_dir).visual, utility, tuple(rank_costs_of(cal)),
-                            np.load(patches) if patches.exists() else None)
+                            np.load(patches) if patches.exists() else None, serving, speeds)

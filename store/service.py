@@ -12,7 +12,9 @@ queue lives in ``workers/``). Opening a service brings its metadata DB to this r
 from __future__ import annotations
 
 import base64
+import json
 import logging
+import os
 import shutil
 import time
 from collections.abc import Callable
@@ -24,11 +26,12 @@ from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 
 from alignav.models.config import TRAINED_METHODS, PaternConfig, TrainConfig
-from alignav.models.costmap import CostmapProjector, CostmapSpec, terrain_cost_grid
+from alignav.models.costmap import CostmapProjector, CostmapSpec, StreamCellCosts, terrain_cost_grid
 from alignav.models.costmodel import TerrainCostModel, costmap_message, plan_frame
 from alignav.models.errors import AlignavError, BagError, ProfileError
 from alignav.models.planner import PlannerSettings
 from alignav.models.profile import RobotProfile
+from alignav.models.serving import SpeedTable
 from alignav.models.utility import RankingError, validate_ranking
 
 from .artifacts import ArtifactStore
@@ -38,6 +41,7 @@ from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_se
 from .errors import BadInput, Conflict, InvalidRequest, NotFound, PreconditionFailed, PreconditionRequired
 from .images import decode_image
 from .jobs import JobLedger
+from .machine import describe_machine, machine_fingerprint
 from .profiles import builtin_profiles, load_profile
 from .schema import upgrade
 
@@ -97,7 +101,8 @@ class AdaptationPolicy:
 
 class Service:
     def __init__(self, data_dir: str | Path, db_url: str | None = None, limits: Limits = Limits(),
-                 enqueue: Callable[[str], None] | None = None, adaptation: AdaptationPolicy = AdaptationPolicy()):
+                 enqueue: Callable[[str], None] | None = None, adaptation: AdaptationPolicy = AdaptationPolicy(),
+                 encoder_serving: str = "auto"):
         self.data_dir = Path(data_dir)
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self.engine = make_engine(db_url or f"sqlite:///{self.data_dir / 'alignav.db'}")
@@ -108,6 +113,8 @@ class Service:
         self.adaptation = adaptation
         self.jobs = JobLedger(self.sessions, limits, enqueue, on_failed=self._discard_work)
         self.artifacts.sweep_work(self.jobs.live_targets())  # what a crash left behind
+        self.encoder_serving = encoder_serving  # "auto" or a serving path (models/serving.py)
+        self.serving_speeds = self._read_speeds()  # serving paths timed once per architecture on this machine
         self.costs = CostCache(self._load_cost_model)
         self._profiles: dict[str, RobotProfile] = {}
 
@@ -119,6 +126,30 @@ class Service:
             if root not in (".", ""):
                 message = message.replace(root + "/", "").replace(root, "the data directory")
         return message
+
+    @property
+    def _speeds_path(self) -> Path:
+        return self.data_dir / "serving-speeds.json"
+
+    def _read_speeds(self) -> SpeedTable:
+        """The serving timings measured on this machine earlier (none if another machine or runtime wrote them)."""
+        try:
+            saved = json.loads(self._speeds_path.read_text())
+            if saved.get("machine") == machine_fingerprint():
+                return SpeedTable.from_json(saved["entries"])
+            log.info("%s was measured on another machine or runtime: serving paths are measured again",
+                     self._speeds_path.name)
+        except FileNotFoundError:
+            pass
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+            log.warning("%s is unreadable (%s): serving paths are measured again", self._speeds_path, err)
+        return SpeedTable()
+
+    def _write_speeds(self) -> None:
+        tmp = self._speeds_path.with_name(f"{self._speeds_path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"machine": machine_fingerprint(), "described": describe_machine(),
+                                   "entries": self.serving_speeds.to_json()}, indent=1))
+        os.replace(tmp, self._speeds_path)
 
     def _discard_work(self, job: Job) -> None:
         gone = self.artifacts.remove_work(job.target_id)
@@ -418,7 +449,14 @@ class Service:
 
     def _load_cost_model(self, model_id: str, revision: int) -> TerrainCostModel:
         from .registry import load_cost_model  # torch model loading only where costs are asked for
-        return load_cost_model(self.model_dir(model_id), self.utility_dir(model_id, revision))
+        measured = len(self.serving_speeds.timings)
+        cost_model = load_cost_model(self.model_dir(model_id), self.utility_dir(model_id, revision),
+                                     self.encoder_serving, self.serving_speeds)
+        if len(self.serving_speeds.timings) != measured:
+            self._write_speeds()
+        log.info("model %s (utility revision %d) serves its encoder as %s: %s", model_id, revision,
+                 cost_model.report.chosen, cost_model.report.reason)
+        return cost_model
 
     def deployed_cost_model(self) -> tuple[Deployment, Model, TerrainCostModel]:
         """The active deployment's cost model (any replica sees a switch at once: the active row is read per query)."""
@@ -451,15 +489,21 @@ class Service:
         return self._costmap_json(grid, projector.spec, model, profile_name, raw)
 
     def plan_for(self, frame: bytes, profile_name: str, goal_xy: tuple[float, float],
-                 obstacles_xy: np.ndarray | None = None, with_costmap: bool = False) -> dict:
-        """One planning step on a frame: the arcs with their cost terms, the chosen one, the command (v, omega)."""
+                 obstacles_xy: np.ndarray | None = None, with_costmap: bool = False,
+                 stream: StreamCellCosts | None = None, pose: tuple[float, float, float] | None = None) -> dict:
+        """One planning step on a frame: the arcs with their cost terms, the chosen one, the command (v, omega).
+        stream and pose: a robot's stream remembers the cells it costed and encodes only new ones (None, or
+        no pose: every cell in view is encoded)."""
         t0 = time.perf_counter()
         profile, projector = self.projector(profile_name)
         image = decode_frame(frame, profile)  # a bad frame is refused before any model is loaded
         dep, model, cost_model = self.deployed_cost_model()
         obstacles = np.zeros((0, 2)) if obstacles_xy is None else obstacles_xy
-        plan, grid = plan_frame(image, np.asarray(goal_xy, float), obstacles, cost_model, projector, PlannerSettings())
-        out = {"model_id": model.id, "model_version": model.version, **plan.as_json()}
+        plan, grid = plan_frame(image, np.asarray(goal_xy, float), obstacles, cost_model, projector, PlannerSettings(),
+                                stream, pose, owner=(model.id, dep.utility_revision, profile_name))
+        encoded = stream.last_encoded if stream is not None and pose is not None else len(projector.visible_index)
+        out = {"model_id": model.id, "model_version": model.version, **plan.as_json(), "cells_encoded": encoded,
+               "cells_in_view": len(projector.visible_index)}
         if with_costmap:
             out["costmap"] = self._costmap_json(grid, projector.spec, model, profile_name, False)
         out["latency_ms"] = (time.perf_counter() - t0) * 1000

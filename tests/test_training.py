@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 import torch
 
-from alignav.models.encoders import VisualEncoder, calibration_sample, count_parameters, prepare_patches, quantize_int8
+from alignav.models.encoders import VisualEncoder, calibration_sample, count_parameters, prepare_patches
+from alignav.models.serving import int8_encoder
 from alignav.models.sterling import TrainConfig
 from alignav.store.datasets import open_dataset
 from alignav.store.registry import load_model
@@ -99,7 +100,7 @@ def test_the_served_int8_encoder_matches_float32_on_patches_it_was_not_calibrate
     ds = open_dataset(short_dataset)
     visual = load_model(model_dir).visual
     half = len(ds) // 2
-    int8 = quantize_int8(visual, ds.views[ds.offsets[:half]])
+    int8 = int8_encoder(visual, ds.views[ds.offsets[:half]])
     held_out = ds.views[ds.offsets[half:len(ds)]]
     with torch.no_grad():
         zf, zq = visual(prepare_patches(held_out)).numpy(), int8(prepare_patches(held_out)).numpy()

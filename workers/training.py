@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from alignav.models.encoders import VISUAL_ARCH, count_parameters, ipt_modalities, prepare_patches
+from alignav.models.encoders import count_parameters, ipt_modalities, prepare_patches
 from alignav.models.errors import DatasetError, ModelError
 from alignav.models.sterling import TerrainModel, TrainConfig, training_loss, view_pairs
 from alignav.store.datasets import Dataset, open_dataset
@@ -61,7 +61,7 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
     work = out.with_name(out.name + ".partial")
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     torch.manual_seed(config.seed)
-    model = TerrainModel(config.method, dataset_modalities(ds))
+    model = TerrainModel(config.method, dataset_modalities(ds), config.visual_arch)
     model.visual.to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     rng = np.random.default_rng(config.seed)
@@ -125,7 +125,7 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
 
 def _finish(model: TerrainModel, ds: Dataset, config: TrainConfig, history: list[dict], seconds: float,
             n_train: int, work: Path) -> None:
-    torch.save({"method": config.method, "modalities": dataset_modalities(ds), "visual_arch": VISUAL_ARCH,
+    torch.save({"method": config.method, "modalities": dataset_modalities(ds), "visual_arch": config.visual_arch,
                 "state": model.state_dict()},
                work / "weights.pt")
     metrics = {"history": history, "train_seconds": seconds, "final_loss": history[-1]["loss"],

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from alignav.bench.catalog import NAV_METHODS, NAV_WORLDS, PATERN_METHODS, PATERN_WORLDS, REPRESENTATION_METHODS
-from alignav.models.config import PaternConfig, TrainConfig
+from alignav.models.config import VISUAL_ARCH, VISUAL_ARCHS, PaternConfig, TrainConfig
 
 from .common import OUT_HELP, SEED_HELP
 
@@ -20,7 +20,7 @@ def foundation(args: argparse.Namespace) -> int:
 def representation(args: argparse.Namespace) -> int:
     from alignav.bench.representation import main
     return main(args.out, args.world, args.train_seeds, args.test_seeds, args.duration, args.epochs, args.cache,
-                args.methods, args.seed)
+                args.methods, args.seeds, args.arch)
 
 
 def ipt(args: argparse.Namespace) -> int:
@@ -80,7 +80,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     br.add_argument("--cache", default=CACHE, help="recordings, datasets and models are reused from here")
     br.add_argument("--methods", nargs="+", default=list(REPRESENTATION_METHODS),
                     help="representations compared (default all five)")
-    br.add_argument("--seed", type=int, default=0, help=SEED_HELP)
+    br.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2],
+                    help="training seeds: each method is trained once per seed and reported as the mean and spread")
+    br.add_argument("--arch", default=VISUAL_ARCH, choices=VISUAL_ARCHS,
+                    help="visual encoder architecture of the trained methods (default %(default)s)")
     br.set_defaults(func=representation)
 
     bi = bench.add_parser("ipt", help="self-supervised IPT features on real BorealTC-layout data, runs held out whole")

@@ -10,13 +10,14 @@ from typing import Annotated
 import numpy as np
 from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
 
+from alignav.models.costmap import StreamCellCosts
 from alignav.models.errors import AlignavError
 from alignav.models.planner import scan_to_points
 
 from ..auth import websocket_role
 from ..deps import ReaderRole, RobotRole, ServiceDep, read_body_limited, run_inference
 from ..errors import status_of
-from ..robots import BAD_NAME_REASON, REPLACED_REASON, check_name, parse_info, parse_pose, strict
+from ..robots import BAD_NAME_REASON, NAME_RE, REPLACED_REASON, check_name, parse_info, parse_pose, strict
 from ..schemas import CostmapOut, PlanOut
 
 router = APIRouter(tags=["costs"])
@@ -28,6 +29,8 @@ ERRORS = {400: {"description": "not a decodable JPEG/PNG of the profile's size"}
           409: {"description": "nothing deployed yet"}, 413: {"description": "frame over 8 MiB"},
           422: {"description": "unknown profile, non-finite number"}}
 Profile = Annotated[str, Query(max_length=100, description="robot profile (camera intrinsics and mount)")]
+RobotName = Annotated[str | None, Query(pattern=f"^{NAME_RE.pattern}$",
+                                        description="the robot sending the frame (its newest waiting frame wins)")]
 GOAL_LIMIT_M = 1000.0  # a goal further than this on either axis is refused, on HTTP and on the stream alike
 GoalM = Annotated[float, Query(allow_inf_nan=False, ge=-GOAL_LIMIT_M, le=GOAL_LIMIT_M,
                                description="goal in the frame's base frame, m")]
@@ -50,12 +53,19 @@ async def model_costmap(model_id: str, request: Request, service: ServiceDep, _:
     return await run_inference(request.app, service.costmap_for, frame, profile, False, model_id)
 
 
-@router.post("/v1/plan", response_model=PlanOut, openapi_extra=FRAME_BODY, responses=ERRORS)
+@router.post("/v1/plan", response_model=PlanOut, openapi_extra=FRAME_BODY,
+             responses=ERRORS | {409: {"description": "nothing deployed yet; or superseded: a newer frame of the same "
+                                                      "robot came before this one was planned"},
+                                 503: {"description": "too many queries waiting: try again after Retry-After"}})
 async def plan(request: Request, service: ServiceDep, _: RobotRole, goal_x: GoalM, goal_y: GoalM,
-               profile: Profile = "husky-sim", costmap: bool = False) -> PlanOut:
-    """Score the sampled arcs on the frame's terrain costs and the goal; the chosen arc and command (v, omega)."""
+               profile: Profile = "husky-sim", costmap: bool = False, robot: RobotName = None) -> PlanOut:
+    """Score the sampled arcs on the frame's terrain costs and the goal; the chosen arc and command (v, omega).
+    ``robot`` names the sender: while its query waits for the planner, a newer one of it takes its place
+    (the older is answered 409 at once), so a robot that sends faster than it is served gets its newest
+    frame planned, not a backlog."""
     frame = await read_body_limited(request, service.limits.max_frame_bytes)
-    return await run_inference(request.app, service.plan_for, frame, profile, (goal_x, goal_y), None, costmap)
+    return await run_inference(request.app, service.plan_for, frame, profile, (goal_x, goal_y), None, costmap,
+                               robot=robot)
 
 
 def _finite(x) -> float:
@@ -99,6 +109,8 @@ def _parse_control(text: str) -> dict:
 async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = False, robot: str | None = None) -> None:
     """Text ``{goal_x, goal_y, stamp[, scan, pose, info]}`` then a binary JPEG per frame; each planned frame is
     answered with its plan. Frames that arrive while a plan is computed are dropped but the newest, and counted.
+    With a pose (odometry, the frame's), the ground the stream has costed keeps its cost and only cells newly
+    in view, or seen much nearer, are encoded (``cells_encoded`` of ``cells_in_view``).
     ``robot=NAME`` names the robot for viewers (``/v1/robots``); an operator's goal comes as ``{"type": "goal"}``."""
     if websocket_role(ws, "robot") is None:
         await ws.close(code=1008, reason="a valid robot token is required (?token=...)")
@@ -114,6 +126,7 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
         await ws.close(code=1008, reason=BAD_NAME_REASON)
         return
     latest: dict = {"frame": None, "seq": 0, "dropped": 0, "control": None, "frame_control": None}
+    cells = StreamCellCosts()  # the cells this robot's frames have costed: with a pose, only new ones are encoded
     ready = asyncio.Event()
     closed = asyncio.Event()
     session, _ = registry.connect(name, ready)  # a connection it replaced is woken and closes itself
@@ -176,7 +189,7 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
                 continue
             try:
                 result = await run_inference(ws.app, service.plan_for, frame, profile, control["goal"],
-                                             control["obstacles"], costmap)
+                                             control["obstacles"], costmap, cells, control["pose"], sheddable=False)
             except AlignavError as err:
                 await error(status_of(err), str(err), seq=seq, dropped=dropped)
                 continue
