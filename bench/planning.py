@@ -1,17 +1,27 @@
-"""Planning-step speed: one step from a 640x480 JPEG to a command, beside this CPU's limit.
+"""Planning-step speed on this machine: every way of serving the encoder side by side, the path the server
+would choose, a single frame against a stream of consecutive frames, beside this CPU's limit.
 
-    alignav bench planning --out bench/results/planning.json
+    alignav bench planning --out bench/results/planning.json [--arch A]
 
-A step = JPEG decode, bird's-eye view and patch slicing, visual encoder (int8, as served; float32 beside it)
-and utility on every seen costmap cell in one batch, 31 arcs scored against the costs and a laser scan,
-and the command: ``models.costmodel.plan_frame``, the function the server and the simulator call. Frames
-are real simulator JPEGs from a drive through ``trail_narrow``. Reports p50 and p99 over the frames,
-the step's floating-point operations (counted by torch's FlopCounterMode for the networks, plus the
-arc scoring), and the machine's measured 2048 x 2048 float32 matrix-product rate.
+A step = JPEG decode, bird's-eye view and patch slicing, visual encoder and utility on the costmap cells
+in one batch, 31 arcs scored against the costs and a laser scan, and the command:
+``models.costmodel.plan_frame``, the function the server and the simulator call. Frames are real
+simulator JPEGs of a drive through ``trail_narrow`` at 10 Hz, with the odometry pose of each.
+
+- ``paths``: the single-frame step (all 86 cells in view encoded) for each serving path this machine
+  offers (float32, int8 per torch engine, ONNX Runtime), with the encoder alone on 86 patches and its
+  median cosine to float32; ``served_path`` is the one ``choose_serving`` picks, as the server does at load,
+  and ``p50_ms`` / ``p99_ms`` are its step.
+- ``streamed``: the served path on the same frames in order, as ``/v1/stream`` plans them when the robot
+  sends its pose: only cells newly in view, or seen much nearer, are encoded (``models.costmap.StreamCellCosts``).
+- ``machine``: the CPU, its vector extensions, torch's CPU capability and quantised engines.
+- the step's floating-point operations (torch's FlopCounterMode for the networks, plus the arc scoring)
+  and the machine's 2048 x 2048 float32 matrix-product rate.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 
 import cv2
@@ -20,14 +30,19 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from alignav.bench.report import save
-from alignav.models.costmap import CostmapProjector, CostmapSpec
+from alignav.models.config import VISUAL_ARCH
+from alignav.models.costmap import CostmapProjector, CostmapSpec, StreamCellCosts
 from alignav.models.costmodel import TerrainCostModel, plan_frame
-from alignav.models.encoders import VISUAL_ARCH, VisualEncoder, count_parameters, prepare_patches
+from alignav.models.encoders import VisualEncoder, count_parameters, prepare_patches
 from alignav.models.planner import PlannerSettings, scan_to_points
+from alignav.models.serving import available_paths, choose_serving
 from alignav.models.utility import UtilityMLP
 from alignav.sim.robot import HuskyRobot, laser_angles
 from alignav.sim.scene import Scene
 from alignav.sim.worlds import load_world
+from alignav.store.machine import describe_machine
+
+log = logging.getLogger(__name__)
 
 
 def matmul_gflops(n: int = 2048, repeats: int = 10) -> float:
@@ -41,22 +56,36 @@ def matmul_gflops(n: int = 2048, repeats: int = 10) -> float:
     return float(2 * n ** 3 / np.median(times) / 1e9)
 
 
-def sample_frames(n: int = 40) -> tuple[list[bytes], list[np.ndarray]]:
+def sample_drive(n: int = 40) -> tuple[list[bytes], list[np.ndarray], list[tuple[float, float, float]]]:
+    """``n`` consecutive frames of a drive at 10 Hz (0.6 m/s on a gentle left curve): JPEGs, laser scans and
+    the odometry pose each was taken at."""
     spec = load_world("trail_narrow")
-    jpegs, scans = [], []
+    jpegs, scans, poses = [], [], []
     with Scene(spec, seed=0, renderer="auto") as scene:
         robot = HuskyRobot(scene, (1.2, 2.1), 0.0, np.random.default_rng(0))
         robot.command(0.6, 0.1)
+        steps = int(round(0.1 / robot.dt))
         for _ in range(n):
-            for _ in range(40):
+            for _ in range(steps):
                 robot.step()
             ok, buf = cv2.imencode(".jpg", cv2.cvtColor(robot.render(), cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
             jpegs.append(buf.tobytes())
             scans.append(robot.scan())
+            poses.append(tuple(float(v) for v in robot.odom_pose))
+    return jpegs, scans, poses
+
+
+def sample_frames(n: int = 40) -> tuple[list[bytes], list[np.ndarray]]:
+    """The JPEGs and laser scans of ``sample_drive``."""
+    jpegs, scans, _ = sample_drive(n)
     return jpegs, scans
 
 
-def main(out: str, frames: int = 40) -> int:
+def _stats(times_ms: list[float]) -> dict:
+    return {"p50_ms": float(np.median(times_ms)), "p99_ms": float(np.percentile(times_ms, 99))}
+
+
+def main(out: str, frames: int = 40, arch: str = VISUAL_ARCH) -> int:
     torch.set_num_threads(2)
     from alignav.sim.robot import husky_camera
     camera = husky_camera()
@@ -64,55 +93,92 @@ def main(out: str, frames: int = 40) -> int:
     projector = CostmapProjector(camera, spec)
     settings = PlannerSettings()
     angles = laser_angles()
-    jpegs, scans = sample_frames(frames)
+    jpegs, scans, poses = sample_drive(frames)
     images = [cv2.cvtColor(cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-              for j in jpegs[:3]]
+              for j in jpegs[::max(1, len(jpegs) // 4)]]
     calibration = np.concatenate([projector.patches(im)[0] for im in images])
-    # Untrained weights: the step's cost does not depend on what the networks learned.
+    # Untrained weights: the step's time does not depend on what the networks learned.
     torch.manual_seed(0)
-    visual, utility = VisualEncoder().eval(), UtilityMLP().eval()
-    models = {"int8": TerrainCostModel(visual, utility, (0.2, 1.0), calibration),
-              "float32": TerrainCostModel(visual, utility, (0.2, 1.0))}
+    visual, utility = VisualEncoder(arch=arch).eval(), UtilityMLP().eval()
+    log.info("measuring the serving paths as the server does at load")
+    _, report = choose_serving(visual, calibration, check_all=True)
+    log.info("served: %s (%s)", report.chosen, report.reason)
 
-    def step(jpeg: bytes, scan: np.ndarray, model: TerrainCostModel):
-        img = cv2.cvtColor(cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-        return plan_frame(img, np.array([6.0, 0.0]), scan_to_points(scan, angles), model, projector, settings)
+    def step(i: int, model: TerrainCostModel, stream: StreamCellCosts | None = None) -> None:
+        img = cv2.cvtColor(cv2.imdecode(np.frombuffer(jpegs[i], np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        plan_frame(img, np.array([6.0, 0.0]), scan_to_points(scans[i], angles), model, projector, settings,
+                   stream, poses[i] if stream is not None else None, owner="bench")
 
-    timings = {}
-    for name, model in models.items():
-        for j, s in zip(jpegs[:3], scans[:3]):
-            step(j, s, model)  # warm-up
+    paths: dict[str, dict] = {}
+    measured = {p.name: p for p in report.paths}
+    for name in available_paths():
+        try:
+            model = TerrainCostModel(visual, utility, (0.2, 1.0), calibration, serving=name)
+        except Exception as err:  # a path this machine lists but cannot build: reported, not fatal
+            paths[name] = {"error": f"{type(err).__name__}: {err}"}
+            continue
+        for i in range(3):
+            step(i, model)  # warm-up
         times = []
-        for j, s in zip(jpegs, scans):
+        for i in range(len(jpegs)):
             t0 = time.perf_counter()
-            step(j, s, model)
+            step(i, model)
             times.append((time.perf_counter() - t0) * 1000)
-        timings[name] = times
-    times = timings["int8"]
+        m = measured[name]
+        paths[name] = _stats(times) | {"encoder_p50_ms": m.p50_ms, "cosine": m.cosine, "note": m.note}
+        log.info("%-20s step p50 %.1f ms (encoder %.1f ms on %d patches)", name, paths[name]["p50_ms"],
+                 m.p50_ms or float("nan"), report.batch)
+    served = TerrainCostModel(visual, utility, (0.2, 1.0), calibration, serving=report.chosen)
+    stream, streamed, encoded = StreamCellCosts(), [], []
+    for i in range(len(jpegs)):
+        t0 = time.perf_counter()
+        step(i, served, stream)
+        streamed.append((time.perf_counter() - t0) * 1000)
+        encoded.append(stream.last_encoded)
     patches = projector.patches(np.zeros((camera.height, camera.width, 3), np.uint8))[0]
     with FlopCounterMode(display=False) as counter, torch.no_grad():
         utility(visual(prepare_patches(patches)))  # float32-equivalent operations (int8 runs the same ones)
     net_flops = counter.get_total_flops()
-    k, n, m = settings.n_arcs, settings.n_points, len(angles)
-    arc_flops = 3 * k * n * m * 3  # point-to-obstacle distances (sub, square, add) per arc point and beam
-    result = {"p50_ms": float(np.median(times)), "p99_ms": float(np.percentile(times, 99)),
-              "float32_p50_ms": float(np.median(timings["float32"])),
-              "float32_p99_ms": float(np.percentile(timings["float32"], 99)),
+    k, n, m_beams = settings.n_arcs, settings.n_points, len(angles)
+    arc_flops = 3 * k * n * m_beams * 3  # point-to-obstacle distances (sub, square, add) per arc point and beam
+    result = {**{key: paths[report.chosen][key] for key in ("p50_ms", "p99_ms")}, "served_path": report.chosen,
+              "served_reason": report.reason, "paths": paths,
+              "float32_p50_ms": paths["float32"]["p50_ms"], "float32_p99_ms": paths["float32"]["p99_ms"],
+              "streamed": _stats(streamed) | {"mean_cells_encoded": float(np.mean(encoded)),
+                                              "median_cells_encoded": float(np.median(encoded)),
+                                              "cells_in_view": int(len(patches)), "frames": len(streamed)},
+              "machine": describe_machine(),
               "flops_per_step": int(net_flops + arc_flops), "network_flops": int(net_flops), "patches": int(len(patches)),
-              "arcs": k, "frames": len(times), "cpu_gflops": matmul_gflops(),
-              "visual_encoder": {"arch": VISUAL_ARCH, "parameters": count_parameters(visual), "served_as": "int8"},
-              "costmap": {"resolution_m": spec.resolution_m, "x_range_m": spec.x_range_m, "y_range_m": spec.y_range_m}}
+              "arcs": k, "frames": len(jpegs), "cpu_gflops": matmul_gflops(),
+              "visual_encoder": {"arch": arch, "parameters": count_parameters(visual), "served_as": report.chosen,
+                                 "mflop_per_patch": net_flops / len(patches) / 1e6}}
     result["limit_ms_at_matmul_rate"] = result["flops_per_step"] / (result["cpu_gflops"] * 1e9) * 1000
     return save(out, result, markdown)
 
 
 def markdown(r: dict) -> str:
-    return ("| figure | value |\n| --- | --- |\n"
-            f"| planning step p50 / p99 | {r['p50_ms']:.1f} / {r['p99_ms']:.1f} ms ({r['frames']} JPEG frames, {r['arcs']} arcs, "
-            f"{r['patches']} patches) |\n"
-            f"| same step, encoder in float32 (BatchNorm folded) | {r['float32_p50_ms']:.1f} / {r['float32_p99_ms']:.1f} ms |\n"
-            f"| visual encoder | {r['visual_encoder']['arch']}, {r['visual_encoder']['parameters'] / 1e3:.0f} k parameters, "
-            f"served as int8 |\n"
-            f"| operations per step (float32-equivalent) | {r['flops_per_step'] / 1e9:.2f} GFLOP |\n"
-            f"| 2048x2048 matmul rate | {r['cpu_gflops']:.0f} GFLOP/s |\n"
-            f"| step at the float32 matmul rate | {r['limit_ms_at_matmul_rate']:.1f} ms |\n")
+    mach = r["machine"]
+    s = r["streamed"]
+    lines = [f"Machine: {mach['cpu_model']}, {mach['cores']} cores, {' '.join(mach['vector_extensions'])}; "
+             f"torch CPU capability {mach.get('torch_cpu_capability')}, 2048x2048 matmul {r['cpu_gflops']:.0f} GFLOP/s.",
+             f"Visual encoder {r['visual_encoder']['arch']} ({r['visual_encoder']['parameters'] / 1e3:.0f} k parameters, "
+             f"{r['visual_encoder']['mflop_per_patch']:.0f} MFLOP a patch); {r['frames']} frames of a 10 Hz drive, "
+             f"{r['arcs']} arcs, {r['patches']} cells in view.", "",
+             "| serving path | step p50 / p99 (ms) | encoder on 86 patches p50 (ms) | median cosine to float32 | serves? |",
+             "| --- | --- | --- | --- | --- |"]
+    for name, p in r["paths"].items():
+        if "error" in p:
+            lines.append(f"| {name} | - | - | - | cannot build: {p['error'][:80]} |")
+            continue
+        serves = "**chosen**" if name == r["served_path"] else (p["note"] or "slower")
+        cosine = f"{p['cosine']:.5f}" if p["cosine"] is not None else "-"
+        lines.append(f"| {name} | {p['p50_ms']:.1f} / {p['p99_ms']:.1f} | {p['encoder_p50_ms']:.1f} | {cosine} | {serves} |")
+    lines += ["", "| figure | value |", "| --- | --- |",
+              f"| planning step, single frame, served path ({r['served_path']}) p50 / p99 | "
+              f"{r['p50_ms']:.1f} / {r['p99_ms']:.1f} ms |",
+              f"| planning step, streamed (cells reused) p50 / p99 | {s['p50_ms']:.1f} / {s['p99_ms']:.1f} ms "
+              f"({s['median_cells_encoded']:.0f} cells encoded at the median frame, {s['mean_cells_encoded']:.1f} on "
+              f"average, of {s['cells_in_view']}) |",
+              f"| operations per step (float32-equivalent) | {r['flops_per_step'] / 1e9:.2f} GFLOP |",
+              f"| step at the float32 matmul rate | {r['limit_ms_at_matmul_rate']:.1f} ms |"]
+    return "\n".join(lines) + "\n"

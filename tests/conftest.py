@@ -53,12 +53,17 @@ def short_dataset(short_bag, tmp_path_factory) -> Path:
 def deployed_data(short_bag, tmp_path_factory) -> tuple[Path, dict]:
     """A data directory in which a real ``alignav serve`` took ``short_bag`` through the whole API
     (``bench.live.run_pipeline``: upload, dataset, a 3-epoch STERLING model, a ranking in cluster-id order,
-    deployment), and that server's answers. Made once per session; tests serve a copy (``serve_copy``)."""
-    from alignav.bench.live import Server, run_pipeline
+    deployment), and that server's answers; then one costmap of the recording's own frame, so the server
+    measured its serving paths (``serving-speeds.json``, which the copies inherit as a restarted server
+    would). Made once per session; tests serve a copy (``serve_copy``)."""
+    from alignav.bench.live import Server, auth, run_pipeline
     data = tmp_path_factory.mktemp("deployed") / "data"
     srv = Server(data, workers=1)
     try:
         pipeline = run_pipeline(srv, short_bag, epochs=3)
+        frame = srv.client.get(f"/v1/recordings/{pipeline['recording']['id']}/frame", headers=auth("robot"))
+        r = srv.client.post("/v1/costmap", content=frame.content, headers=auth("robot") | {"content-type": "image/jpeg"})
+        assert r.status_code == 200, r.text
     finally:
         srv.stop()  # a clean stop: the sqlite database is whole on disk before it is copied
     return data, pipeline

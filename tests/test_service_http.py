@@ -14,6 +14,7 @@ import math
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -40,10 +41,16 @@ def server(tmp_path_factory, deployed_data):
 
 
 @pytest.fixture(scope="module")
-def frames() -> list[bytes]:
-    """Real 640x480 simulator JPEGs (a drive through trail_narrow)."""
-    from alignav.bench.planning import sample_frames
-    return sample_frames(6)[0]
+def drive() -> tuple[list[bytes], list[tuple[float, float, float]]]:
+    """Real 640x480 simulator JPEGs of a 10 Hz drive through trail_narrow, and the odometry pose of each."""
+    from alignav.bench.planning import sample_drive
+    jpegs, _, poses = sample_drive(6)
+    return jpegs, poses
+
+
+@pytest.fixture(scope="module")
+def frames(drive) -> list[bytes]:
+    return drive[0]
 
 
 @pytest.fixture(scope="module")
@@ -253,6 +260,57 @@ def test_the_websocket_plans_the_newest_frame_and_counts_the_dropped(server, pip
     assert _handshake_refused(bad) == 403  # an operator token may not stream
 
 
+def test_a_stream_with_poses_encodes_only_the_ground_it_has_not_costed(server, pipeline, drive):
+    frames, poses = drive
+    url = server.url.replace("http", "ws") + f"/v1/stream?robot=posed&token={auth('robot')['Authorization'][7:]}"
+    with connect(url, max_size=None) as ws:
+        def plan(i: int, pose) -> dict:
+            ws.send(json.dumps({"goal_x": 5.0, "goal_y": 0.5, "stamp": float(i), **({"pose": pose} if pose else {})}))
+            ws.send(frames[i])
+            msg = json.loads(ws.recv(30))
+            assert msg["type"] == "plan", msg
+            return msg
+        first = plan(0, list(poses[0]))
+        assert first["cells_encoded"] == first["cells_in_view"] > 40  # nothing costed yet
+        later = [plan(i, list(poses[i]))["cells_encoded"] for i in range(1, len(frames))]
+        assert sum(later) < len(later) * first["cells_in_view"] / 4, later  # 10 cm a frame: most ground is known
+        assert plan(1, None)["cells_encoded"] == first["cells_in_view"]  # no pose, nothing to reuse by
+    # Over HTTP a frame has no stream behind it: every cell is encoded.
+    r = server.client.post("/v1/plan?goal_x=5&goal_y=0", content=frames[1], headers=auth("robot") | JPEG)
+    assert r.json()["cells_encoded"] == r.json()["cells_in_view"] == first["cells_in_view"]
+
+
+def test_a_robots_newer_frame_takes_the_place_of_its_waiting_one(server, pipeline, frames):
+    """A robot that posts frames faster than they are planned gets the newest planned; the older ones still
+    waiting are answered 409 at once, not after the queue."""
+    c = server.client
+    before = c.get("/metrics").text
+
+    clients = [httpx.Client(base_url=server.url, timeout=60) for _ in range(12)]
+    for client in clients:
+        client.get("/healthz")  # connected before the burst, so that the frames arrive together
+    go = threading.Barrier(len(clients))
+
+    def post(i: int) -> httpx.Response:
+        go.wait(10)
+        return clients[i].post("/v1/plan?goal_x=5&goal_y=0&robot=hasty", content=frames[i % len(frames)],
+                               headers=auth("robot") | JPEG)
+    with ThreadPoolExecutor(len(clients)) as pool:
+        answers = list(pool.map(post, range(len(clients))))
+    for client in clients:
+        client.close()
+    codes = [r.status_code for r in answers]
+    assert set(codes) <= {200, 409} and codes.count(200) >= 1 and codes.count(409) >= 1, codes
+    superseded = [r.json() for r in answers if r.status_code == 409]
+    assert all(e["error"] == "Superseded" and "hasty" in e["detail"] for e in superseded)
+    after = c.get("/metrics").text
+    count = lambda page: float(next(line for line in page.splitlines()  # noqa: E731
+                                    if line.startswith('alignav_inference_dropped_total{reason="superseded"}')).split()[-1])
+    assert count(after) - count(before) == codes.count(409)
+    assert c.post("/v1/plan?goal_x=5&goal_y=0&robot=bad%20name", content=frames[0],
+                  headers=auth("robot") | JPEG).status_code == 422
+
+
 def _handshake_refused(url: str) -> int:
     """The HTTP status with which the server refused the WebSocket handshake (fails if it was accepted)."""
     with pytest.raises(InvalidStatus) as refused:
@@ -291,6 +349,15 @@ def test_metrics_report_latency_jobs_and_the_deployed_version(server, pipeline, 
     assert float(succeeded.split()[-1]) >= 3
     version = next(line for line in text.splitlines() if line.startswith("alignav_deployed_model_version"))
     assert float(version.split()[-1]) == pipeline["model"]["version"]
+    # The serving path the model's encoder runs on, chosen at load from timings this machine measured (and
+    # kept in the data directory: this server, a copy of the one that measured them, did not measure again).
+    from alignav.models.config import SERVING_PATHS
+    serving = next(line for line in text.splitlines() if line.startswith("alignav_encoder_serving{"))
+    assert f'model="{pipeline["model"]["id"]}"' in serving and serving.split('path="')[1].split('"')[0] in SERVING_PATHS
+    assert 'path="float32"' in next(line for line in text.splitlines() if line.startswith("alignav_encoder_path_milliseconds{"))
+    saved = json.loads((server.data_dir / "serving-speeds.json").read_text())
+    assert saved["entries"] and saved["described"]["cpu_model"]
+    assert "alignav_inference_waiting 0.0" in text and "alignav_inference_running" in text
 
 
 @pytest.mark.slow  # hundreds of generated requests
@@ -343,7 +410,9 @@ def test_before_any_deployment_cost_queries_get_409_and_tokens_are_checked(tmp_p
                                        ({"ALIGNAV_TOKENS": "robot:short"}, "at least 8"),
                                        ({"ALIGNAV_QUEUE_URL": "amqp://x"}, "queue_url"),
                                        ({"ALIGNAV_MAX_UPLOAD_MB": "-1"}, "max_upload_mb"),
-                                       ({"ALIGNAV_PATERN_AMBIGUITY": "1.5"}, "patern_ambiguity")])
+                                       ({"ALIGNAV_PATERN_AMBIGUITY": "1.5"}, "patern_ambiguity"),
+                                       ({"ALIGNAV_ENCODER_SERVING": "int4-magic"}, "encoder_serving"),
+                                       ({"ALIGNAV_MAX_WAITING_QUERIES": "0"}, "max_waiting_queries")])
 def test_bad_settings_stop_the_server_at_start_up_with_one_line(tmp_path, env, word):
     import os
     r = subprocess.run([sys.executable, "-m", "alignav", "serve", "--port", "9", "--data-dir", str(tmp_path)],

@@ -46,7 +46,7 @@ def fence(args: argparse.Namespace) -> int:
 
 def planning(args: argparse.Namespace) -> int:
     from alignav.bench.planning import main
-    return main(args.out, args.frames)
+    return main(args.out, args.frames, args.arch)
 
 
 def serving(args: argparse.Namespace) -> int:
@@ -130,16 +130,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "before stall recovery)")
     bfe.set_defaults(func=fence)
 
-    bp = bench.add_parser("planning", help="one planning step from a 640x480 JPEG: p50, p99, FLOPs, CPU GFLOP/s")
+    bp = bench.add_parser("planning", help="one planning step from a 640x480 JPEG per serving path, single frame "
+                          "and streamed: p50, p99, FLOPs, the machine")
     bp.add_argument("--out", default="bench/results/planning.json", help=OUT_HELP)
-    bp.add_argument("--frames", type=int, default=40, help="distinct JPEG frames cycled through")
+    bp.add_argument("--frames", type=int, default=40, help="consecutive frames of a 10 Hz drive")
+    bp.add_argument("--arch", default=VISUAL_ARCH, choices=VISUAL_ARCHS,
+                    help="visual encoder architecture timed (default %(default)s)")
     bp.set_defaults(func=planning)
 
-    bsv = bench.add_parser("serving", help="/v1/plan latency (1 client; 4 clients at 10 Hz) and WebSocket plans/s "
-                           "against a real server")
+    bsv = bench.add_parser("serving", help="/v1/plan latency (1 client; 8 robots at 10 Hz), a robot's stream with poses "
+                           "and the queue, against a real server")
     bsv.add_argument("--out", default="bench/results/serving.json", help=OUT_HELP)
     bsv.add_argument("--seconds", type=float, default=60.0, help="duration of the concurrent run")
-    bsv.add_argument("--clients", type=int, default=4, help="concurrent clients of the second run")
+    bsv.add_argument("--clients", type=int, default=8, help="concurrent robots of the second run")
     bsv.add_argument("--rate", type=float, default=10.0, help="requests per second per client")
     bsv.add_argument("--requests", type=int, default=300, help="sequential requests of the single client")
     bsv.set_defaults(func=serving)
