@@ -29,6 +29,7 @@ from alignav.models.clustering import majority_tags, select_k
 from alignav.models.costmodel import TerrainCostModel
 from alignav.models.encoders import VISUAL_ARCH, calibration_sample
 from alignav.models.planner import PlannerSettings
+from alignav.models.serving import SpeedTable
 from alignav.models.sterling import encode_patches
 from alignav.models.supervised import predict, train_patch_head, vibration_energy
 from alignav.models.utility import UtilityConfig, fit_utility, group_costs, utility_of
@@ -135,7 +136,7 @@ class CostModels:
         if not model_dir.exists():
             from alignav.models.sterling import TrainConfig
             from alignav.workers.training import train_model
-            train_model(self.ds.root, model_dir, TrainConfig(epochs=epochs, seed=seed))
+            train_model(self.ds.root, model_dir, TrainConfig(epochs=epochs, seed=seed, visual_arch=VISUAL_ARCH))
         self.visual = load_model(model_dir).visual
         views = representative_views(self.ds)
         self.calibration = calibration_sample(views, seed=seed)
@@ -146,6 +147,8 @@ class CostModels:
         self.classes = sorted(set(self.tags))
         self.seed = seed
         self._classifier = self._rca = None
+        self.speeds = SpeedTable()  # the serving paths, timed once for every world
+        self.served_path: str | None = None
 
     def classifier(self):
         """The fully supervised oracle's terrain classifier (trained on first use)."""
@@ -184,8 +187,11 @@ class CostModels:
         groups = [[c for c in cluster_rank if cluster_rank[c] == r] for r in sorted(set(cluster_rank.values()))]
         util, _ = fit_utility(self.z, self.clusters.labels, groups, UtilityConfig(seed=self.seed))
         rank_costs = group_costs(utility_of(util, self.z), self.clusters.labels, groups)
-        # The cost model the server deploys: int8 encoder, costs calibrated to the ranking.
-        return TerrainCostModel(self.visual, util, tuple(rank_costs), self.calibration).patch_cost
+        # The cost model the server deploys: the encoder on the serving path it would choose, costs calibrated to
+        # the ranking.
+        model = TerrainCostModel(self.visual, util, tuple(rank_costs), self.calibration, speeds=self.speeds)
+        self.served_path = model.report.chosen
+        return model.patch_cost
 
 
 def rca_cost(head, lo: float, hi: float):
@@ -240,12 +246,16 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
                 "hausdorff_m": float(np.mean([p["hausdorff_m"] for p in per])),
                 "aligned_pct": float(np.mean([p["aligned_pct"] for p in per])), "per_trial": per}
         draw_world_map(spec, out_path.parent / f"navigation_{spec.name}.png", paths)
+    results["sterling_served_path"] = models.served_path  # the encoder's serving path, as the server would choose
+    results["visual_arch"] = VISUAL_ARCH
     return save(out, results, markdown)
 
 
 def markdown(r: dict) -> str:
     methods = [m for m in NAV_METHODS if any(m in w for w in r["worlds"].values())]
-    lines = [f"Successes out of {r['trials']} trials (mean aligned %, mean Hausdorff m) per world.", "",
+    served = f" STERLING's encoder ({r.get('visual_arch', 'stride2-4stage')}) served as {r['sterling_served_path']}." \
+        if r.get("sterling_served_path") else ""
+    lines = [f"Successes out of {r['trials']} trials (mean aligned %, mean Hausdorff m) per world.{served}", "",
              "| world | " + " | ".join(methods) + " |", "| --- " * (len(methods) + 1) + "|"]
     for name, w in r["worlds"].items():
         cells = [f"{w[m]['successes']}/{w[m]['trials']} ({w[m]['aligned_pct']:.1f}%, {w[m]['hausdorff_m']:.2f} m)"

@@ -50,6 +50,7 @@ from alignav.models.patern import (
     train_patern_plus,
 )
 from alignav.models.planner import PlannerSettings
+from alignav.models.serving import SpeedTable
 from alignav.models.spectra import renormalise
 from alignav.models.supervised import PatchHead, predict, train_patch_head, vibration_energy
 from alignav.models.utility import UtilityMLP, groups_of, rank_of
@@ -117,9 +118,11 @@ def scripted_operator_rank(tag: str | None, world_rank: dict[str, int], known: d
     return (max(above) + min(below)) / 2
 
 
-def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, shape: str = "rank"):
-    """The planner's patch cost of a PATERN model as the server deploys it: int8 encoder calibrated on 256 of
-    ``patches`` (PATERN-: its training patches; PATERN+: the adaptation set's), costs calibrated to the
+def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, shape: str = "rank",
+                  speeds: SpeedTable | None = None):
+    """The planner's patch cost of a PATERN model as the server deploys it: its encoder on the serving path the
+    server would choose (``models.serving``; ``speeds``: timings already measured), int8 ones calibrated on
+    256 of ``patches`` (PATERN-: its training patches; PATERN+: the adaptation set's), costs calibrated to the
     ranking (``rank``: each ranked group's mean C at rank / (groups - 1),
     ``models.utility.rank_calibrated_cost``). ``exp`` (for comparison, not served): only the best and worst
     groups' means are kept, so C = exp(-u) is rescaled between them and a middle rank costs whatever
@@ -128,7 +131,7 @@ def cost_function(model: PaternModel, patches: np.ndarray, seed: int = 0, shape:
     rank_costs = tuple(model.rank_costs)
     if shape == "exp":
         rank_costs = (rank_costs[0], rank_costs[-1])
-    return TerrainCostModel(model.visual, model.u_vis, rank_costs, calibration).patch_cost
+    return TerrainCostModel(model.visual, model.u_vis, rank_costs, calibration, speeds=speeds).patch_cost
 
 
 def _patern_state(model: PaternModel) -> dict:
@@ -149,6 +152,7 @@ def _patern_from(blob: dict) -> PaternModel:
 class Methods:
     def __init__(self, cache: Path, config: PaternConfig, seed: int = 0, cost_shape: str = "rank"):
         self.cache, self.config, self.seed, self.cost_shape = cache, config, seed, cost_shape
+        self.speeds = SpeedTable()  # the serving paths, timed once for every world
         pre_ds = open_dataset(dataset_for(recordings(PRE_WORLD, [1, 2, 3, 4], 60.0, cache), "patern-pre-4x60s", cache))
         self.pre_ds = pre_ds
         self.pre = Samples.of(pre_ds)
@@ -277,9 +281,9 @@ class Methods:
         if method == "supervised":
             return supervised_cost(*self.classifier(), terrain_ranks(spec))
         if method == "patern_minus":
-            return cost_function(self.minus, self.pre.patches, self.seed, self.cost_shape)
+            return cost_function(self.minus, self.pre.patches, self.seed, self.cost_shape, self.speeds)
         plus, patches = self.patern_plus(spec)
-        return cost_function(plus, patches, self.seed, self.cost_shape)
+        return cost_function(plus, patches, self.seed, self.cost_shape, self.speeds)
 
 
 def _cluster_of(ex, n: int) -> np.ndarray:

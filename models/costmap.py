@@ -107,11 +107,14 @@ class StreamCellCosts:
     a base-frame cell takes the cost of the world cell its centre falls in (at most half a cell away).
 
     owner: what made the costs (model and utility revision); costs made by another are dropped.
-    A pose that jumps (odometry reset, a robot carried) or goes back in time drops everything."""
+    A pose that jumps (odometry reset, a robot carried) drops everything. At most ``max_refresh`` known
+    cells are encoded again per frame, those seen most nearer first (new cells always are): a row of cells
+    crosses its refresh distance together, and spreading it over frames keeps the step's worst case down."""
 
     def __init__(self, resolution_m: float = 0.5, refresh_ratio: float = 0.6, max_jump_m: float = 2.0,
-                 keep_within_m: float = 20.0):
+                 keep_within_m: float = 20.0, max_refresh: int = 12):
         self.res, self.refresh_ratio, self.max_jump_m, self.keep_within_m = resolution_m, refresh_ratio, max_jump_m, keep_within_m
+        self.max_refresh = max_refresh
         self.cells: dict[tuple[int, int], tuple[float, float]] = {}  # world cell -> (cost, distance costed at, m)
         self.owner: object = None
         self.pose: tuple[float, float, float] | None = None
@@ -143,7 +146,12 @@ class StreamCellCosts:
         world = np.floor(to_world(centres, pose) / self.res).astype(np.int64)
         keys = [(int(i), int(j)) for i, j in world]
         known = [self.cells.get(key) for key in keys]
-        need = np.array([k is None or d < self.refresh_ratio * k[1] for k, d in zip(known, distance)], dtype=bool)
+        new = np.array([k is None for k in known], dtype=bool)
+        # How much nearer than when it was costed each known cell is now (< refresh_ratio: worth encoding again).
+        ratio = np.array([1.0 if k is None else d / max(k[1], 1e-6) for k, d in zip(known, distance)])
+        refresh = np.flatnonzero(~new & (ratio < self.refresh_ratio))
+        need = new.copy()
+        need[refresh[np.argsort(ratio[refresh], kind="stable")[:self.max_refresh]]] = True
         values = np.array([np.nan if k is None else k[0] for k in known], dtype=np.float32)
         if need.any():
             patches = projector.patches(image, np.flatnonzero(need))[0]

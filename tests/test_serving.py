@@ -97,7 +97,7 @@ class CountingCost:
 
 
 def test_a_stream_encodes_a_frame_in_full_once_then_only_what_it_has_not_costed(projector):
-    cells, cost = StreamCellCosts(), CountingCost()
+    cells, cost = StreamCellCosts(max_refresh=3), CountingCost()
     image = _ground_image()
     first = cells.cost_grid(projector, image, (0.0, 0.0, 0.0), cost, owner="m1")
     in_view = len(projector.visible_index)
@@ -111,9 +111,15 @@ def test_a_stream_encodes_a_frame_in_full_once_then_only_what_it_has_not_costed(
     keys = np.floor(to_world(centres, (0.05, 0.0, 0.0)) / cells.res).astype(int)
     assert all(again.ravel()[projector.visible_index][n] == np.float32(cells.cells[tuple(k)][0])
                for n, k in enumerate(keys))
-    # 1.5 m on, the far cells are new and the near ones were costed from much further: both encoded.
+    # 1.5 m on, the far cells are new and the near ones were costed from much further: both are encoded,
+    # the refreshes at most ``max_refresh`` a frame (the rest on the frames after).
+    known = set(cells.cells)
+    ahead = np.floor(to_world(centres, (1.5, 0.0, 0.0)) / cells.res).astype(int)
+    new = len({tuple(k) for k in ahead} - known)
     cells.cost_grid(projector, image, (1.5, 0.0, 0.0), cost, owner="m1")
-    assert 0 < cells.last_encoded < in_view
+    assert 0 < new < cells.last_encoded <= new + cells.max_refresh < in_view
+    cells.cost_grid(projector, image, (1.5, 0.0, 0.0), cost, owner="m1")
+    assert 0 < cells.last_encoded <= cells.max_refresh  # the deferred refreshes
 
 
 def test_another_model_or_a_jump_of_the_pose_forgets_the_costs(projector):
