@@ -26,6 +26,7 @@ from sklearn.preprocessing import StandardScaler
 from alignav.bench.report import save
 from alignav.models.clustering import kmeans, majority_tags, matched_accuracy, nmi, select_k
 from alignav.models.config import TRAINED_METHODS, VISUAL_ARCH, TrainConfig
+from alignav.models.serving import choose_serving, encode_with
 from alignav.models.sterling import encode_patches, pixel_features
 from alignav.models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
 from alignav.sim.record import record
@@ -139,6 +140,12 @@ def method_entry(method: str, train_ds, test_views: np.ndarray, test_tags: np.nd
     if method == "sterling":
         z_train = encode_patches(visual, representative_views(train_ds))
         entry["utility_check"] = utility_check(z_train, np.array(train_ds.tags), z, test_tags, preference, seed)
+        # The same held-out views through the encoder as the server would serve it (calibrated on the model's
+        # own views, chosen by measurement on this machine): the figure must not move with the serving path.
+        encoder, report = choose_serving(visual, np.load(model_dir / "calibration_views.npy"))
+        served = evaluate(encode_with(encoder, test_views), test_tags, seed)
+        entry["served"] = {"path": report.chosen, "kmeans_accuracy": served["kmeans_accuracy"],
+                           "nmi": served["nmi"], "accuracy_change": served["kmeans_accuracy"] - entry["kmeans_accuracy"]}
     return entry
 
 
@@ -154,6 +161,11 @@ def over_seeds(per_seed: dict[int, dict]) -> dict:
         values = np.array([e[key] for e in per_seed.values()], dtype=float)
         out[key], out[f"{key}_std"] = float(values.mean()), float(values.std())
     out["per_seed"] = {str(s): {k: v for k, v in e.items() if k != "utility_check"} for s, e in per_seed.items()}
+    if all("served" in e for e in per_seed.values()):
+        change = np.array([e["served"]["accuracy_change"] for e in per_seed.values()])
+        out["served"] = {"paths": sorted({e["served"]["path"] for e in per_seed.values()}),
+                         "kmeans_accuracy": float(np.mean([e["served"]["kmeans_accuracy"] for e in per_seed.values()])),
+                         "max_abs_accuracy_change": float(np.abs(change).max())}
     return out
 
 
@@ -196,6 +208,11 @@ def markdown(r: dict) -> str:
         seeds = " / ".join(f"{s['kmeans_accuracy']:.3f}" for s in e.get("per_seed", {}).values())
         lines.append(f"| {m} | {e['kmeans_accuracy']:.3f} +- {e.get('kmeans_accuracy_std', 0.0):.3f} | {seeds} | "
                      f"{e['nmi']:.3f} | {e['k']} | {e['silhouette_k_accuracy']:.3f} | {e['train_seconds']:.0f} |")
+    served = r["methods"].get("sterling", {}).get("served")
+    if served:
+        lines += ["", f"STERLING served as the server would ({', '.join(served['paths'])}, chosen by measurement on "
+                      f"this machine): k-means accuracy {served['kmeans_accuracy']:.3f}, at most "
+                      f"{served['max_abs_accuracy_change']:.3f} from float32 at any seed."]
     u = r["methods"].get("sterling", {}).get("utility_check")
     if u:
         lines += ["", f"Utility (STERLING at the first seed, scripted operator, {u['k']} clusters): held-out mean cost per cluster, "

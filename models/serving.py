@@ -160,6 +160,13 @@ def build_path(name: str, visual: nn.Module, calibration: np.ndarray | None) -> 
 
 
 @torch.no_grad()
+def encode_with(encoder: Encoder, patches: np.ndarray, batch: int = 512) -> np.ndarray:
+    """Representations ``[N, D]`` of uint8 patches ``[N, 64, 64, 3]`` through a serving encoder, batched."""
+    out = [encoder(prepare_patches(patches[i:i + batch])).float().numpy() for i in range(0, len(patches), batch)]
+    return np.concatenate(out)
+
+
+@torch.no_grad()
 def median_cosine(encoder: Encoder, reference: Tensor, x: Tensor) -> float:
     z = encoder(x).float()
     return float(torch.nn.functional.cosine_similarity(z, reference, dim=1).median())
