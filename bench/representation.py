@@ -46,7 +46,9 @@ METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/errors.py")
 NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py")  # closed-loop driving records nothing
 TRAINING_SOURCES = ("store", "models", "workers")
-NOT_TRAINING = ("models/planner.py",)  # arcs and commands; no dataset or training code imports it
+# Serving: arcs and commands, costmaps, how an encoder is served; no dataset or training code imports them.
+NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py", "models/serving.py",
+                "store/costcache.py", "store/machine.py")
 PROFILE = "husky-sim"  # the robot profile the benchmarks' datasets are cut with (its YAML is in their key)
 
 
