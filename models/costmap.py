@@ -12,6 +12,7 @@ column 0 at minimum x; values as Nav2's costmap_2d: 0 free .. 252 costly, 255 un
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -115,6 +116,7 @@ class StreamCellCosts:
                  keep_within_m: float = 20.0, max_refresh: int = 12):
         self.res, self.refresh_ratio, self.max_jump_m, self.keep_within_m = resolution_m, refresh_ratio, max_jump_m, keep_within_m
         self.max_refresh = max_refresh
+        self._lock = threading.Lock()  # two plans of one robot may run at once (two inference threads)
         self.cells: dict[tuple[int, int], tuple[float, float]] = {}  # world cell -> (cost, distance costed at, m)
         self.owner: object = None
         self.pose: tuple[float, float, float] | None = None
@@ -139,6 +141,11 @@ class StreamCellCosts:
                   cost_of_patches: Callable[[np.ndarray], np.ndarray], owner: object = None) -> np.ndarray:
         """As ``terrain_cost_grid`` for a frame taken at odometry ``pose`` (x, y, yaw), encoding only the cells
         that need it (how many: ``last_encoded``)."""
+        with self._lock:
+            return self._cost_grid(projector, image, pose, cost_of_patches, owner)
+
+    def _cost_grid(self, projector: CostmapProjector, image: np.ndarray, pose: tuple[float, float, float],
+                   cost_of_patches: Callable[[np.ndarray], np.ndarray], owner: object) -> np.ndarray:
         self._follow(pose, owner)
         spec = projector.spec
         centres = spec.cell_centres().reshape(-1, 2)[projector.visible_index]

@@ -18,7 +18,7 @@ from .errors import alignav_error_handler, validation_error_handler
 from .guard import RequestGuard
 from .inference import InferencePool
 from .metrics import LatencyMiddleware, Metrics
-from .robots import RobotRegistry
+from .robots import RobotCells, RobotRegistry
 from .routers import costs, datasets, deployments, frames, health, jobs, models, recordings, robots
 from .settings import Settings
 
@@ -61,6 +61,7 @@ def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
     app.state.inference = InferencePool(settings.inference_lanes or None, max_waiting=settings.max_waiting_queries)
     app.state.metrics = Metrics(service, app.state.inference)
     app.state.robots = RobotRegistry()  # who streams to /v1/stream, for /v1/robots and its watchers
+    app.state.robot_cells = RobotCells()  # what robots posting /v1/plan with their pose have costed
     app.add_middleware(RequestGuard, max_json_bytes=int(settings.max_json_kb * 1024), body_timeout_s=settings.body_timeout_s)
     app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)  # outside the guard: it counts its 408s and 413s
     app.add_exception_handler(AlignavError, alignav_error_handler)

@@ -19,9 +19,12 @@ import json
 import logging
 import math
 import re
+import threading
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from dataclasses import dataclass, field
+
+from alignav.models.costmap import StreamCellCosts
 
 log = logging.getLogger(__name__)
 
@@ -165,6 +168,24 @@ class RobotState:
     published: int = 0  # the version viewers were last told of
     flush: asyncio.TimerHandle | None = None  # a pose-only update held back for the plan that should follow
     forget: asyncio.TimerHandle | None = None
+
+
+class RobotCells:
+    """The cells each robot that posts frames to ``/v1/plan`` with its pose has costed, for the last ``keep``
+    such robots: as on a stream, a robot's next frame encodes only the ground it has not costed yet."""
+
+    def __init__(self, keep: int = 256):
+        self.keep = keep
+        self._cells: OrderedDict[str, StreamCellCosts] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def of(self, name: str) -> StreamCellCosts:
+        with self._lock:
+            cells = self._cells.pop(name, None) or StreamCellCosts()
+            self._cells[name] = cells  # most recently used last
+            while len(self._cells) > self.keep:
+                self._cells.popitem(last=False)
+            return cells
 
 
 class RobotRegistry:

@@ -275,9 +275,22 @@ def test_a_stream_with_poses_encodes_only_the_ground_it_has_not_costed(server, p
         later = [plan(i, list(poses[i]))["cells_encoded"] for i in range(1, len(frames))]
         assert sum(later) < len(later) * first["cells_in_view"] / 4, later  # 10 cm a frame: most ground is known
         assert plan(1, None)["cells_encoded"] == first["cells_in_view"]  # no pose, nothing to reuse by
-    # Over HTTP a frame has no stream behind it: every cell is encoded.
-    r = server.client.post("/v1/plan?goal_x=5&goal_y=0", content=frames[1], headers=auth("robot") | JPEG)
+    # Over HTTP, a frame with no pose has nothing to reuse: every cell is encoded. With the robot's name and
+    # its pose, the frames after its first reuse what it costed, as on a stream.
+    c = server.client
+    r = c.post("/v1/plan?goal_x=5&goal_y=0", content=frames[1], headers=auth("robot") | JPEG)
     assert r.json()["cells_encoded"] == r.json()["cells_in_view"] == first["cells_in_view"]
+    encoded = []
+    for i in range(len(frames)):
+        x, y, yaw = poses[i]
+        r = c.post(f"/v1/plan?goal_x=5&goal_y=0&robot=posting&x={x}&y={y}&yaw={yaw}", content=frames[i],
+                   headers=auth("robot") | JPEG)
+        assert r.status_code == 200, r.text
+        encoded.append(r.json()["cells_encoded"])
+    assert encoded[0] == first["cells_in_view"] and encoded[1:] == later, (encoded, later)  # as the stream did
+    for query in ("x=1&y=2&yaw=0", "robot=posting&x=1&y=2", "robot=posting&x=1&y=2&yaw=nan"):
+        r = c.post(f"/v1/plan?goal_x=5&goal_y=0&{query}", content=frames[0], headers=auth("robot") | JPEG)
+        assert r.status_code == 422, (query, r.text)
 
 
 def test_a_robots_newer_frame_takes_the_place_of_its_waiting_one(server, pipeline, frames):

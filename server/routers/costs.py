@@ -13,6 +13,7 @@ from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
 from alignav.models.costmap import StreamCellCosts
 from alignav.models.errors import AlignavError
 from alignav.models.planner import scan_to_points
+from alignav.store.errors import InvalidRequest
 
 from ..auth import websocket_role
 from ..deps import ReaderRole, RobotRole, ServiceDep, read_body_limited, run_inference
@@ -31,6 +32,8 @@ ERRORS = {400: {"description": "not a decodable JPEG/PNG of the profile's size"}
 Profile = Annotated[str, Query(max_length=100, description="robot profile (camera intrinsics and mount)")]
 RobotName = Annotated[str | None, Query(pattern=f"^{NAME_RE.pattern}$",
                                         description="the robot sending the frame (its newest waiting frame wins)")]
+PoseM = Annotated[float | None, Query(allow_inf_nan=False, ge=-1e6, le=1e6,
+                                      description="the frame's odometry pose: x, y (m), yaw (rad)")]
 GOAL_LIMIT_M = 1000.0  # a goal further than this on either axis is refused, on HTTP and on the stream alike
 GoalM = Annotated[float, Query(allow_inf_nan=False, ge=-GOAL_LIMIT_M, le=GOAL_LIMIT_M,
                                description="goal in the frame's base frame, m")]
@@ -58,14 +61,20 @@ async def model_costmap(model_id: str, request: Request, service: ServiceDep, _:
                                                       "robot came before this one was planned"},
                                  503: {"description": "too many queries waiting: try again after Retry-After"}})
 async def plan(request: Request, service: ServiceDep, _: RobotRole, goal_x: GoalM, goal_y: GoalM,
-               profile: Profile = "husky-sim", costmap: bool = False, robot: RobotName = None) -> PlanOut:
+               profile: Profile = "husky-sim", costmap: bool = False, robot: RobotName = None,
+               x: PoseM = None, y: PoseM = None, yaw: PoseM = None) -> PlanOut:
     """Score the sampled arcs on the frame's terrain costs and the goal; the chosen arc and command (v, omega).
     ``robot`` names the sender: while its query waits for the planner, a newer one of it takes its place
     (the older is answered 409 at once), so a robot that sends faster than it is served gets its newest
-    frame planned, not a backlog."""
+    frame planned, not a backlog. With its odometry pose (``x``, ``y``, ``yaw``: all three, and ``robot``)
+    the ground it has costed already keeps its cost, as on a stream, and only new cells are encoded."""
+    pose = None if x is None and y is None and yaw is None else (x, y, yaw)
+    if pose is not None and (None in pose or robot is None):
+        raise InvalidRequest("a pose is x, y and yaw together, with the robot's name (robot=NAME)")
     frame = await read_body_limited(request, service.limits.max_frame_bytes)
+    cells = request.app.state.robot_cells.of(robot) if pose is not None and robot is not None else None
     return await run_inference(request.app, service.plan_for, frame, profile, (goal_x, goal_y), None, costmap,
-                               robot=robot)
+                               cells, pose, robot=robot)
 
 
 def _finite(x) -> float:
