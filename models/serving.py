@@ -213,7 +213,8 @@ def choose_serving(visual: nn.Module, calibration: np.ndarray | None, path: str 
         return reference_model, ServingReport("float32", "no calibration patches to check another path on", batch,
                                               [PathMeasure("float32")])
     x_check = prepare_patches(calibration)
-    reference = reference_model(x_check).float()
+    with torch.no_grad():
+        reference = reference_model(x_check).float()
     x_time = prepare_patches(np.resize(calibration, (batch, *calibration.shape[1:])))
     key = (architecture_key(visual), batch)
     measures = {name: PathMeasure(name) for name in available_paths()}
@@ -243,7 +244,7 @@ def choose_serving(visual: nn.Module, calibration: np.ndarray | None, path: str 
             speeds.timings[key] = timings
         reused = ""
     else:
-        reused = " (timings measured earlier in this process)"
+        reused = " (timings measured earlier on this machine)"
     for name, ms in timings.items():
         measures[name].p50_ms = ms
     for name in sorted(timings, key=timings.__getitem__):

@@ -30,9 +30,18 @@ def encoder_and_patches():
     return VisualEncoder().eval(), patches
 
 
-def test_auto_serves_the_fastest_path_that_keeps_the_representation(encoder_and_patches):
+@pytest.fixture(scope="module")
+def measured(encoder_and_patches):
+    """One load's measurement of every path (as the server's first load of an architecture does)."""
     visual, patches = encoder_and_patches
-    encoder, report = choose_serving(visual, patches, batch=16, check_all=True)
+    speeds = SpeedTable()
+    encoder, report = choose_serving(visual, patches, batch=16, speeds=speeds, check_all=True)
+    return encoder, report, speeds
+
+
+def test_auto_serves_the_fastest_path_that_keeps_the_representation(encoder_and_patches, measured):
+    visual, patches = encoder_and_patches
+    encoder, report, _ = measured
     paths = {p.name: p for p in report.paths}
     assert set(paths) == set(available_paths()) and "float32" in paths and set(paths) <= set(SERVING_PATHS)
     chosen = paths[report.chosen]
@@ -48,24 +57,23 @@ def test_auto_serves_the_fastest_path_that_keeps_the_representation(encoder_and_
     assert report.reason.startswith("fastest of") and "median cosine" in report.reason
 
 
-def test_a_path_whose_representation_drifts_does_not_serve(encoder_and_patches):
+def test_a_path_whose_representation_drifts_does_not_serve(encoder_and_patches, measured):
     visual, patches = encoder_and_patches
-    # A bar no int8 path reaches: only the float32 paths may serve.
-    _, report = choose_serving(visual, patches, batch=16, min_cosine=0.9999999, check_all=True)
+    # A bar no int8 path reaches: only the float32 paths may serve (the timings of ``measured`` are reused).
+    _, report = choose_serving(visual, patches, batch=16, speeds=measured[2], min_cosine=0.9999999)
     assert report.chosen in ("float32", "onnxruntime-float32")
     for p in report.paths:
-        if p.name.startswith("int8-"):
+        if p.name.startswith("int8-") and p.p50_ms < report.paths[0].p50_ms:  # faster than float32: tried first
             assert "median cosine" in p.note
 
 
-def test_timings_are_measured_once_per_architecture_and_a_named_path_serves_as_asked(encoder_and_patches):
+def test_timings_are_measured_once_per_architecture_and_a_named_path_serves_as_asked(encoder_and_patches, measured):
     visual, patches = encoder_and_patches
-    speeds = SpeedTable()
-    _, first = choose_serving(visual, patches, batch=16, speeds=speeds)
-    assert len(speeds.timings) == 1 and "earlier" not in first.reason
+    speeds = measured[2]
+    assert len(speeds.timings) == 1 and "earlier" not in measured[1].reason
     other = VisualEncoder().eval()  # other weights, the same architecture
     _, second = choose_serving(other, patches, batch=16, speeds=speeds)
-    assert "measured earlier" in second.reason and len(speeds.timings) == 1
+    assert "measured earlier on this machine" in second.reason and len(speeds.timings) == 1
     _, asked = choose_serving(visual, patches, path="float32")
     assert asked.chosen == "float32" and asked.reason == "asked for"
     _, none = choose_serving(visual, None)
@@ -200,3 +208,22 @@ def test_a_waiting_query_whose_client_left_is_not_run_and_frees_its_place():
         finally:
             pool.shutdown()
     asyncio.run(scenario())
+
+
+# ---------------------------------------------------------------------------------------------- kept timings
+def test_timings_kept_in_the_data_directory_are_reused_only_on_the_machine_that_measured_them(tmp_path, caplog):
+    import json
+
+    from alignav.store.machine import machine_fingerprint
+    from alignav.store.service import Service
+    path = tmp_path / "serving-speeds.json"
+    entries = [{"arch": "VisualEncoder:stride2-4stage", "batch": 86, "p50_ms": {"float32": 40.0, "int8-x86": 12.0}}]
+    path.write_text(json.dumps({"machine": machine_fingerprint(), "entries": entries}))
+    assert Service(tmp_path).serving_speeds.timings == {("VisualEncoder:stride2-4stage", 86):
+                                                        {"float32": 40.0, "int8-x86": 12.0}}
+    path.write_text(json.dumps({"machine": "another-cpu", "entries": entries}))
+    assert Service(tmp_path).serving_speeds.timings == {}  # another CPU's timings say nothing of this one
+    path.write_text('{"machine": "' + machine_fingerprint() + '", "entries": [{"arch": 3}')  # cut off
+    with caplog.at_level("WARNING"):
+        assert Service(tmp_path).serving_speeds.timings == {}
+    assert "unreadable" in caplog.text and "measured again" in caplog.text
