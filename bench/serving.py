@@ -49,8 +49,13 @@ def single_client(server: Server, frames: list[bytes], requests: int) -> dict:
             "server_p50_ms": float(np.median(server_ms))}
 
 
-def concurrent_clients(server: Server, frames: list[bytes], clients: int, rate_hz: float, seconds: float) -> dict:
-    """Each client sends at its own fixed rate (a frame every 1/rate s; a late request is sent at once)."""
+def concurrent_clients(server: Server, frames: list[bytes], clients: int, rate_hz: float, seconds: float,
+                       poses: list[tuple] | None = None) -> dict:
+    """Each client sends at its own fixed rate (a frame every 1/rate s; a late request is sent at once).
+    With ``poses``, each is a robot driving: the drive's consecutive frames from its own starting point,
+    each with its odometry pose (``x``, ``y``, ``yaw``), so the server encodes only the ground it has not
+    costed for that robot (back at the drive's start the pose jumps and it starts afresh). Without, every
+    frame is encoded in full: the server's raw capacity."""
     times: list[float] = []
     errors: list[str] = []
     lock = threading.Lock()
@@ -63,8 +68,12 @@ def concurrent_clients(server: Server, frames: list[bytes], clients: int, rate_h
             due = start + (i + k / clients) / rate_hz
             time.sleep(max(0.0, due - time.perf_counter()))
             t0 = time.perf_counter()
+            j = (i + k * len(frames) // clients) % len(frames)
+            query = f"{PLAN}&robot=client-{k}"
+            if poses is not None:
+                query += "&x={}&y={}&yaw={}".format(*poses[j])
             try:
-                r = c.post(f"{PLAN}&robot=client-{k}", content=frames[(i + k) % len(frames)], headers=HEADERS)
+                r = c.post(query, content=frames[j], headers=HEADERS)
                 ok = r.status_code == 200
                 msg = f"HTTP {r.status_code}"
             except httpx.HTTPError as err:
@@ -103,12 +112,10 @@ def metric(text: str, name: str, labels: str = "") -> float:
     return 0.0
 
 
-def websocket_stream(server: Server, frames: list[bytes], poses: list[tuple], seconds: float) -> dict:
-    """A robot streaming the drive's frames with their poses, its next frame as soon as the last plan arrives:
-    plans per second, the server's time per plan and the cells encoded (the rest reused). The drive is played
-    forwards then backwards, so consecutive frames stay consecutive."""
+def websocket_stream(server: Server, frames: list[bytes], poses: list[tuple]) -> dict:
+    """A robot streaming a drive's frames with their poses once through, its next frame as soon as the last
+    plan arrives: plans per second, the server's time per plan and the cells encoded (the rest reused)."""
     url = server.url.replace("http", "ws") + f"/v1/stream?robot=bench&token={auth('robot')['Authorization'][7:]}"
-    order = list(range(len(frames))) + list(range(len(frames) - 2, 0, -1))
     server_ms, encoded = [], []
     with connect(url, max_size=None) as ws:
         def plan(i: int) -> dict:
@@ -118,15 +125,13 @@ def websocket_stream(server: Server, frames: list[bytes], poses: list[tuple], se
             if msg["type"] != "plan":
                 raise RuntimeError(f"stream answered {msg}")
             return msg
-        plan(0)
-        n, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            msg = plan(order[n % len(order)])
+        t0 = time.perf_counter()
+        for i in range(len(frames)):
+            msg = plan(i)
             server_ms.append(msg["latency_ms"])
             encoded.append(msg["cells_encoded"])
-            n += 1
-        fps = n / (time.perf_counter() - t0)
-    return {"plans_per_s": fps, "server_p50_ms": float(np.median(server_ms)),
+        fps = len(frames) / (time.perf_counter() - t0)
+    return {"frames": len(frames), "plans_per_s": fps, "server_p50_ms": float(np.median(server_ms)),
             "server_p99_ms": float(np.percentile(server_ms, 99)), "mean_cells_encoded": float(np.mean(encoded)),
             "cells_in_view": int(msg["cells_in_view"])}
 
@@ -137,14 +142,15 @@ def main(out: str, seconds: float = 60.0, clients: int = 8, rate_hz: float = 10.
     with tempfile.TemporaryDirectory(prefix="alignav-serving-") as tmp:
         tmp = Path(tmp)
         record(load_world("collection"), 16.0, 3, tmp / "run.mcap")
-        frames, _, poses = sample_drive(40)
+        frames, _, poses = sample_drive(150)  # 15 s of driving at 10 Hz
         server = Server(tmp / "data", workers=1)
         try:
             print("deploying a model through the API (upload, dataset, 3 epochs, ranking, deployment)")
             run_pipeline(server, tmp / "run.mcap", epochs=3)
             result = {"single": single_client(server, frames, requests),
-                      "concurrent": concurrent_clients(server, frames, clients, rate_hz, seconds),
-                      "stream": websocket_stream(server, frames, poses, 15.0)}
+                      "concurrent": concurrent_clients(server, frames, clients, rate_hz, seconds, poses),
+                      "concurrent_without_pose": concurrent_clients(server, frames, clients, rate_hz, seconds),
+                      "stream": websocket_stream(server, frames, poses)}
             page = server.client.get("/metrics").text
             result["served_path"] = next((line.split('path="')[1].split('"')[0] for line in page.splitlines()
                                           if line.startswith("alignav_encoder_serving{")), None)
@@ -157,18 +163,24 @@ def main(out: str, seconds: float = 60.0, clients: int = 8, rate_hz: float = 10.
     return save(out, result, markdown)
 
 
+def _concurrent_row(c: dict, what: str) -> str:
+    return (f"| `/v1/plan`, {c['clients']} robots x {c['rate_hz']:g} Hz x {c['seconds']:g} s, {what}: p50 / p99 | "
+            f"{c['p50_ms']:.1f} / {c['p99_ms']:.1f} ms ({c['requests']} requests, {c['errors']} errors; "
+            f"at most {c['queue']['max_waiting']:.0f} queries waiting) |\n")
+
+
 def markdown(r: dict) -> str:
-    s, c, w, m = r["single"], r["concurrent"], r["stream"], r["machine"]
+    s, w, m = r["single"], r["stream"], r["machine"]
+    rows = _concurrent_row(r["concurrent"], "each with its pose (cells reused)")
+    if r.get("concurrent_without_pose"):
+        rows += _concurrent_row(r["concurrent_without_pose"], "no pose (every cell encoded)")
     return (f"Machine: {m['cpu_model']}, {m['cores']} cores, {' '.join(m['vector_extensions'])}; the encoder served as "
             f"{r['served_path']} (chosen by the server at load).\n\n"
             "| figure | value |\n| --- | --- |\n"
-            f"| `/v1/plan`, 1 client: p50 / p99 end to end | {s['p50_ms']:.1f} / {s['p99_ms']:.1f} ms "
-            f"({s['requests']} requests; server-side p50 {s['server_p50_ms']:.1f} ms) |\n"
-            f"| `/v1/plan`, {c['clients']} clients x {c['rate_hz']:g} Hz x {c['seconds']:g} s: p50 / p99 | "
-            f"{c['p50_ms']:.1f} / {c['p99_ms']:.1f} ms ({c['requests']} requests, {c['errors']} errors; "
-            f"at most {c['queue']['max_waiting']:.0f} queries waiting) |\n"
-            f"| WebSocket stream with poses (1 robot, closed loop) | {w['plans_per_s']:.1f} plans/s; server-side p50 / p99 "
-            f"{w['server_p50_ms']:.1f} / {w['server_p99_ms']:.1f} ms; {w['mean_cells_encoded']:.1f} of "
-            f"{w['cells_in_view']} cells encoded a frame on average |\n"
+            f"| `/v1/plan`, 1 client, no pose: p50 / p99 end to end | {s['p50_ms']:.1f} / {s['p99_ms']:.1f} ms "
+            f"({s['requests']} requests; server-side p50 {s['server_p50_ms']:.1f} ms) |\n" + rows +
+            f"| WebSocket stream with poses (1 robot, closed loop, a {w['frames']}-frame drive once) | "
+            f"{w['plans_per_s']:.1f} plans/s; server-side p50 / p99 {w['server_p50_ms']:.1f} / {w['server_p99_ms']:.1f} ms; "
+            f"{w['mean_cells_encoded']:.1f} of {w['cells_in_view']} cells encoded a frame on average |\n"
             f"| queries dropped (superseded / refused) | {r['dropped']['superseded']:.0f} / "
             f"{r['dropped']['overloaded']:.0f} |\n")
