@@ -50,6 +50,7 @@ log = logging.getLogger(__name__)
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 RECORDING_FILES = {"ros1": "recording.bag", "mcap": "recording.mcap"}
+DEPLOYMENT_POLL_S = 0.5  # how stale the cost queries' view of the active deployment may be (another replica's switch)
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,7 @@ class Service:
         self.encoder_serving = encoder_serving  # "auto" or a serving path (models/serving.py)
         self.serving_speeds = self._read_speeds()  # serving paths timed once per architecture on this machine
         self.costs = CostCache(self._load_cost_model)
+        self._active: tuple[float, Deployment] | None = None  # (monotonic time read, the active deployment)
         self._profiles: dict[str, RobotProfile] = {}
 
     # ------------------------------------------------------------------ helpers
@@ -415,6 +417,12 @@ class Service:
 
     # ------------------------------------------------------------------ deployments
     def deploy(self, model_id: str) -> Deployment:
+        try:  # this process's cost queries see the switch at once
+            return self._deploy(model_id)
+        finally:
+            self._active = None
+
+    def _deploy(self, model_id: str) -> Deployment:
         with self.sessions.begin() as s:
             model = self._get(s, Model, model_id, "model")
             if model.utility_revision is None:
@@ -433,6 +441,12 @@ class Service:
         return row
 
     def rollback(self) -> Deployment:
+        try:  # this process's cost queries see the switch at once
+            return self._rollback()
+        finally:
+            self._active = None
+
+    def _rollback(self) -> Deployment:
         with self.sessions.begin() as s:
             active = s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(1)).first()
             if active is None or active.previous_seq is None:
@@ -459,8 +473,16 @@ class Service:
         return cost_model
 
     def deployed_cost_model(self) -> tuple[Deployment, Model, TerrainCostModel]:
-        """The active deployment's cost model (any replica sees a switch at once: the active row is read per query)."""
-        dep = self.active_deployment()
+        """The active deployment's cost model. The active row is read at most every ``DEPLOYMENT_POLL_S`` (a
+        read per query was a tenth of a plan that reuses its cells): a switch made through this process is
+        seen at once, one made through another replica within that time."""
+        now = time.monotonic()
+        cached = self._active
+        if cached is not None and now - cached[0] < DEPLOYMENT_POLL_S:
+            dep = cached[1]
+        else:
+            dep = self.active_deployment()
+            self._active = (now, dep)
         model, cost_model = self.costs.deployed(dep, self.get_model)
         return dep, model, cost_model
 
