@@ -48,7 +48,7 @@ NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py")  # clos
 TRAINING_SOURCES = ("store", "models", "workers")
 # Serving: arcs and commands, costmaps, how an encoder is served; no dataset or training code imports them.
 NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py", "models/serving.py",
-                "store/costcache.py", "store/machine.py")
+                "store/costcache.py", "store/machine.py", "store/service.py")
 PROFILE = "husky-sim"  # the robot profile the benchmarks' datasets are cut with (its YAML is in their key)
 
 
