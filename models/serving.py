@@ -173,7 +173,7 @@ def median_cosine(encoder: Encoder, reference: Tensor, x: Tensor) -> float:
 
 
 @torch.no_grad()
-def time_paths(encoders: dict[str, Encoder], x: Tensor, rounds: int = 4, per_round: int = 3,
+def time_paths(encoders: dict[str, Encoder], x: Tensor, rounds: int = 3, per_round: int = 3,
                keep_within: float = 1.5) -> dict[str, float]:
     """Median milliseconds of each encoder on ``x``. The encoders take turns, so that a busy moment of a
     shared machine falls on all of them rather than on whichever ran then; after the first round only

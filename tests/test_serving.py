@@ -25,8 +25,8 @@ def encoder_and_patches():
     rng = np.random.default_rng(0)
     # Smooth random fields, not white noise: the int8 ranges are fitted to patches with texture statistics
     # like ground's (white noise would be a harsher test than any camera gives, and not the one that matters).
-    base = rng.integers(0, 255, (96, 8, 8, 3)).astype(np.float32)
-    patches = np.clip(np.kron(base, np.ones((1, 8, 8, 1))) + rng.normal(0, 12, (96, 64, 64, 3)), 0, 255).astype(np.uint8)
+    base = rng.integers(0, 255, (64, 8, 8, 3)).astype(np.float32)
+    patches = np.clip(np.kron(base, np.ones((1, 8, 8, 1))) + rng.normal(0, 12, (64, 64, 64, 3)), 0, 255).astype(np.uint8)
     return VisualEncoder().eval(), patches
 
 
@@ -62,9 +62,10 @@ def test_a_path_whose_representation_drifts_does_not_serve(encoder_and_patches, 
     # A bar no int8 path reaches: only the float32 paths may serve (the timings of ``measured`` are reused).
     _, report = choose_serving(visual, patches, batch=16, speeds=measured[2], min_cosine=0.9999999)
     assert report.chosen in ("float32", "onnxruntime-float32")
+    chosen = next(p for p in report.paths if p.name == report.chosen)
     for p in report.paths:
-        if p.name.startswith("int8-") and p.p50_ms < report.paths[0].p50_ms:  # faster than float32: tried first
-            assert "median cosine" in p.note
+        if p.p50_ms < chosen.p50_ms:  # faster than the one that serves: tried first, and found to drift
+            assert "median cosine" in p.note, p
 
 
 def test_timings_are_measured_once_per_architecture_and_a_named_path_serves_as_asked(encoder_and_patches, measured):
