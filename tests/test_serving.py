@@ -145,21 +145,24 @@ def test_another_model_or_a_jump_of_the_pose_forgets_the_costs(projector):
 
 
 # ---------------------------------------------------------------------------------------------- the queue
-def _blocking(started: threading.Event, release: threading.Event, value):
-    def fn():
+async def _occupy(pool: InferencePool, value="a") -> tuple[asyncio.Task, threading.Event]:
+    """A query that holds the pool's one lane until the returned event is set (running when this returns)."""
+    started, release = threading.Event(), threading.Event()
+
+    def hold():
         started.set()
         assert release.wait(10)
         return value
-    return fn
+    task = asyncio.create_task(pool.run(hold))
+    await asyncio.get_running_loop().run_in_executor(None, started.wait, 10)
+    return task, release
 
 
 def test_a_robots_newer_query_supersedes_its_waiting_one_and_past_the_limit_queries_are_refused():
     async def scenario():
         pool = InferencePool(lanes=1, cores=1, max_waiting=2)
         try:
-            started, release = threading.Event(), threading.Event()
-            running = asyncio.create_task(pool.run(_blocking(started, release, "a")))
-            await asyncio.get_running_loop().run_in_executor(None, started.wait, 10)
+            running, release = await _occupy(pool)
             older = asyncio.create_task(pool.run(lambda: "old", key="r1"))
             await asyncio.sleep(0)
             assert pool.waiting == 1 and pool.running == 1
@@ -175,10 +178,8 @@ def test_a_robots_newer_query_supersedes_its_waiting_one_and_past_the_limit_quer
             assert (await running, await newer, await other) == ("a", "new", "other")
             assert pool.waiting == 0 and pool.running == 0 and pool.dropped["overloaded"] == 1
             # A stream's query is never shed: it holds one at a time and drops its own old frames.
-            started2, release2 = threading.Event(), threading.Event()
-            blocked = [asyncio.create_task(pool.run(_blocking(started2, release2, 0)))]
-            await asyncio.get_running_loop().run_in_executor(None, started2.wait, 10)
-            blocked += [asyncio.create_task(pool.run(lambda i=i: i)) for i in (1, 2)]
+            held, release2 = await _occupy(pool, 0)
+            blocked = [held] + [asyncio.create_task(pool.run(lambda i=i: i)) for i in (1, 2)]
             await asyncio.sleep(0.05)
             assert pool.waiting == 2
             stream = asyncio.create_task(pool.run(lambda: "stream", sheddable=False))
@@ -193,9 +194,7 @@ def test_a_waiting_query_whose_client_left_is_not_run_and_frees_its_place():
     async def scenario():
         pool = InferencePool(lanes=1, cores=1, max_waiting=4)
         try:
-            started, release = threading.Event(), threading.Event()
-            running = asyncio.create_task(pool.run(_blocking(started, release, "a")))
-            await asyncio.get_running_loop().run_in_executor(None, started.wait, 10)
+            running, release = await _occupy(pool)
             ran = []
             gone = asyncio.create_task(pool.run(lambda: ran.append(1), key="r1"))
             await asyncio.sleep(0.01)
