@@ -116,6 +116,16 @@ def first_model(api: ApiClient, work: Path, duration_s: float, epochs: int, seed
     return model["id"]
 
 
+def warm_up(api: ApiClient, model_id: str) -> None:
+    """One costmap of a frame the model was trained on: the server loads the model and measures how to serve
+    its encoder now (a few seconds, once per machine), not when the robot's first frame comes."""
+    model = api.snapshot(model_id).model
+    recordings = api.dataset(model["lineage"]["dataset_id"])["recording_ids"]
+    t0 = time.monotonic()
+    api.preview_costmap(model_id, api.frame(recordings[0], 0.5))
+    print(f"the server loaded the model and chose how to serve its encoder in {time.monotonic() - t0:.1f} s")
+
+
 def _interrupt(signum: int, frame) -> None:
     raise KeyboardInterrupt
 
@@ -150,6 +160,7 @@ def run_demo(data_dir: Path, port: int = 8000, ui_port: int = 8080, world: str =
             first_model(admin, data_dir, duration_s, epochs, seed)
             active = admin.active_deployment()
         print(f"deployed: model {active['model_id']} with ranking revision {active['utility_revision']}")
+        warm_up(admin, active["model_id"])
         robot_env = env | {"ALIGNAV_ROBOT_TOKEN": tokens["robot"]}  # in the environment, not on the command line
         for i in range(robots):
             procs.append(_start(["sim", "drive", "--server", url, "--world", world, "--name", f"r{i}", "--seed", str(i),

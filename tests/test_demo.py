@@ -45,12 +45,13 @@ def test_the_demo_serves_a_deployed_model_the_ui_and_a_driving_robot(tmp_path):
     try:
         out = _read_until(proc, "Ctrl-C stops everything", 600)
         assert "first run: making a first model" in out and "terrain clusters; first ranking" in out, out
+        assert "chose how to serve its encoder" in out, out  # measured before the robot's first frame
         assert f"operator UI:  http://127.0.0.1:{ui_port}" in out and f"http://127.0.0.1:{port}/docs" in out
         tokens = load_or_make_tokens(tmp_path / "demo" / "tokens.env")
         api = httpx.Client(base_url=f"http://127.0.0.1:{port}", headers={"Authorization": f"Bearer {tokens['admin']}"})
         active = api.get("/v1/deployments/active").json()
         assert active["action"] == "deploy"
-        assert httpx.get(f"http://127.0.0.1:{ui_port}").status_code == 200
+        assert httpx.get(f"http://127.0.0.1:{ui_port}", timeout=30).status_code == 200  # 2 busy cores: not 5 s
         # The robot streams like any robot: the server counts the plans it sent on /v1/stream.
         deadline = time.monotonic() + 30
         while _plans_streamed(api) < 5 and time.monotonic() < deadline:

@@ -424,11 +424,12 @@ def test_before_any_deployment_cost_queries_get_409_and_tokens_are_checked(tmp_p
                                        ({"ALIGNAV_QUEUE_URL": "amqp://x"}, "queue_url"),
                                        ({"ALIGNAV_MAX_UPLOAD_MB": "-1"}, "max_upload_mb"),
                                        ({"ALIGNAV_PATERN_AMBIGUITY": "1.5"}, "patern_ambiguity"),
-                                       ({"ALIGNAV_ENCODER_SERVING": "int4-magic"}, "encoder_serving"),
-                                       ({"ALIGNAV_MAX_WAITING_QUERIES": "0"}, "max_waiting_queries")])
+                                       ({"ALIGNAV_ENCODER_SERVING": "int4-magic", "ALIGNAV_MAX_WAITING_QUERIES": "0"},
+                                        "encoder_serving: use auto or one of float32")])
 def test_bad_settings_stop_the_server_at_start_up_with_one_line(tmp_path, env, word):
     import os
     r = subprocess.run([sys.executable, "-m", "alignav", "serve", "--port", "9", "--data-dir", str(tmp_path)],
                        cwd=Path(__file__).resolve().parents[1], env=os.environ | env, capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2 and r.stderr.startswith("error: invalid settings") and word in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and ("max_waiting_queries" in r.stderr) == ("ALIGNAV_MAX_WAITING_QUERIES" in env)
