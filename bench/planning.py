@@ -15,7 +15,8 @@ simulator JPEGs of a drive through ``trail_narrow`` at 10 Hz, with the odometry 
 - ``streamed``: the served path on the same frames in order, as ``/v1/stream`` plans them when the robot
   sends its pose: only cells newly in view, or seen much nearer, are encoded (``models.costmap.StreamCellCosts``).
 - ``machine``: the CPU, its vector extensions, torch's CPU capability and quantised engines.
-- the step's floating-point operations (torch's FlopCounterMode for the networks, plus the arc scoring)
+- the step's floating-point operations in the networks (torch's FlopCounterMode; the arc scoring, a k-d tree
+  query, is a few hundred thousand more)
   and the machine's 2048 x 2048 float32 matrix-product rate.
 """
 
@@ -104,10 +105,11 @@ def main(out: str, frames: int = 40, arch: str = VISUAL_ARCH) -> int:
     _, report = choose_serving(visual, calibration, check_all=True)
     log.info("served: %s (%s)", report.chosen, report.reason)
 
-    def step(i: int, model: TerrainCostModel, stream: StreamCellCosts | None = None) -> None:
+    def step(i: int, model: TerrainCostModel, stream: StreamCellCosts | None = None) -> int:
+        """The step on frame i; returns how many cells it encoded."""
         img = cv2.cvtColor(cv2.imdecode(np.frombuffer(jpegs[i], np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-        plan_frame(img, np.array([6.0, 0.0]), scan_to_points(scans[i], angles), model, projector, settings,
-                   stream, poses[i] if stream is not None else None, owner="bench")
+        return plan_frame(img, np.array([6.0, 0.0]), scan_to_points(scans[i], angles), model, projector, settings,
+                   stream, poses[i] if stream is not None else None, owner="bench")[2]
 
     paths: dict[str, dict] = {}
     measured = {p.name: p for p in report.paths}
@@ -132,15 +134,14 @@ def main(out: str, frames: int = 40, arch: str = VISUAL_ARCH) -> int:
     stream, streamed, encoded = StreamCellCosts(), [], []
     for i in range(len(jpegs)):
         t0 = time.perf_counter()
-        step(i, served, stream)
+        n = step(i, served, stream)
         streamed.append((time.perf_counter() - t0) * 1000)
-        encoded.append(stream.last_encoded)
+        encoded.append(n)
     patches = projector.patches(np.zeros((camera.height, camera.width, 3), np.uint8))[0]
     with FlopCounterMode(display=False) as counter, torch.no_grad():
         utility(visual(prepare_patches(patches)))  # float32-equivalent operations (int8 runs the same ones)
     net_flops = counter.get_total_flops()
-    k, n, m_beams = settings.n_arcs, settings.n_points, len(angles)
-    arc_flops = 3 * k * n * m_beams * 3  # point-to-obstacle distances (sub, square, add) per arc point and beam
+    k = settings.n_arcs
     result = {**{key: paths[report.chosen][key] for key in ("p50_ms", "p99_ms")}, "served_path": report.chosen,
               "served_reason": report.reason, "paths": paths,
               "float32_p50_ms": paths["float32"]["p50_ms"], "float32_p99_ms": paths["float32"]["p99_ms"],
@@ -148,7 +149,7 @@ def main(out: str, frames: int = 40, arch: str = VISUAL_ARCH) -> int:
                                               "median_cells_encoded": float(np.median(encoded)),
                                               "cells_in_view": int(len(patches)), "frames": len(streamed)},
               "machine": describe_machine(),
-              "flops_per_step": int(net_flops + arc_flops), "network_flops": int(net_flops), "patches": int(len(patches)),
+              "flops_per_step": int(net_flops), "network_flops": int(net_flops), "patches": int(len(patches)),
               "arcs": k, "frames": len(jpegs), "cpu_gflops": matmul_gflops(),
               "visual_encoder": {"arch": arch, "parameters": count_parameters(visual), "served_as": report.chosen,
                                  "mflop_per_patch": net_flops / len(patches) / 1e6}}
@@ -179,6 +180,6 @@ def markdown(r: dict) -> str:
               f"| planning step, streamed (cells reused) p50 / p99 | {s['p50_ms']:.1f} / {s['p99_ms']:.1f} ms "
               f"({s['median_cells_encoded']:.0f} cells encoded at the median frame, {s['mean_cells_encoded']:.1f} on "
               f"average, of {s['cells_in_view']}) |",
-              f"| operations per step (float32-equivalent) | {r['flops_per_step'] / 1e9:.2f} GFLOP |",
+              f"| operations per step in the networks (float32-equivalent) | {r['flops_per_step'] / 1e9:.2f} GFLOP |",
               f"| step at the float32 matmul rate | {r['limit_ms_at_matmul_rate']:.1f} ms |"]
     return "\n".join(lines) + "\n"

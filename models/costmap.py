@@ -73,6 +73,7 @@ class CostmapProjector:
         cols = np.round((self.y_range[1] - seen[:, 1] - half) * px_per_m).astype(int)
         self.window_rc = np.column_stack([rows, cols])
         self.visible_index = np.flatnonzero(self.visible.ravel())
+        self.visible_centres = seen  # [M, 2] base-frame centres of the visible cells, in visible_index order
 
     def bird_eye(self, image: np.ndarray) -> np.ndarray:
         return bird_eye_view(image, self.camera, self.x_range, self.y_range, self.px_per_m)
@@ -113,14 +114,13 @@ class StreamCellCosts:
     crosses its refresh distance together, and spreading it over frames keeps the step's worst case down."""
 
     def __init__(self, resolution_m: float = 0.5, refresh_ratio: float = 0.6, max_jump_m: float = 2.0,
-                 keep_within_m: float = 20.0, max_refresh: int = 12):
+                 keep_within_m: float = 15.0, max_refresh: int = 12):
         self.res, self.refresh_ratio, self.max_jump_m, self.keep_within_m = resolution_m, refresh_ratio, max_jump_m, keep_within_m
         self.max_refresh = max_refresh
         self._lock = threading.Lock()  # two plans of one robot may run at once (two inference threads)
         self.cells: dict[tuple[int, int], tuple[float, float]] = {}  # world cell -> (cost, distance costed at, m)
         self.owner: object = None
         self.pose: tuple[float, float, float] | None = None
-        self.last_encoded = 0  # cells the last frame encoded
 
     def reset(self) -> None:
         self.cells.clear()
@@ -131,24 +131,26 @@ class StreamCellCosts:
                                    and np.hypot(pose[0] - self.pose[0], pose[1] - self.pose[1]) > self.max_jump_m):
             self.reset()
         self.owner, self.pose = owner, pose
-        if len(self.cells) > 4096:  # the ground left behind: forget it (bounded memory on a long drive)
+        # The ground left behind is forgotten (bounded memory on a long drive). Within 15 m there are at most
+        # about 2,800 cells, so past 4,096 a pruning always frees room: it does not run again the next frame.
+        if len(self.cells) > 4096:
             far = [key for key in self.cells
                    if np.hypot((key[0] + 0.5) * self.res - pose[0], (key[1] + 0.5) * self.res - pose[1]) > self.keep_within_m]
             for key in far:
                 del self.cells[key]
 
     def cost_grid(self, projector: CostmapProjector, image: np.ndarray, pose: tuple[float, float, float],
-                  cost_of_patches: Callable[[np.ndarray], np.ndarray], owner: object = None) -> np.ndarray:
+                  cost_of_patches: Callable[[np.ndarray], np.ndarray], owner: object = None) -> tuple[np.ndarray, int]:
         """As ``terrain_cost_grid`` for a frame taken at odometry ``pose`` (x, y, yaw), encoding only the cells
-        that need it (how many: ``last_encoded``)."""
+        that need it; returns the grid and how many cells it encoded."""
         with self._lock:
             return self._cost_grid(projector, image, pose, cost_of_patches, owner)
 
     def _cost_grid(self, projector: CostmapProjector, image: np.ndarray, pose: tuple[float, float, float],
-                   cost_of_patches: Callable[[np.ndarray], np.ndarray], owner: object) -> np.ndarray:
+                   cost_of_patches: Callable[[np.ndarray], np.ndarray], owner: object) -> tuple[np.ndarray, int]:
         self._follow(pose, owner)
         spec = projector.spec
-        centres = spec.cell_centres().reshape(-1, 2)[projector.visible_index]
+        centres = projector.visible_centres
         distance = np.linalg.norm(centres, axis=1)
         world = np.floor(to_world(centres, pose) / self.res).astype(np.int64)
         keys = [(int(i), int(j)) for i, j in world]
@@ -167,8 +169,7 @@ class StreamCellCosts:
                 self.cells[keys[n]] = (float(values[n]), float(distance[n]))
         out = np.full(spec.shape[0] * spec.shape[1], np.nan, dtype=np.float32)
         out[projector.visible_index] = values
-        self.last_encoded = int(need.sum())
-        return out.reshape(spec.shape)
+        return out.reshape(spec.shape), int(need.sum())
 
 
 def to_nav2(cost: np.ndarray) -> np.ndarray:

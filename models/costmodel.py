@@ -72,15 +72,16 @@ def plan_on_grid(grid: np.ndarray, goal_base_xy: np.ndarray, obstacles_xy: np.nd
 def plan_frame(image: np.ndarray, goal_base_xy: np.ndarray, obstacles_xy: np.ndarray, model: TerrainCostModel,
                projector: CostmapProjector, settings: PlannerSettings = PlannerSettings(),
                stream: StreamCellCosts | None = None, pose: tuple[float, float, float] | None = None,
-               owner: object = None) -> tuple[Plan, np.ndarray]:
-    """One planning step on an RGB frame; returns the plan and the float cost grid (NaN = unseen).
+               owner: object = None) -> tuple[Plan, np.ndarray, int]:
+    """One planning step on an RGB frame; returns the plan, the float cost grid (NaN = unseen) and how many
+    cells' patches were encoded.
     stream and pose (odometry, of this frame): encode only the cells the stream has not costed yet, under
     ``owner`` (what made the costs: the stream forgets them when it changes)."""
     if stream is not None and pose is not None:
-        grid = stream.cost_grid(projector, image, pose, model.patch_cost, owner)
+        grid, encoded = stream.cost_grid(projector, image, pose, model.patch_cost, owner)
     else:
-        grid = terrain_cost_grid(projector, image, model.patch_cost)
-    return plan_on_grid(grid, goal_base_xy, obstacles_xy, projector.spec, settings), grid
+        grid, encoded = terrain_cost_grid(projector, image, model.patch_cost), len(projector.visible_index)
+    return plan_on_grid(grid, goal_base_xy, obstacles_xy, projector.spec, settings), grid, encoded
 
 
 def costmap_message(grid: np.ndarray, spec: CostmapSpec) -> dict:

@@ -204,11 +204,12 @@ def choose_serving(visual: nn.Module, calibration: np.ndarray | None, path: str 
     batch: patches per timed call (86: one 6 x 6 m costmap). Without calibration only float32 serves.
     check_all: the cosine of every path, not only of those tried fastest first until one keeps it.
     """
-    reference_model = float32_encoder(visual)
     if path != "auto":
-        if path not in available_paths():
-            raise ValueError(f"serving path {path!r} is not available here (available: {', '.join(available_paths())})")
+        offered = available_paths()
+        if path not in offered:
+            raise ValueError(f"serving path {path!r} is not available here (available: {', '.join(offered)})")
         return build_path(path, visual, calibration), ServingReport(path, "asked for", batch)
+    reference_model = float32_encoder(visual)
     if calibration is None or not len(calibration):
         return reference_model, ServingReport("float32", "no calibration patches to check another path on", batch,
                                               [PathMeasure("float32")])

@@ -45,7 +45,10 @@ class InferencePool:
     def waiting(self) -> int:
         """Queries submitted and not started (the queue /metrics shows)."""
         with self._lock:
-            return sum(self._queued) - self._running
+            return self._waiting()
+
+    def _waiting(self) -> int:  # with the lock held
+        return sum(self._queued) - self._running
 
     @property
     def running(self) -> int:
@@ -74,7 +77,7 @@ class InferencePool:
         """``fn(*args)`` on a lane. key: the robot the query plans for (a later one of it supersedes this one
         while it waits); sheddable: refused with ``Overloaded`` when ``max_waiting`` queries wait already."""
         with self._lock:
-            waiting = sum(self._queued) - self._running
+            waiting = self._waiting()
             if sheddable and waiting >= self.max_waiting:
                 self.dropped["overloaded"] += 1
                 raise Overloaded(f"{waiting} cost queries are waiting already; try again in a moment")

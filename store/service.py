@@ -521,9 +521,8 @@ class Service:
         image = decode_frame(frame, profile)  # a bad frame is refused before any model is loaded
         dep, model, cost_model = self.deployed_cost_model()
         obstacles = np.zeros((0, 2)) if obstacles_xy is None else obstacles_xy
-        plan, grid = plan_frame(image, np.asarray(goal_xy, float), obstacles, cost_model, projector, PlannerSettings(),
-                                stream, pose, owner=(model.id, dep.utility_revision, profile_name))
-        encoded = stream.last_encoded if stream is not None and pose is not None else len(projector.visible_index)
+        plan, grid, encoded = plan_frame(image, np.asarray(goal_xy, float), obstacles, cost_model, projector,
+                                         PlannerSettings(), stream, pose, owner=(model.id, dep.utility_revision, profile_name))
         out = {"model_id": model.id, "model_version": model.version, **plan.as_json(), "cells_encoded": encoded,
                "cells_in_view": len(projector.visible_index)}
         if with_costmap:

@@ -317,9 +317,11 @@ def test_a_robots_newer_frame_takes_the_place_of_its_waiting_one(server, pipelin
     superseded = [r.json() for r in answers if r.status_code == 409]
     assert all(e["error"] == "Superseded" and "hasty" in e["detail"] for e in superseded)
     after = c.get("/metrics").text
-    count = lambda page: float(next(line for line in page.splitlines()  # noqa: E731
-                                    if line.startswith('alignav_inference_dropped_total{reason="superseded"}')).split()[-1])
-    assert count(after) - count(before) == codes.count(409)
+    from alignav.bench.serving import metric
+    label = 'reason="superseded"'
+    assert f"alignav_inference_dropped_total{{{label}}} " in after
+    dropped = metric(after, "alignav_inference_dropped_total", label)
+    assert dropped - metric(before, "alignav_inference_dropped_total", label) == codes.count(409)
     assert c.post("/v1/plan?goal_x=5&goal_y=0&robot=bad%20name", content=frames[0],
                   headers=auth("robot") | JPEG).status_code == 422
 

@@ -108,12 +108,12 @@ class CountingCost:
 def test_a_stream_encodes_a_frame_in_full_once_then_only_what_it_has_not_costed(projector):
     cells, cost = StreamCellCosts(max_refresh=3), CountingCost()
     image = _ground_image()
-    first = cells.cost_grid(projector, image, (0.0, 0.0, 0.0), cost, owner="m1")
+    first, encoded = cells.cost_grid(projector, image, (0.0, 0.0, 0.0), cost, owner="m1")
     in_view = len(projector.visible_index)
-    assert cells.last_encoded == in_view == cost.asked
+    assert encoded == in_view == cost.asked
     np.testing.assert_array_equal(first, terrain_cost_grid(projector, image, CountingCost()))  # same as one frame
-    again = cells.cost_grid(projector, image, (0.05, 0.0, 0.0), cost, owner="m1")  # 5 cm on: nothing new
-    assert cells.last_encoded == 0 and cost.asked == in_view
+    again, encoded = cells.cost_grid(projector, image, (0.05, 0.0, 0.0), cost, owner="m1")  # 5 cm on: nothing new
+    assert encoded == 0 and cost.asked == in_view
     assert np.array_equal(np.isfinite(again), np.isfinite(first))
     # A cell's reused cost is the one its world cell was costed at.
     centres = projector.spec.cell_centres().reshape(-1, 2)[projector.visible_index]
@@ -125,10 +125,10 @@ def test_a_stream_encodes_a_frame_in_full_once_then_only_what_it_has_not_costed(
     known = set(cells.cells)
     ahead = np.floor(to_world(centres, (1.5, 0.0, 0.0)) / cells.res).astype(int)
     new = len({tuple(k) for k in ahead} - known)
-    cells.cost_grid(projector, image, (1.5, 0.0, 0.0), cost, owner="m1")
-    assert 0 < new < cells.last_encoded <= new + cells.max_refresh < in_view
-    cells.cost_grid(projector, image, (1.5, 0.0, 0.0), cost, owner="m1")
-    assert 0 < cells.last_encoded <= cells.max_refresh  # the deferred refreshes
+    encoded = cells.cost_grid(projector, image, (1.5, 0.0, 0.0), cost, owner="m1")[1]
+    assert 0 < new < encoded <= new + cells.max_refresh < in_view
+    encoded = cells.cost_grid(projector, image, (1.5, 0.0, 0.0), cost, owner="m1")[1]
+    assert 0 < encoded <= cells.max_refresh  # the deferred refreshes
 
 
 def test_another_model_or_a_jump_of_the_pose_forgets_the_costs(projector):
@@ -136,12 +136,10 @@ def test_another_model_or_a_jump_of_the_pose_forgets_the_costs(projector):
     image = _ground_image()
     in_view = len(projector.visible_index)
     cells.cost_grid(projector, image, (0.0, 0.0, 0.0), cost, owner="m1")
-    cells.cost_grid(projector, image, (0.0, 0.0, 0.0), cost, owner="m2")  # a new deployment: its own costs
-    assert cells.last_encoded == in_view
-    cells.cost_grid(projector, image, (10.0, 0.0, 0.0), cost, owner="m2")  # odometry reset or a carried robot
-    assert cells.last_encoded == in_view
-    cells.cost_grid(projector, image, (10.0, 0.0, np.pi / 2), cost, owner="m2")  # turned on the spot: other ground
-    assert cells.last_encoded > in_view // 2
+    assert cells.cost_grid(projector, image, (0.0, 0.0, 0.0), cost, owner="m2")[1] == in_view  # a new deployment
+    assert cells.cost_grid(projector, image, (10.0, 0.0, 0.0), cost, owner="m2")[1] == in_view  # odometry reset
+    turned = cells.cost_grid(projector, image, (10.0, 0.0, np.pi / 2), cost, owner="m2")[1]  # other ground in view
+    assert turned > in_view // 2
 
 
 # ---------------------------------------------------------------------------------------------- the queue
