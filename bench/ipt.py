@@ -6,7 +6,8 @@ Windows every run into 2 s spectra (IMU at 100 Hz: 6 axes; motor currents and wh
 6.5 Hz: 4 channels), normalised per bin with the training runs' minimum and maximum. The IPT encoder
 is trained self-supervised (VICReg on temporally adjacent windows; no label read). Runs are held out
 whole: for each terrain every third run (or, with ``--test-data``, all of that folder) is tested.
-Reported: k-means accuracy of the learned features (the encoder's 64-d output before its L2
+Each figure of the encoder is the mean and standard deviation over training seeds (``--seeds``, each
+seed's figures under ``per_seed``). Reported: k-means accuracy of the learned features (the encoder's 64-d output before its L2
 normalisation) on the test runs (k = number of terrains, Hungarian matching), a linear probe
 (logistic regression trained on the training runs' features and labels, C chosen by cross-validation
 over training runs),
@@ -82,7 +83,7 @@ def _linear(train_x, train_y, train_runs, test_x, test_y, classes):
 
 
 def main(data: str, out: str, test_data: str | None = None, window_s: float = 2.0, hop_s: float = 0.5,
-         epochs: int = 60, seed: int = 0) -> int:
+         epochs: int = 60, seeds: tuple[int, ...] = (0, 1, 2)) -> int:
     t0 = time.perf_counter()
     w = windows_of(data, window_s, hop_s)
     if test_data:
@@ -106,33 +107,48 @@ def main(data: str, out: str, test_data: str | None = None, window_s: float = 2.
     classes = sorted(set(train["terrain"]))
     modalities = ipt_modalities(["imu"] * 6 + ["pro"] * 4, [n_imu_bins] * 6 + [n_pro_bins] * 4)
     run_codes = np.unique(train["run"], return_inverse=True)[1]
-    t_train = time.perf_counter()
-    encoder, history = train_ipt_ssl(xtr, run_codes, train["end"], modalities, IptSslConfig(epochs=epochs, seed=seed))
-    train_seconds = time.perf_counter() - t_train
-    ftr, fte = encode_ipt(encoder, xtr, normalise=False), encode_ipt(encoder, xte, normalise=False)
     k = len(classes)
-    km = kmeans(fte, k, seed).labels_
-    probe, confusion, probe_c = _linear(ftr, train["terrain"], train["run"], fte, test["terrain"], classes)
+    per_seed = {}
+    for s in seeds:  # the encoder is trained once per seed: the claims rest on the mean and the spread
+        t_train = time.perf_counter()
+        encoder, history = train_ipt_ssl(xtr, run_codes, train["end"], modalities, IptSslConfig(epochs=epochs, seed=s))
+        train_seconds = time.perf_counter() - t_train
+        ftr, fte = encode_ipt(encoder, xtr, normalise=False), encode_ipt(encoder, xte, normalise=False)
+        km = kmeans(fte, k, s).labels_
+        probe, confusion, probe_c = _linear(ftr, train["terrain"], train["run"], fte, test["terrain"], classes)
+        per_seed[str(s)] = {"kmeans_accuracy": matched_accuracy(km, test["terrain"]), "linear_probe_accuracy": probe,
+                            "confusion": confusion.tolist(), "chosen_C": probe_c, "train_seconds": train_seconds,
+                            "loss_history": history}
     flat_tr, flat_te = xtr[:, mask], xte[:, mask]
     psd_linear, _, psd_c = _linear(flat_tr, train["terrain"], train["run"], flat_te, test["terrain"], classes)
-    psd_km = kmeans(StandardScaler().fit(flat_tr).transform(flat_te), k, seed).labels_
-    result = {"kmeans_accuracy": matched_accuracy(km, test["terrain"]), "linear_probe_accuracy": probe,
-              "classes": classes, "confusion": confusion.tolist(),
+    psd_km = kmeans(StandardScaler().fit(flat_tr).transform(flat_te), k, seeds[0]).labels_
+    first = per_seed[str(seeds[0])]
+    result = {"classes": classes, "confusion": first["confusion"], "seeds": list(seeds), "per_seed": per_seed,
               "baselines": {"psd_linear": psd_linear, "psd_kmeans": matched_accuracy(psd_km, test["terrain"])},
               "windows": {"train": int(len(xtr)), "test": int(len(xte)), "window_s": window_s, "hop_s": hop_s},
-              "chosen_C": {"probe": probe_c, "psd_linear": psd_c}, "split": split, "train_seconds": train_seconds,
-              "epochs": epochs, "loss_history": history,
+              "chosen_C": {"probe": first["chosen_C"], "psd_linear": psd_c}, "split": split, "epochs": epochs,
               "seconds": time.perf_counter() - t0}
+    for key in ("kmeans_accuracy", "linear_probe_accuracy", "train_seconds"):
+        values = np.array([e[key] for e in per_seed.values()])
+        result[key], result[f"{key}_std"] = float(values.mean()), float(values.std())
     return save(out, result, markdown)
 
 
 def markdown(r: dict) -> str:
+    def seeds(key: str) -> str:
+        return " / ".join(f"{e[key]:.3f}" for e in r["per_seed"].values())
+
     lines = [f"IPT on runs held out whole: {r['windows']['train']} training and {r['windows']['test']} test windows "
              f"of {r['windows']['window_s']:g} s; {len(r['split']['test'])} test runs.", "",
+             f"Self-supervised encoder: mean +- standard deviation over training seeds "
+             f"{', '.join(map(str, r['seeds']))} (per seed in brackets); the raw spectra need no training.", "",
              "| features | k-means accuracy | linear accuracy |", "| --- | --- | --- |",
-             f"| self-supervised IPT encoder | {r['kmeans_accuracy']:.3f} | {r['linear_probe_accuracy']:.3f} (probe) |",
+             f"| self-supervised IPT encoder | {r['kmeans_accuracy']:.3f} +- {r['kmeans_accuracy_std']:.3f} "
+             f"({seeds('kmeans_accuracy')}) | {r['linear_probe_accuracy']:.3f} +- {r['linear_probe_accuracy_std']:.3f} "
+             f"({seeds('linear_probe_accuracy')}) (probe) |",
              f"| raw normalised spectra | {r['baselines']['psd_kmeans']:.3f} | {r['baselines']['psd_linear']:.3f} (supervised) |",
-             "", "Linear probe confusion (rows: true, columns: predicted): " + ", ".join(r["classes"]), ""]
+             "", f"Linear probe confusion at seed {r['seeds'][0]} (rows: true, columns: predicted): "
+             + ", ".join(r["classes"]), ""]
     lines.append("| | " + " | ".join(r["classes"]) + " |")
     lines.append("| --- " * (len(r["classes"]) + 1) + "|")
     for name, row in zip(r["classes"], r["confusion"]):

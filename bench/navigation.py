@@ -18,6 +18,7 @@ world's ground-truth preference (the only place tags and preferences are read di
 from __future__ import annotations
 
 import heapq
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +44,8 @@ from alignav.store.registry import load_model
 from alignav.workers.clustering import representative_views
 
 from .catalog import NAV_METHODS
+
+log = logging.getLogger(__name__)
 
 GRID_M = 0.1
 ROBOT_CLEARANCE_M = 0.6
@@ -216,19 +219,41 @@ def run_trial(spec: WorldSpec, method_cost, seed: int, settings: PlannerSettings
     return xy, result
 
 
-def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, methods: list[str], seed: int = 0) -> int:
+def generated_worlds(count: int, first_seed: int, cache: Path) -> list[tuple[int, Path]]:
+    """``count`` generated worlds (``alignav sim generate``) of seeds ``first_seed`` on, written under the cache
+    so that any trial can be replayed from its file (or regenerated from its seed)."""
+    import yaml
+
+    from alignav.sim.generate import generate_world
+    terrains = load_world("collection").terrains()  # what the models were trained on
+    out = []
+    for s in range(first_seed, first_seed + count):
+        path = cache / "generated" / f"generated_{s}.yaml"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(yaml.safe_dump(generate_world(s, terrains), sort_keys=False))
+        out.append((s, path))
+    return out
+
+
+def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, methods: list[str], seed: int = 0,
+         generated: int = 0, generated_seed: int = 1000) -> int:
     from alignav.bench.plots import draw_world_map
     models = CostModels(Path(cache), epochs, seed)
     settings = PlannerSettings()
-    results = {"worlds": {}, "settings": settings.to_dict(), "trials": trials}
+    results = {"worlds": {}, "settings": settings.to_dict(), "trials": trials, "training_seed": seed}
     out_path = Path(out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    for w in worlds:
+    runs: list[tuple[str | Path, int | None]] = [(w, None) for w in worlds]
+    runs += [(path, s) for s, path in generated_worlds(generated, generated_seed, Path(cache))]
+    for w, world_seed in runs:
         spec = load_world(w)
         ref = reference_path(spec, spec.start.center)
-        straight = float(np.hypot(*(np.array(spec.goal.center) - spec.start.center)))
-        timeout = 3.0 * straight / 0.9 + 20.0
-        results["worlds"][spec.name] = {}
+        # Time for three times the reference route (a detour is longer than the straight line) at 0.9 m/s.
+        route_m = max(float(np.hypot(*(np.array(spec.goal.center) - spec.start.center))),
+                      float(np.linalg.norm(np.diff(ref, axis=0), axis=1).sum()))
+        timeout = 3.0 * route_m / 0.9 + 20.0
+        results["worlds"][spec.name] = entry = {} if world_seed is None else {"world_seed": world_seed,
+                                                                              "world_file": str(w)}
         paths = {"reference": ref}
         for method in [m for m in NAV_METHODS if m in methods]:
             cost = models.cost_function(method, spec)
@@ -239,13 +264,20 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
                 per.append(m | {"plan_ms_median": float(np.median(res.plan_ms)) if res.plan_ms else 0.0})
                 if t == 0:
                     paths[method] = res.path[:, :2]
-                print(f"{spec.name:18s} {method:10s} trial {t}: success {m['success']}  reached {m['reached']}  "
-                      f"aligned {m['aligned_pct']:.1f}%  hausdorff {m['hausdorff_m']:.2f} m", flush=True)
-            results["worlds"][spec.name][method] = {
+                log.info("%-18s %-10s trial %d: success %s  reached %s  aligned %.1f%%  hausdorff %.2f m", spec.name,
+                         method, t, m["success"], m["reached"], m["aligned_pct"], m["hausdorff_m"])
+            entry[method] = {
                 "successes": int(sum(p["success"] for p in per)), "trials": trials,
                 "hausdorff_m": float(np.mean([p["hausdorff_m"] for p in per])),
                 "aligned_pct": float(np.mean([p["aligned_pct"] for p in per])), "per_trial": per}
-        draw_world_map(spec, out_path.parent / f"navigation_{spec.name}.png", paths)
+        # Hand-made worlds' maps go beside the results; generated ones' beside their world files.
+        where = out_path.parent / f"navigation_{spec.name}.png" if world_seed is None else Path(w).with_suffix(".png")
+        draw_world_map(spec, where, paths)
+    if generated:
+        results["generated"] = {"count": generated, "first_seed": generated_seed, "methods": {
+            m: {"successes": sum(w[m]["successes"] for w in results["worlds"].values() if "world_seed" in w and m in w),
+                "trials": sum(w[m]["trials"] for w in results["worlds"].values() if "world_seed" in w and m in w)}
+            for m in NAV_METHODS if m in methods}}
     results["sterling_served_path"] = models.served_path  # the encoder's serving path, as the server would choose
     results["visual_arch"] = VISUAL_ARCH
     return save(out, results, markdown)
@@ -255,12 +287,20 @@ def markdown(r: dict) -> str:
     methods = [m for m in NAV_METHODS if any(m in w for w in r["worlds"].values())]
     served = f" STERLING's encoder ({r.get('visual_arch', 'stride2-4stage')}) served as {r['sterling_served_path']}." \
         if r.get("sterling_served_path") else ""
-    lines = [f"Successes out of {r['trials']} trials (mean aligned %, mean Hausdorff m) per world.{served}", "",
+    lines = [f"Successes out of {r['trials']} trials (mean aligned %, mean Hausdorff m) per world; models trained "
+             f"at seed {r.get('training_seed', 0)}.{served}", "",
              "| world | " + " | ".join(methods) + " |", "| --- " * (len(methods) + 1) + "|"]
     for name, w in r["worlds"].items():
         cells = [f"{w[m]['successes']}/{w[m]['trials']} ({w[m]['aligned_pct']:.1f}%, {w[m]['hausdorff_m']:.2f} m)"
                  if m in w else "" for m in methods]
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        label = f"{name} (seed {w['world_seed']})" if "world_seed" in w else name
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    g = r.get("generated")
+    if g:
+        totals = ", ".join(f"{m} {v['successes']}/{v['trials']} ({100.0 * v['successes'] / max(v['trials'], 1):.0f} %)"
+                           for m, v in g["methods"].items())
+        lines += ["", f"Generated worlds (`alignav sim generate`, seeds {g['first_seed']} to "
+                      f"{g['first_seed'] + g['count'] - 1}): {totals}."]
     return "\n".join(lines) + "\n"
 
 

@@ -39,6 +39,8 @@ class TrainConfig:
     weight_decay: float = 5e-5
     seed: int = 0
     visual_arch: str = VISUAL_ARCH
+    projector_dim: int = 64  # width of the VICReg projector's hidden and output layers
+    view_gap: int = 0  # paired views at most this many apart in approach order (nearest first); 0: any two
     w_vi: float = 1.0
     w_mm: float = 1.0
     vicreg_invariance: float = 25.0
@@ -54,6 +56,8 @@ class TrainConfig:
             raise ValueError(f"visual_arch must be one of {VISUAL_ARCHS}, got {self.visual_arch!r}")
         if self.epochs < 1 or self.batch_size < 2 or not self.lr > 0:
             raise ValueError("epochs >= 1, batch_size >= 2 and lr > 0 are required")
+        if self.projector_dim < 8 or self.view_gap < 0:
+            raise ValueError("projector_dim >= 8 and view_gap >= 0 are required")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -121,11 +121,11 @@ class IptEncoder(nn.Module):
 
 
 class Projector(nn.Module):
-    """The shared projector of VICReg training (64 -> 64 -> 64)."""
+    """The shared projector of VICReg training (64 -> hidden -> out; 64 -> 64 -> 64 unless told)."""
 
-    def __init__(self, dim: int = REPRESENTATION_DIM, hidden: int = 64):
+    def __init__(self, dim: int = REPRESENTATION_DIM, hidden: int = 64, out: int = REPRESENTATION_DIM):
         super().__init__()
-        self.net = nn.Sequential(nn.Linear(dim, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True), nn.Linear(hidden, dim))
+        self.net = nn.Sequential(nn.Linear(dim, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True), nn.Linear(hidden, out))
 
     def forward(self, z: Tensor) -> Tensor:
         return self.net(z)

@@ -32,20 +32,28 @@ def sterling_weights(config: TrainConfig) -> SterlingWeights:
 class TerrainModel(nn.Module):
     """The trained networks: the visual encoder (what is deployed), and what training needs besides."""
 
-    def __init__(self, method: str, modalities: list[tuple[list[int], int]], visual_arch: str = VISUAL_ARCH):
+    def __init__(self, method: str, modalities: list[tuple[list[int], int]], visual_arch: str = VISUAL_ARCH,
+                 projector_dim: int = 64):
         super().__init__()
         self.method = method
         self.visual = VisualEncoder(arch=visual_arch)
         self.ipt = IptEncoder(modalities) if method in ("sterling", "mm_only") else None
-        self.projector = Projector() if method != "autoencoder" else None
+        self.projector = Projector(hidden=projector_dim, out=projector_dim) if method != "autoencoder" else None
         self.decoder = PatchDecoder() if method == "autoencoder" else None
 
 
-def view_pairs(offsets: np.ndarray, samples: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of two different views of each sample in ``samples``."""
+def view_pairs(offsets: np.ndarray, samples: np.ndarray, rng: np.random.Generator,
+               max_gap: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of two different views of each sample in ``samples``; with ``max_gap`` > 0 the two are at most
+    that many apart in the sample's view order (nearest first), so of similar range."""
     start, count = offsets[samples], offsets[samples + 1] - offsets[samples]
     a = rng.integers(0, count)
-    b = (a + 1 + rng.integers(0, count - 1)) % count  # a different view
+    if max_gap <= 0:
+        b = (a + 1 + rng.integers(0, count - 1)) % count  # a different view
+        return start + a, start + b
+    lo, hi = np.maximum(a - max_gap, 0), np.minimum(a + max_gap, count - 1)
+    b = lo + rng.integers(0, hi - lo)  # one of the hi - lo others in [lo, hi]
+    b = b + (b >= a)
     return start + a, start + b
 
 

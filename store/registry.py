@@ -66,7 +66,7 @@ def load_model(model_dir: str | Path) -> TerrainModel | PaternNetworks:
     if arch not in VISUAL_ARCHS:
         raise ModelError(f"{model_dir}: trained with visual encoder {arch!r}, this version runs "
                          f"{', '.join(map(repr, VISUAL_ARCHS))}: retrain it")
-    model = TerrainModel(blob["method"], blob["modalities"], arch)
+    model = TerrainModel(blob["method"], blob["modalities"], arch, int(blob.get("projector_dim", 64)))
     model.load_state_dict(blob["state"])
     model.eval()
     return model

@@ -38,6 +38,18 @@ def _plans_streamed(api: httpx.Client) -> float:
     return 0.0
 
 
+def _stop(proc: subprocess.Popen) -> None:
+    """Stop the demo as a user would (SIGTERM), so that it stops its server, UI and robots, which run in
+    sessions of their own and would outlive a SIGKILL of the demo; SIGKILL only if it does not exit."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(10)
+
+
 @pytest.mark.slow  # a first model, the UI and a robot: about a minute
 def test_the_demo_serves_a_deployed_model_the_ui_and_a_driving_robot(tmp_path):
     port, ui_port = free_port(), free_port()
@@ -65,7 +77,7 @@ def test_the_demo_serves_a_deployed_model_the_ui_and_a_driving_robot(tmp_path):
             time.sleep(0.5)
         assert port_is_free("127.0.0.1", port) and port_is_free("127.0.0.1", ui_port)
     finally:
-        proc.kill()
+        _stop(proc)
     # A second run reuses the model, and --exit-after ends it by itself.
     again = _demo(tmp_path / "demo", port, ui_port, exit_after=1)
     out = again.communicate(timeout=180)[0]

@@ -33,13 +33,17 @@ def test_bench_ipt_separates_two_synthetic_feels_on_another_folder(tmp_path):
             _write_run(tmp_path / root / "BUMPY", f"{s:02d}", 17.0, 6.0, s + 100)
     out = tmp_path / "ipt.json"
     r = run_cli("bench", "ipt", "--data", str(tmp_path / "train"), "--test-data", str(tmp_path / "test"),
-                "--out", str(out), "--epochs", "5")
+                "--out", str(out), "--epochs", "5", "--seeds", "0", "1")
     assert r.returncode == 0, r.stderr
     res = json.loads(out.read_text())
     assert set(res) >= {"kmeans_accuracy", "linear_probe_accuracy", "classes", "confusion", "baselines"}
     assert res["classes"] == ["BUMPY", "SMOOTH"] and np.array(res["confusion"]).shape == (2, 2)
     assert set(res["split"]["test"]) == {f"{t}/{s:02d}" for t in ("SMOOTH", "BUMPY") for s in (10, 11)}
     assert res["linear_probe_accuracy"] >= 0.95 and res["kmeans_accuracy"] >= 0.9
+    # One encoder per seed; the headline figure is their mean, with the spread beside it.
+    assert set(res["per_seed"]) == {"0", "1"}
+    per = [e["kmeans_accuracy"] for e in res["per_seed"].values()]
+    assert res["kmeans_accuracy"] == pytest.approx(np.mean(per)) and res["kmeans_accuracy_std"] == pytest.approx(np.std(per))
     assert (out.with_suffix(".md")).exists()
 
 

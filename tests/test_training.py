@@ -115,3 +115,47 @@ def test_the_calibration_sample_is_a_seeded_subset_in_order():
     assert len(picked) == 4 and rows == sorted(set(rows))  # four distinct patches, in their order
     assert np.array_equal(picked, calibration_sample(patches, n=4, seed=3))  # seeded: repeats
     assert len(calibration_sample(patches, n=256)) == 10  # fewer than asked: all of them
+
+
+def test_view_pairs_are_two_different_views_of_the_sample_within_the_gap():
+    from alignav.models.sterling import view_pairs
+    offsets = np.array([0, 2, 9, 14])  # samples of 2, 7 and 5 views
+    samples = np.tile([0, 1, 2], 3000)
+    for gap in (0, 1, 3):
+        a, b = view_pairs(offsets, samples, np.random.default_rng(0), max_gap=gap)
+        start, end = offsets[samples], offsets[samples + 1]
+        assert (a != b).all() and ((a >= start) & (a < end) & (b >= start) & (b < end)).all()
+        if gap:
+            assert np.abs(a - b).max() == gap  # within the gap, and the gap is reached
+        else:
+            assert np.abs(a - b).max() == 6  # any two views of the 7-view sample
+    # The default draws exactly what it drew before the option existed (cached models stay comparable).
+    rng_a, rng_b = np.random.default_rng(1), np.random.default_rng(1)
+    a, b = view_pairs(offsets, samples, rng_a)
+    count = offsets[samples + 1] - offsets[samples]
+    first = rng_b.integers(0, count)
+    assert np.array_equal(a - offsets[samples], first)
+
+
+def test_a_wider_projector_trains_and_its_model_loads(tmp_path, short_dataset):
+    out = train_model(short_dataset, tmp_path / "wide", TrainConfig(epochs=1, batch_size=32, projector_dim=128),
+                      progress=False)
+    model = load_model(out)
+    assert model.projector.net[-1].out_features == 128 and model.visual(prepare_patches(
+        np.zeros((2, 64, 64, 3), np.uint8))).shape == (2, 64)  # the deployed representation stays 64-d
+    with pytest.raises(ValueError, match="projector_dim"):
+        TrainConfig(projector_dim=4)
+
+
+def test_an_ablation_variant_names_training_settings():
+    from alignav.bench.ablations import parse_variant
+    assert parse_variant("baseline", 50) == TrainConfig(epochs=50)
+    v = parse_variant("method=mm_only,augment.blur_p=0,epochs=80,projector_dim=256", 50)
+    assert (v.method, v.augment.blur_p, v.epochs, v.projector_dim) == ("mm_only", 0.0, 80, 256)
+    assert v.augment.max_rotate_deg == TrainConfig().augment.max_rotate_deg
+    with pytest.raises(ValueError, match="not a training setting"):
+        parse_variant("learning_rate=1", 50)
+    with pytest.raises(ValueError, match="not field=value"):
+        parse_variant("blur", 50)
+    with pytest.raises(ValueError, match="method must be one of"):
+        parse_variant("method=sterling2", 50)

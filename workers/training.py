@@ -61,7 +61,7 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
     work = out.with_name(out.name + ".partial")
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     torch.manual_seed(config.seed)
-    model = TerrainModel(config.method, dataset_modalities(ds), config.visual_arch)
+    model = TerrainModel(config.method, dataset_modalities(ds), config.visual_arch, config.projector_dim)
     model.visual.to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     rng = np.random.default_rng(config.seed)
@@ -95,7 +95,7 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
         losses = []
         for s in range(steps_per_epoch):
             batch = order[s * config.batch_size:(s + 1) * config.batch_size]
-            r1, r2 = view_pairs(ds.offsets, batch, rng)
+            r1, r2 = view_pairs(ds.offsets, batch, rng, config.view_gap)
             v1, v2 = prepare_patches(ds.views[r1]), prepare_patches(ds.views[r2])
             terms = training_loss(model, v1, v2, ipt_all[batch], config, gen)
             opt.zero_grad()
@@ -126,7 +126,7 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
 def _finish(model: TerrainModel, ds: Dataset, config: TrainConfig, history: list[dict], seconds: float,
             n_train: int, work: Path) -> None:
     torch.save({"method": config.method, "modalities": dataset_modalities(ds), "visual_arch": config.visual_arch,
-                "state": model.state_dict()},
+                "projector_dim": config.projector_dim, "state": model.state_dict()},
                work / "weights.pt")
     metrics = {"history": history, "train_seconds": seconds, "final_loss": history[-1]["loss"],
                "visual_parameters": count_parameters(model.visual), "train_samples": n_train}

@@ -23,14 +23,22 @@ def representation(args: argparse.Namespace) -> int:
                 args.methods, args.seeds, args.arch)
 
 
+def ablations(args: argparse.Namespace) -> int:
+    from alignav.bench.ablations import main
+    return main(args.out, args.variants, args.seeds, args.epochs, args.cache, args.world, tuple(args.train_runs),
+                tuple(args.validation_runs))
+
+
 def ipt(args: argparse.Namespace) -> int:
     from alignav.bench.ipt import main
-    return main(args.data, args.out, args.test_data, epochs=args.epochs, seed=args.seed)
+    return main(args.data, args.out, args.test_data, epochs=args.epochs, seeds=tuple(args.seeds))
 
 
 def navigation(args: argparse.Namespace) -> int:
     from alignav.bench.navigation import main
-    return main(args.out, args.world, args.trials, args.cache, args.epochs, args.methods, args.seed)
+    worlds = args.world if args.world is not None else ([] if args.generated else list(NAV_WORLDS))
+    return main(args.out, worlds, args.trials, args.cache, args.epochs, args.methods, args.seed, args.generated,
+                args.generated_seed)
 
 
 def patern(args: argparse.Namespace) -> int:
@@ -86,23 +94,45 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="visual encoder architecture of the trained methods (default %(default)s)")
     br.set_defaults(func=representation)
 
+    ba = bench.add_parser("ablations", help="STERLING's training settings scored on a validation run of the training "
+                          "runs (the held-out runs are never used)",
+                          description="Each variant is 'baseline' or comma-separated overrides of the training "
+                                      "settings, e.g. augment.blur_p=0 or method=mm_only,epochs=100. Reports k-means "
+                                      "accuracy on the validation run, a linear probe, each terrain's recall and the "
+                                      "pairs confused most.")
+    ba.add_argument("--variants", nargs="+", default=["baseline"], help="settings compared (default the defaults)")
+    ba.add_argument("--seeds", nargs="+", type=int, default=[0, 1], help="training seeds per variant")
+    ba.add_argument("--epochs", type=int, default=TrainConfig.epochs, help="epochs unless a variant sets them")
+    ba.add_argument("--world", default="collection", help="world recorded in")
+    ba.add_argument("--train-runs", nargs="+", type=int, default=[1, 2, 3], help="recording seeds trained on")
+    ba.add_argument("--validation-runs", nargs="+", type=int, default=[4], help="recording seeds scored")
+    ba.add_argument("--cache", default=CACHE, help="recordings, datasets and models are reused from here")
+    ba.add_argument("--out", default="bench/results/ablations.json", help=OUT_HELP)
+    ba.set_defaults(func=ablations)
+
     bi = bench.add_parser("ipt", help="self-supervised IPT features on real BorealTC-layout data, runs held out whole")
     bi.add_argument("--data", required=True, help="folder of <TERRAIN>/imu_XX.csv and pro_XX.csv")
     bi.add_argument("--test-data", help="train on all of --data and test on this folder instead")
     bi.add_argument("--out", default="bench/results/ipt.json", help=OUT_HELP)
     bi.add_argument("--epochs", type=int, default=60, help="self-supervised training epochs")
-    bi.add_argument("--seed", type=int, default=0, help=SEED_HELP)
+    bi.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2],
+                    help="training seeds: the encoder is trained once per seed and reported as the mean and spread")
     bi.set_defaults(func=ipt)
 
     bn = bench.add_parser("navigation", help="closed-loop success, Hausdorff distance and aligned %% per world "
                           "and method")
     bn.add_argument("--out", default="bench/results/navigation.json", help=OUT_HELP + "; a PNG per world too")
-    bn.add_argument("--world", nargs="+", default=list(NAV_WORLDS), help="world names or files")
+    bn.add_argument("--world", nargs="+", help="world names or files (default: the six hand-made worlds, or none "
+                    "with --generated)")
+    bn.add_argument("--generated", type=int, default=0, metavar="N",
+                    help="also run N generated worlds (alignav sim generate), seeds --generated-seed on")
+    bn.add_argument("--generated-seed", type=int, default=1000, metavar="S",
+                    help="first generated world's seed (default %(default)s; seeds 0 to 99 are for tuning)")
     bn.add_argument("--trials", type=int, default=5, help="trials per world and method, random start poses")
     bn.add_argument("--methods", nargs="+", default=list(NAV_METHODS), choices=NAV_METHODS, help="default all")
     bn.add_argument("--cache", default=CACHE, help="the representation benchmark's recordings and models")
     bn.add_argument("--epochs", type=int, default=TrainConfig.epochs, help="STERLING epochs (a cached model is reused)")
-    bn.add_argument("--seed", type=int, default=0, help=SEED_HELP)
+    bn.add_argument("--seed", type=int, default=0, help="training seed of the visual models (a cached model is reused)")
     bn.set_defaults(func=navigation)
 
     bpt = bench.add_parser("patern", help="PATERN's tables: Hausdorff distance and aligned %% on novel terrain and "

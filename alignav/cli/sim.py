@@ -24,6 +24,23 @@ def show(args: argparse.Namespace) -> int:
     return 0
 
 
+def generate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import yaml
+
+    from alignav.sim.generate import generate_world
+    from alignav.sim.worlds import load_world, parse_world
+    terrains = args.terrains or load_world("collection").terrains()
+    world = generate_world(args.seed, terrains)
+    parse_world(world, source=f"generated world {args.seed}")  # what is written is a valid world file
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(f"# alignav sim generate --seed {args.seed}\n" + yaml.safe_dump(world, sort_keys=False))
+    print(f"{out}: {world['description']}")
+    return 0
+
+
 def record(args: argparse.Namespace) -> int:
     from alignav.sim.worlds import load_world
     world = load_world(args.world)  # a bad file is refused before the simulator loads
@@ -67,6 +84,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--world", required=True, help="built-in name or path to a world YAML/JSON file")
     s.add_argument("--out", required=True, help="PNG path")
     s.set_defaults(func=show)
+    g = sim.add_parser("generate", help="write a random fenced navigation world (a preferred path with bends, "
+                       "patches, boxes, a preference order) as a world file",
+                       description="A random world for testing alignment on layouts nobody tuned on: a fenced field, a "
+                       "preferred path 1.5 to 3 m wide with right-angle corners from the west fence to the east, 2 to 4 "
+                       "terrains in random roles, a random preference order (the path's terrain first), boxes beside "
+                       "the path. The same seed writes the same world.")
+    g.add_argument("--seed", type=int, required=True, help="the world's seed")
+    g.add_argument("--out", required=True, help="YAML path to write")
+    g.add_argument("--terrains", nargs="+", help="library terrains to draw from (default: the collection world's)")
+    g.set_defaults(func=generate)
     r = sim.add_parser("record", help="drive a simulated Husky and write a ROS 2 bag (MCAP storage)")
     r.add_argument("--world", required=True, help="built-in name (see 'alignav sim worlds') or a world file path")
     r.add_argument("--duration", type=float, default=60.0, help="sim seconds to drive (default 60)")
