@@ -44,7 +44,8 @@ METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 # What each cached product depends on: the code that made it, less modules that cannot change it, so
 # that e.g. a planner change does not re-record every bag and retrain every model.
 RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/errors.py")
-NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py")  # closed-loop driving records nothing
+NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py",  # closed-loop driving records nothing
+                "sim/generate.py")  # nor does writing world files
 TRAINING_SOURCES = ("store", "models", "workers")
 # Serving: arcs and commands, costmaps, how an encoder is served; no dataset or training code imports them.
 NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py", "models/serving.py",
