@@ -139,7 +139,7 @@ def test_view_pairs_are_two_different_views_of_the_sample_within_the_gap():
 
 def test_a_wider_projector_trains_and_its_model_loads(tmp_path, short_dataset):
     out = train_model(short_dataset, tmp_path / "wide", TrainConfig(epochs=1, batch_size=32, projector_dim=128),
-                      progress=False)
+                      progress=False, samples=np.arange(64))  # two steps: what is tested is the shape
     model = load_model(out)
     assert model.projector.net[-1].out_features == 128 and model.visual(prepare_patches(
         np.zeros((2, 64, 64, 3), np.uint8))).shape == (2, 64)  # the deployed representation stays 64-d
