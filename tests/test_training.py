@@ -150,8 +150,8 @@ def test_a_wider_projector_trains_and_its_model_loads(tmp_path, short_dataset):
 def test_an_ablation_variant_names_training_settings():
     from alignav.bench.ablations import parse_variant
     assert parse_variant("baseline", 50) == TrainConfig(epochs=50)
-    v = parse_variant("method=mm_only,augment.blur_p=0,epochs=80,projector_dim=256", 50)
-    assert (v.method, v.augment.blur_p, v.epochs, v.projector_dim) == ("mm_only", 0.0, 80, 256)
+    v = parse_variant("method=mm_only,augment.blur_p=0.25,epochs=80,projector_dim=256", 50)
+    assert (v.method, v.augment.blur_p, v.epochs, v.projector_dim) == ("mm_only", 0.25, 80, 256)
     assert v.augment.max_rotate_deg == TrainConfig().augment.max_rotate_deg
     with pytest.raises(ValueError, match="not a training setting"):
         parse_variant("learning_rate=1", 50)
