@@ -23,9 +23,7 @@ class AugmentSettings:
     max_scale: float = 0.1  # scale in [1 - s, 1 + s]
     max_shift: float = 0.06  # fraction of the patch side
     max_perspective: float = 0.06  # corner displacement, fraction of the side
-    # Chance that a patch loses resolution (the range blur). Off: on a validation run of the training runs it
-    # merged cement with pebble pavement, which differ only in texture (bench/results/ablations.md).
-    blur_p: float = 0.0
+    blur_p: float = 0.5  # chance that a patch loses resolution
     max_blur: int = 8  # down-sampling factor along one axis, 2 to this (powers of two)
 
 
@@ -44,9 +42,9 @@ class TrainConfig:
     projector_dim: int = 64  # width of the VICReg projector's hidden and output layers
     view_gap: int = 0  # paired views at most this many apart in approach order (nearest first); 0: any two
     w_vi: float = 1.0
-    # L_MM twice L_VI (the thesis weighs them 1 and 1): chosen on a validation run of the training runs,
-    # where it took grass's three looks into one cluster and kept bush apart (bench/results/ablations.md).
-    w_mm: float = 2.0
+    # The thesis's 1 and 1. On a validation run, w_mm 2 with no range blur clustered better (0.921 against
+    # 0.844, bench/results/ablations*.md) but lost navigation trials (docs/sterling.md): not adopted yet.
+    w_mm: float = 1.0
     vicreg_invariance: float = 25.0
     vicreg_variance: float = 25.0
     vicreg_covariance: float = 1.0
@@ -88,7 +86,8 @@ class PaternConfig:
     weight_decay: float = 1e-4
     k_max: int = 6  # adaptation-set clusters considered (k = 2..k_max by silhouette)
     seed: int = 0
-    # No range blur (neither encoder has it now; STERLING's had it from 2026-12-15 to 2026-12-20).
+    # No range blur: STERLING's encoder has it since it was measured to fix far costs; PATERN's has not been
+    # measured with it yet.
     augment: AugmentSettings = field(default_factory=lambda: AugmentSettings(blur_p=0.0))
 
     def to_dict(self) -> dict:

@@ -67,8 +67,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="AdamW weight decay (default %(default)s)")
     ts.add_argument("--w-vi", type=float, default=TRAIN.w_vi, help="weight of L_VI (default %(default)s; "
                     "released code: 0.5)")
-    ts.add_argument("--w-mm", type=float, default=TRAIN.w_mm, help="weight of L_MM (default %(default)s, chosen "
-                    "on a validation run; thesis 1, released code 0.5)")
+    ts.add_argument("--w-mm", type=float, default=TRAIN.w_mm, help="weight of L_MM (default %(default)s; "
+                    "released code: 0.5)")
     ts.add_argument("--seed", type=int, default=TRAIN.seed, help="fixes initialisation, augmentation and batch order")
     ts.add_argument("--checkpoint-every", type=int, default=TRAIN.checkpoint_every,
                     help="epochs between checkpoints (default %(default)s)")
