@@ -21,12 +21,11 @@ import logging
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from sklearn.linear_model import LogisticRegression
 
 from alignav.bench.report import save
 from alignav.bench.representation import dataset_for, recordings
-from alignav.models.clustering import kmeans
+from alignav.models.clustering import kmeans, matched_tags
 from alignav.models.config import AugmentSettings, TrainConfig
 from alignav.models.sterling import encode_patches
 from alignav.store.datasets import open_dataset
@@ -62,12 +61,8 @@ def parse_variant(text: str, epochs: int) -> TrainConfig:
 
 def confusion(labels: np.ndarray, tags: np.ndarray) -> dict:
     """Each terrain's recall after Hungarian matching, and the (terrain, taken for) pairs with the most samples."""
-    names, clusters = np.unique(tags), np.unique(labels)
-    table = np.array([[np.sum((labels == c) & (tags == t)) for t in names] for c in clusters])
-    rows, cols = linear_sum_assignment(-table)
-    cluster_tag = {int(clusters[r]): str(names[c]) for r, c in zip(rows, cols)}
-    taken = np.array([cluster_tag.get(int(c), "unmatched") for c in labels])
-    recall = {str(t): float(np.mean(taken[tags == t] == t)) for t in names}
+    taken = matched_tags(labels, tags)
+    recall = {str(t): float(np.mean(taken[tags == t] == t)) for t in np.unique(tags)}
     pairs: dict[tuple[str, str], int] = {}
     for t, g in zip(tags, taken):
         if t != g:

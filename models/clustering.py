@@ -40,12 +40,19 @@ def select_k(z: np.ndarray, k_max: int = 10, k_min: int = 2, seed: int = 0) -> C
     return Clustering(best, fits[best].labels_.copy(), fits[best].cluster_centers_.copy(), scores)
 
 
-def matched_accuracy(labels: np.ndarray, tags: np.ndarray) -> float:
-    """Accuracy after the best one-to-one matching of clusters to tags (Hungarian); unmatched clusters count wrong."""
+def matched_tags(labels: np.ndarray, tags: np.ndarray, unmatched: str = "unmatched") -> np.ndarray:
+    """Each sample's tag as its cluster is taken for under the best one-to-one matching of clusters to tags
+    (Hungarian); samples of clusters left unmatched get ``unmatched``."""
     clusters, tag_names = np.unique(labels), np.unique(tags)
     table = np.array([[np.sum((labels == c) & (tags == t)) for t in tag_names] for c in clusters])
     rows, cols = linear_sum_assignment(-table)
-    return float(table[rows, cols].sum() / len(labels))
+    taken = {clusters[r]: str(tag_names[c]) for r, c in zip(rows, cols)}
+    return np.array([taken.get(c, unmatched) for c in labels])
+
+
+def matched_accuracy(labels: np.ndarray, tags: np.ndarray) -> float:
+    """Accuracy after the best one-to-one matching of clusters to tags (Hungarian); unmatched clusters count wrong."""
+    return float(np.mean(matched_tags(labels, tags) == np.asarray(tags)))
 
 
 def nmi(labels: np.ndarray, tags: np.ndarray) -> float:

@@ -34,7 +34,7 @@ def test_generated_worlds_keep_the_issues_ranges(worlds):
         assert sorted(t for g in spec.preference for t in g) == sorted(spec.terrains())  # every terrain ranked
         assert straight_line_off_path(w) >= 0.15  # the straight line leaves the path: a test of alignment
         for o in spec.obstacles:  # boxes beside the path, never on it, clear of the start and the goal
-            assert spec.terrain_at(*o.center) != path_terrain or spec.ground == path_terrain
+            assert spec.terrain_at(*o.center) != path_terrain
             for end in (spec.start.center, spec.goal.center):
                 assert np.hypot(o.center[0] - end[0], o.center[1] - end[1]) > 2.0
         route = np.array(spec.route)
