@@ -31,6 +31,9 @@ def draw_world_map(spec: WorldSpec, out: str | Path, paths: dict[str, np.ndarray
                                    angle=o.yaw_deg, rotation_point="center", color="saddlebrown"))
         else:
             ax.add_patch(Circle(o.center, o.radius, color="saddlebrown"))
+    for w in spec.walls:
+        ax.plot([w.start[0], w.end[0]], [w.start[1], w.end[1]], color="dimgray", lw=max(1.5, w.thickness_m * 20),
+                solid_capstyle="projecting")
     ax.add_patch(Circle(spec.start.center, max(spec.start.radius_m, 0.2), fill=False, color="cyan", lw=2))
     ax.text(*spec.start.center, "start", color="cyan", fontsize=9, ha="center", va="bottom")
     if spec.goal is not None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .terrains import LIBRARY, draw_tile
+from .terrains import draw_tile
 from .worlds import WorldSpec
 
 HEIGHT_CELL_M = 0.05
@@ -17,7 +17,7 @@ TILE_M = 1.0
 def draw_ground_texture(spec: WorldSpec, rng: np.random.Generator, px_per_m: int = TEXTURE_PX_PER_M,
                         photos: bool = True) -> np.ndarray:
     """The world's ground image, RGB, row 0 at minimum y, column 0 at x = 0: tiles of each terrain."""
-    names = spec.terrains()
+    names, library = spec.terrains(), spec.library()
     grid = spec.terrain_grid(HEIGHT_CELL_M)
     sx, sy = spec.size_m
     w, h = int(round(sx * px_per_m)), int(round(sy * px_per_m))
@@ -35,7 +35,7 @@ def draw_ground_texture(spec: WorldSpec, rng: np.random.Generator, px_per_m: int
                 sub = mask[r0:r0 + tile_px, c0:c0 + tile_px]
                 if not sub.any():
                     continue
-                tile = draw_tile(LIBRARY[name], rng, tile_px, TILE_M, photos)[:sub.shape[0], :sub.shape[1]]
+                tile = draw_tile(library[name], rng, tile_px, TILE_M, photos)[:sub.shape[0], :sub.shape[1]]
                 tex[r0:r0 + tile_px, c0:c0 + tile_px][sub] = tile[sub]
     return apply_shadows(tex, spec, px_per_m) if spec.shadows else tex
 

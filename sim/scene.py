@@ -22,8 +22,9 @@ import numpy as np
 from alignav.models.geometry import CameraModel
 
 from .ground import HEIGHT_CELL_M, TEXTURE_PX_PER_M, TILE_M, apply_shadows, draw_ground_texture, shadow_light  # noqa: F401
-from .terrains import LIBRARY, Feel, bump_field
-from .worlds import WorldSpec
+from .terrains import Feel, bump_field
+from .textures import draw_surface
+from .worlds import Obstacle, WorldSpec
 
 
 @contextmanager
@@ -89,10 +90,12 @@ class Scene:
         pybullet.setGravity(0, 0, -9.81, physicsClientId=self.client)
         self.names = spec.terrains()
         self.grid = spec.terrain_grid(HEIGHT_CELL_M)  # [ny, nx], row 0 at y = 0
-        self._feels = [LIBRARY[n].feel for n in self.names]
+        library = spec.library()
+        self._feels = [library[n].feel for n in self.names]
         self.texture = draw_ground_texture(spec, self.rng, texture_px_per_m, photos)
         self._build_ground()
         self._build_obstacles()
+        self._build_walls()
 
     # -- construction -------------------------------------------------------------------------
     def _load_egl(self) -> int:
@@ -154,6 +157,9 @@ class Scene:
     def _build_obstacles(self) -> None:
         self.obstacle_ids = []
         for o in self.spec.obstacles:
+            if o.kind == "box" and o.texture:
+                self.obstacle_ids.append(self._textured_box(o))
+                continue
             if o.kind == "box":
                 half = [o.size[0] / 2, o.size[1] / 2, o.size[2] / 2]
                 col = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half, physicsClientId=self.client)
@@ -167,10 +173,56 @@ class Scene:
                                                  rgbaColor=[0.35, 0.25, 0.15, 1], physicsClientId=self.client)
                 z = o.height / 2
             orn = pybullet.getQuaternionFromEuler([0, 0, np.radians(o.yaw_deg)])
-            self.obstacle_ids.append(pybullet.createMultiBody(0, col, vis, [o.center[0], o.center[1], z], orn,
-                                                              physicsClientId=self.client))
+            self.obstacle_ids.append(pybullet.createMultiBody(0, col, vis, [o.center[0], o.center[1], z + o.elevation_m],
+                                                              orn, physicsClientId=self.client))
         if self.spec.fence:
             self._build_fence()
+
+    def _textured_box(self, o: Obstacle) -> int:
+        """A box with a picture on each side face (a poster, a door, a bench, a parked car)."""
+        half = (o.size[0] / 2, o.size[1] / 2, o.size[2] / 2)
+        picture = draw_surface(o.texture, max(o.size[0], o.size[1]), o.size[2], self.rng)
+        return self._picture_body(half, picture, (o.center[0], o.center[1], half[2] + o.elevation_m), np.radians(o.yaw_deg))
+
+    def _build_walls(self) -> None:
+        """Each wall as pieces of about its span, every piece its own crop of the wall's picture. A wall reaches
+        half its thickness past both ends, so two walls that share an end meet without a gap."""
+        self.wall_ids = []
+        for w in self.spec.walls:
+            direction = (np.array(w.end) - np.array(w.start)) / w.length()
+            first = np.array(w.start) - direction * w.thickness_m / 2
+            length = w.length() + w.thickness_m
+            yaw = float(np.arctan2(direction[1], direction[0]))
+            pieces = max(1, int(np.ceil(length / w.span_m))) if w.texture else 1
+            half = (length / pieces / 2, w.thickness_m / 2, w.height_m / 2)
+            for k in range(pieces):
+                cx, cy = first + direction * (k + 0.5) * length / pieces
+                if w.texture:
+                    picture = draw_surface(w.texture, 2 * half[0], w.height_m, self.rng, span_m=w.span_m)
+                    self.wall_ids.append(self._picture_body(half, picture, (cx, cy, half[2]), yaw))
+                    continue
+                col = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=list(half), physicsClientId=self.client)
+                vis = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half), rgbaColor=[0.8, 0.8, 0.78, 1],
+                                                 physicsClientId=self.client)
+                orn = pybullet.getQuaternionFromEuler([0, 0, yaw])
+                self.wall_ids.append(pybullet.createMultiBody(0, col, vis, [cx, cy, half[2]], orn,
+                                                              physicsClientId=self.client))
+
+    def _picture_body(self, half: tuple[float, float, float], picture: np.ndarray, center: tuple[float, float, float],
+                      yaw: float) -> int:
+        """A static box body whose four side faces each show ``picture`` upright (pybullet's own box maps a
+        texture atlas onto its faces, so the mesh is written here with one whole picture per face)."""
+        index = len(list(self._workdir.glob("picture-*.obj")))
+        obj, png = self._workdir / f"picture-{index}.obj", self._workdir / f"picture-{index}.png"
+        obj.write_text(box_obj(half))
+        cv2.imwrite(str(png), cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))
+        col = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=list(half), physicsClientId=self.client)
+        vis = pybullet.createVisualShape(pybullet.GEOM_MESH, fileName=str(obj), physicsClientId=self.client)
+        orn = pybullet.getQuaternionFromEuler([0, 0, yaw])
+        body = pybullet.createMultiBody(0, col, vis, list(center), orn, physicsClientId=self.client)
+        tex = pybullet.loadTexture(str(png), physicsClientId=self.client)
+        pybullet.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1], physicsClientId=self.client)
+        return body
 
     def _build_fence(self, height_m: float = 0.6, thickness_m: float = 0.1) -> None:
         """Walls just outside the world's border: the laser sees them, so no planner drives off the map."""
@@ -210,6 +262,8 @@ class Scene:
             lightDirection=[0.4, 0.3, 1.0], lightAmbientCoeff=0.75, lightDiffuseCoeff=0.3, lightSpecularCoeff=0.0,
             flags=pybullet.ER_NO_SEGMENTATION_MASK, physicsClientId=self.client)
         img = np.asarray(rgba, dtype=np.uint8).reshape(camera.height, camera.width, 4)[:, :, :3]
+        if self.spec.brightness != 1.0:
+            img = np.clip(img.astype(np.float32) * self.spec.brightness, 0, 255).astype(np.uint8)
         return apply_night(img, self.rng) if night else np.ascontiguousarray(img)
 
     def close(self) -> None:
@@ -229,6 +283,28 @@ class Scene:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def box_obj(half: tuple[float, float, float]) -> str:
+    """Wavefront OBJ of a box with half extents ``half``: each side face maps the whole texture, upright and
+    unmirrored as seen from outside (u along the viewer's right, v up); top and bottom take it too."""
+    hx, hy, hz = half
+    faces = [  # four corners each, counter-clockwise seen from outside: bottom-left, bottom-right, top-right, top-left
+        [(hx, -hy, -hz), (hx, hy, -hz), (hx, hy, hz), (hx, -hy, hz)],        # +x, the viewer's right is +y
+        [(-hx, hy, -hz), (-hx, -hy, -hz), (-hx, -hy, hz), (-hx, hy, hz)],    # -x
+        [(hx, hy, -hz), (-hx, hy, -hz), (-hx, hy, hz), (hx, hy, hz)],        # +y, right is -x
+        [(-hx, -hy, -hz), (hx, -hy, -hz), (hx, -hy, hz), (-hx, -hy, hz)],    # -y
+        [(-hx, -hy, hz), (hx, -hy, hz), (hx, hy, hz), (-hx, hy, hz)],        # top
+        [(-hx, hy, -hz), (hx, hy, -hz), (hx, -hy, -hz), (-hx, -hy, -hz)],    # bottom
+    ]
+    normals = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+    lines = ["vt 0 0", "vt 1 0", "vt 1 1", "vt 0 1"]
+    for k, (corners, n) in enumerate(zip(faces, normals)):
+        lines += [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in corners]
+        lines.append(f"vn {n[0]} {n[1]} {n[2]}")
+        a = 4 * k + 1
+        lines += [f"f {a}/1/{k + 1} {a + 1}/2/{k + 1} {a + 2}/3/{k + 1}", f"f {a}/1/{k + 1} {a + 2}/3/{k + 1} {a + 3}/4/{k + 1}"]
+    return "\n".join(lines) + "\n"
 
 
 def apply_night(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:

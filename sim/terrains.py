@@ -44,7 +44,7 @@ class Feel:
 class Appearance:
     """How a terrain looks.
 
-    photos: sources, ``etr:NAME`` or ``skimage:NAME``, tried in order (missing ones are skipped);
+    photos: sources, ``etr:NAME``, ``skimage:NAME`` or ``file:/absolute/path``, tried in order (missing ones are skipped);
     photo_span_m: metres of ground one source image covers; tint: RGB gains applied to the photo
     (greyscale photos are coloured by it); pattern and colour: the procedural fallback.
     """
@@ -110,6 +110,9 @@ def load_photo(source: str) -> np.ndarray | None:
         path = ETR_DIR / f"{name}.png"
         img = cv2.imread(str(path), cv2.IMREAD_COLOR) if path.exists() else None
         return None if img is None else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    if kind == "file":
+        img = cv2.imread(name, cv2.IMREAD_COLOR)
+        return None if img is None else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
     if kind == "skimage":
         try:
             from skimage import data
@@ -117,6 +120,8 @@ def load_photo(source: str) -> np.ndarray | None:
         except Exception:
             return None
         img = np.asarray(img)
+        if img.dtype != np.uint8:  # a few are boolean masks or floats in [0, 1]
+            img = (np.clip(img.astype(np.float32), 0, 1) * 255).astype(np.uint8)
         return np.repeat(img[..., None], 3, axis=2) if img.ndim == 2 else img[..., :3]
     raise ValueError(f"unknown photo source {source!r}")
 

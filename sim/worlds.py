@@ -20,6 +20,18 @@ A world file is YAML (or JSON, which YAML reads too)::
     fence: true                       # a 0.6 m wall just outside the border, as round a test field
     shadows:                          # tree shadows: darker ground in a canopy-shaped blob; looks, not feel
       - {center: [4, 3], radius_m: 1.5, darkness: 0.5}
+    brightness: 1.0                   # the light's strength on everything the camera sees (0.2 to 2)
+    walls:                            # vertical slabs from one point to another, a picture on each face
+      - {from: [0, 0], to: [12, 0], height_m: 2.5, thickness_m: 0.15, texture: "etr:rock05", span_m: 2.0}
+    terrains:                         # this world's own terrains (a user's photos of their own site)
+      lawn: {photos: ["file:photos/lawn.jpg"], photo_span_m: 1.0, feels_like: grass}
+      grass: {photos: ["file:photos/our_grass.jpg"]}   # a library name: other photos, the rest inherited
+
+Obstacles may carry a ``texture`` (a poster, a door, a parked car's side) and an ``elevation_m`` (a
+poster hangs above the floor). A texture or photo is ``etr:NAME``, ``skimage:NAME`` or ``file:PATH``
+(relative to the world file's folder); a file must exist and be an image. A new terrain needs
+``photos`` and a ``feel`` ({friction, drag_n_per_mps, roughness_m, wavelength_m}) or ``feels_like``
+(a library terrain); a library name redefined keeps every field it does not give.
 
 Built-in worlds live beside this module (``sim/worlds/*.yaml``); a path to a file anywhere works
 wherever a built-in name does.
@@ -31,18 +43,20 @@ import hashlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import yaml
 from matplotlib.path import Path as PolygonPath
 
 from alignav.models.errors import WorldSpecError
 
-from .terrains import LIBRARY
+from .terrains import LIBRARY, Appearance, Feel, Terrain
 
 BUILTIN_DIR = Path(__file__).parent / "worlds"
 LIGHTING = ("day", "night")
 _TOP_KEYS = {"name", "description", "size_m", "ground", "lighting", "regions", "obstacles", "start", "goal", "route", "fence",
-             "preference", "shadows"}
+             "preference", "shadows", "brightness", "walls", "terrains"}
+TEXTURE_KINDS = ("etr", "skimage", "file")
 
 
 @dataclass(frozen=True)
@@ -59,10 +73,27 @@ class Obstacle:
     radius: float = 0.2  # cylinder (m)
     height: float = 1.5  # cylinder (m)
     yaw_deg: float = 0.0
+    texture: str = ""  # a picture on a box's faces (etr:/skimage:/file: source); plain colour when empty
+    elevation_m: float = 0.0  # height of the bottom above the ground (posters)
 
     def footprint_radius(self) -> float:
         """Radius (m) of a circle around the obstacle's footprint."""
         return float(np.hypot(self.size[0], self.size[1]) / 2) if self.kind == "box" else self.radius
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A vertical slab from ``start`` to ``end`` (metres) that the camera and the laser see."""
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    height_m: float = 2.5
+    thickness_m: float = 0.15
+    texture: str = ""
+    span_m: float = 2.0  # metres of wall one source picture covers
+
+    def length(self) -> float:
+        return float(np.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1]))
 
 
 @dataclass(frozen=True)
@@ -95,7 +126,14 @@ class WorldSpec:
     source: str = ""
     fence: bool = False
     shadows: tuple[Shadow, ...] = ()
+    brightness: float = 1.0
+    walls: tuple[Wall, ...] = ()
+    own_terrains: tuple[Terrain, ...] = ()  # the world file's terrains, new or redefining library ones
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def library(self) -> dict[str, Terrain]:
+        """The terrains this world may use: the library's, with the world file's own over them."""
+        return LIBRARY | {t.name: t for t in self.own_terrains}
 
     def terrains(self) -> list[str]:
         """Terrain names used in this world: the ground first, then regions in order."""
@@ -135,8 +173,13 @@ class WorldSpec:
         is never reused for the edited world. (An edit to the simulator's code is not seen here.)
         """
         layout = repr(replace(self, source=""))
-        terrains = repr([LIBRARY.get(t) for t in self.terrains()])
-        return hashlib.sha1(f"{layout}\n{terrains}".encode()).hexdigest()[:12]
+        library = self.library()
+        terrains = repr([library.get(t) for t in self.terrains()])
+        # A photo file's content, not only its name: a user who replaces a picture gets new recordings.
+        files = sorted({src for t in self.own_terrains for src in t.appearance.photos if src.startswith("file:")}
+                       | {x.texture for x in (*self.obstacles, *self.walls) if x.texture.startswith("file:")})
+        digests = [hashlib.sha1(Path(f[5:]).read_bytes()).hexdigest() for f in files]
+        return hashlib.sha1(f"{layout}\n{terrains}\n{digests}".encode()).hexdigest()[:12]
 
     def preference_rank(self) -> dict[str, int]:
         """Terrain -> rank (0 best) from the evaluation-only preference order."""
@@ -193,9 +236,13 @@ def parse_world(data, default_name: str = "world", source: str = "") -> WorldSpe
     if sx <= 0 or sy <= 0 or sx > 500 or sy > 500:
         raise WorldSpecError(f"{where}: size_m must be in (0, 500] m, got {[sx, sy]}")
 
+    folder = Path(source).parent if source else Path.cwd()
+    own = _own_terrains(data.get("terrains"), where, folder)
+    library = LIBRARY | {t.name: t for t in own}
+
     def known(t, what):
-        if t not in LIBRARY:
-            raise WorldSpecError(f"{where}: {what} names unknown terrain {t!r}; known: {', '.join(sorted(LIBRARY))}")
+        if t not in library:
+            raise WorldSpecError(f"{where}: {what} names unknown terrain {t!r}; known: {', '.join(sorted(library))}")
         return t
 
     ground = known(data.get("ground", "cement"), "ground")
@@ -231,8 +278,11 @@ def parse_world(data, default_name: str = "world", source: str = "") -> WorldSpe
         c = _pair(o["center"], f"obstacle {i} center")
         if not (0 <= c[0] <= sx and 0 <= c[1] <= sy):
             raise WorldSpecError(f"{where}: obstacle {i} lies outside the world")
+        texture = _texture(o.get("texture", ""), f"{where}: obstacle {i} texture", folder)
+        elevation = _number(o.get("elevation_m", 0.0), f"{where}: obstacle {i} elevation_m", 0.0, 20.0)
         obstacles.append(Obstacle(o["kind"], c, tuple(float(v) for v in o.get("size", (0.5, 0.5, 1.0)))[:3],
-                                  float(o.get("radius", 0.2)), float(o.get("height", 1.5)), float(o.get("yaw_deg", 0.0))))
+                                  float(o.get("radius", 0.2)), float(o.get("height", 1.5)), float(o.get("yaw_deg", 0.0)),
+                                  texture, elevation))
 
     start = _area(data.get("start", {"center": [sx / 2, sy / 2]}), "start")
     goal = _area(data["goal"], "goal") if data.get("goal") is not None else None
@@ -254,10 +304,124 @@ def parse_world(data, default_name: str = "world", source: str = "") -> WorldSpe
         if not (0 < sh.radius_m <= 50 and 0 <= sh.darkness < 1):
             raise WorldSpecError(f"{where}: shadow {i} needs radius_m in (0, 50] and darkness in [0, 1)")
         shadows.append(sh)
+    brightness = _number(data.get("brightness", 1.0), f"{where}: brightness", 0.2, 2.0)
+    walls = []
+    for i, w in enumerate(data.get("walls") or []):
+        if not isinstance(w, dict) or "from" not in w or "to" not in w:
+            raise WorldSpecError(f"{where}: wall {i} must be a mapping with 'from' and 'to'")
+        unknown_w = set(w) - {"from", "to", "height_m", "thickness_m", "texture", "span_m"}
+        if unknown_w:
+            raise WorldSpecError(f"{where}: wall {i} has unknown keys {sorted(unknown_w)}")
+        wall = Wall(_pair(w["from"], f"wall {i} from"), _pair(w["to"], f"wall {i} to"),
+                    _number(w.get("height_m", 2.5), f"{where}: wall {i} height_m", 0.05, 20.0),
+                    _number(w.get("thickness_m", 0.15), f"{where}: wall {i} thickness_m", 0.01, 5.0),
+                    _texture(w.get("texture", ""), f"{where}: wall {i} texture", folder),
+                    _number(w.get("span_m", 2.0), f"{where}: wall {i} span_m", 0.05, 100.0))
+        if wall.length() < 0.05:
+            raise WorldSpecError(f"{where}: wall {i} is shorter than 5 cm (from {list(wall.start)} to {list(wall.end)})")
+        for end, which in ((wall.start, "from"), (wall.end, "to")):
+            if not (-1.0 <= end[0] <= sx + 1.0 and -1.0 <= end[1] <= sy + 1.0):
+                raise WorldSpecError(f"{where}: wall {i} '{which}' {list(end)} lies outside the world")
+        walls.append(wall)
     spec = WorldSpec(str(data.get("name", default_name)), str(data.get("description", "")), (sx, sy), ground, lighting,
-                     tuple(regions), tuple(obstacles), start, goal, route, preference, source, fence, tuple(shadows))
+                     tuple(regions), tuple(obstacles), start, goal, route, preference, source, fence, tuple(shadows),
+                     brightness, tuple(walls), tuple(own))
     _check_overlaps(spec, where)
     return spec
+
+
+def _number(value, what: str, lo: float, hi: float) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise WorldSpecError(f"{what} must be a number, got {value!r}") from None
+    if not (np.isfinite(x) and lo <= x <= hi):
+        raise WorldSpecError(f"{what} must be in [{lo:g}, {hi:g}], got {value!r}")
+    return x
+
+
+def _texture(value, what: str, folder: Path) -> str:
+    """A texture or photo source, checked; a ``file:`` path is made absolute and must be a readable image."""
+    if value in ("", None):
+        return ""
+    text = str(value)
+    kind, sep, name = text.partition(":")
+    if not sep or not name or kind not in TEXTURE_KINDS:
+        raise WorldSpecError(f"{what} must be etr:NAME, skimage:NAME or file:PATH, got {value!r}")
+    if kind != "file":
+        return text
+    path = (folder / name).resolve()
+    if not path.is_file():
+        raise WorldSpecError(f"{what}: no image file {str(path)!r}")
+    if not _readable_image(path):
+        raise WorldSpecError(f"{what}: {str(path)!r} is not an image OpenCV can read")
+    return f"file:{path}"
+
+
+def _readable_image(path: Path) -> bool:
+    """Whether OpenCV decodes the file (its own warnings about a broken file silenced: the error says it)."""
+    from cv2.utils import logging as cv_logging
+    level = cv_logging.getLogLevel()
+    cv_logging.setLogLevel(cv_logging.LOG_LEVEL_SILENT)
+    try:
+        return cv2.imread(str(path), cv2.IMREAD_COLOR) is not None
+    finally:
+        cv_logging.setLogLevel(level)
+
+
+_FEEL_KEYS = ("friction", "drag_n_per_mps", "roughness_m", "wavelength_m")
+_FEEL_RANGES = {"friction": (0.05, 2.0), "drag_n_per_mps": (0.0, 500.0), "roughness_m": (0.0, 0.2),
+                "wavelength_m": (0.02, 5.0)}
+
+
+def _own_terrains(data, where: str, folder: Path) -> list[Terrain]:
+    """The world file's ``terrains`` mapping: new terrains, or library ones with other photos (or feel)."""
+    if data is None:
+        return []
+    if not isinstance(data, dict):
+        raise WorldSpecError(f"{where}: terrains must map a terrain name to its definition")
+    out = []
+    for name, d in data.items():
+        what = f"{where}: terrain {name!r}"
+        if not isinstance(d, dict):
+            raise WorldSpecError(f"{what} must be a mapping")
+        unknown = set(d) - {"description", "photos", "photo_span_m", "tint", "feel", "feels_like"}
+        if unknown:
+            raise WorldSpecError(f"{what} has unknown keys {sorted(unknown)}")
+        base = LIBRARY.get(str(name))
+        if base is None and "photos" not in d:
+            raise WorldSpecError(f"{what} is not a library terrain, so it needs 'photos'")
+        like = d.get("feels_like")
+        if like is not None and like not in LIBRARY:
+            raise WorldSpecError(f"{what}: feels_like names unknown terrain {like!r}; known: {', '.join(sorted(LIBRARY))}")
+        if "feel" in d:
+            f = d["feel"]
+            if not isinstance(f, dict) or set(f) != set(_FEEL_KEYS):
+                raise WorldSpecError(f"{what}: feel must give exactly {', '.join(_FEEL_KEYS)}")
+            feel = Feel(*(_number(f[k], f"{what} feel.{k}", *_FEEL_RANGES[k]) for k in _FEEL_KEYS))
+        elif like is not None:
+            feel = LIBRARY[like].feel
+        elif base is not None:
+            feel = base.feel
+        else:
+            raise WorldSpecError(f"{what} is not a library terrain, so it needs a 'feel' or 'feels_like'")
+        photos = d.get("photos", list(base.appearance.photos) if base else [])
+        if not isinstance(photos, list) or not photos:
+            raise WorldSpecError(f"{what}: photos must be a non-empty list of sources")
+        photos = [_texture(p, f"{what} photo", folder) for p in photos]
+        tint = d.get("tint", list(base.appearance.tint) if base else [1.0, 1.0, 1.0])
+        try:
+            tint = tuple(_number(v, f"{what} tint", 0.0, 4.0) for v in tint)
+        except TypeError:
+            raise WorldSpecError(f"{what}: tint must be three numbers") from None
+        if len(tint) != 3:
+            raise WorldSpecError(f"{what}: tint must be three numbers")
+        span = _number(d.get("photo_span_m", base.appearance.photo_span_m if base else 1.0), f"{what} photo_span_m",
+                       0.05, 50.0)
+        look = base.appearance if base else Appearance((), 1.0, (1.0, 1.0, 1.0), "speckle", (128, 128, 128))
+        out.append(Terrain(str(name), str(d.get("description", base.description if base else name)),
+                           replace(look, photos=tuple(photos), photo_span_m=span, tint=tint), feel))
+    return out
 
 
 def _check_overlaps(spec: WorldSpec, where: str, cell_m: float = 0.05) -> None:

@@ -67,6 +67,11 @@ def live_view(args: argparse.Namespace) -> int:
     return main(args.out, robots=args.robots, seconds=args.seconds, physics_rates=tuple(args.physics_hz or (200.0,)))
 
 
+def voila_features(args: argparse.Namespace) -> int:
+    from alignav.bench.voila_features import main
+    return main(args.out, world=args.world, spots=args.spots, seed=args.seed, renderer=args.renderer)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks (print and save JSON + Markdown)").add_subparsers(
         dest="bench_command", required=True)
@@ -183,3 +188,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     blv.add_argument("--seconds", type=float, default=30.0, help="measured window per configuration")
     blv.add_argument("--physics-hz", type=float, action="append", help="robots' physics rate (repeat; default 200)")
     blv.set_defaults(func=live_view)
+    bvf = bench.add_parser("voila-features", help="VOILA's reward features (SIFT, ORB, AKAZE): match density of the robot's "
+                           "camera against a walker's phone at 0, 1, 2, 5 m, retrieval error, speed")
+    bvf.add_argument("--out", default="bench/results/voila_features.json", help=OUT_HELP)
+    bvf.add_argument("--world", default="hallway_patrol", help="built-in name or world file with a route")
+    bvf.add_argument("--spots", type=int, default=40, help="spots along the route (default 40)")
+    bvf.add_argument("--seed", type=int, default=0, help="textures, gait, spots and the robot's offsets (default 0)")
+    bvf.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto", help="auto: EGL where it loads")
+    bvf.set_defaults(func=voila_features)

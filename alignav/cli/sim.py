@@ -51,6 +51,26 @@ def record(args: argparse.Namespace) -> int:
     return 0
 
 
+def demonstrate(args: argparse.Namespace) -> int:
+    from alignav.sim.worlds import load_world
+    world = load_world(args.world)  # a bad file is refused before the simulator loads
+    from tqdm import tqdm
+
+    from alignav.sim.demonstrate import demo_poses, render_demo
+    from alignav.sim.scene import Scene
+    from alignav.store.demos import write_demo_path, write_demo_video
+    poses = demo_poses(world, args.agent, args.seed)
+    with Scene(world, seed=args.seed, renderer=args.renderer) as scene:
+        frames = list(tqdm(render_demo(scene, args.agent, poses), total=len(poses), unit="frame",
+                           desc=f"{args.agent} in {world.name}", disable=args.quiet))
+    video = write_demo_video(args.out, frames)
+    path = write_demo_path(video, poses, {"world": world.name, "agent": args.agent, "seed": args.seed})
+    length = float(sum(((b[1] - a[1]) ** 2 + (b[2] - a[2]) ** 2) ** 0.5 for a, b in zip(poses[:-1], poses[1:])))
+    print(f"{video}: {len(frames)} frames ({frames[0].shape[1]}x{frames[0].shape[0]}), {length:.1f} m walked; "
+          f"true path (evaluation only) in {path}")
+    return 0
+
+
 def drive(args: argparse.Namespace) -> int:
     import os
     import re
@@ -105,6 +125,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="auto uses the EGL plugin where it loads, else TinyRenderer")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=record)
+    dm = sim.add_parser("demonstrate", help="film a world's route as VOILA's demonstration: a walker's phone or the robot's camera",
+                        description="Walks (walker: a phone at 1.4 m with a gait's bob, sway and jitter, 65 degrees across, "
+                        "320x240, 1.3 m/s) or drives (robot: VOILA's robot camera at 0.3 m, 0.6 m/s) the world's route and "
+                        "writes the frames as an MP4 at 10 Hz. The video carries no actions or poses; the true path is "
+                        "written beside it (<stem>.path.json) for evaluation only.")
+    dm.add_argument("--world", required=True, help="built-in name or a world file path (it needs a 'route')")
+    dm.add_argument("--agent", choices=("walker", "robot"), default="walker", help="who films (default walker)")
+    dm.add_argument("--out", required=True, help="the MP4 to write")
+    dm.add_argument("--seed", type=int, default=0, help="fixes the gait's phase and jitter and the textures (default 0)")
+    dm.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto",
+                    help="auto uses the EGL plugin where it loads, else TinyRenderer")
+    dm.add_argument("--quiet", action="store_true", help="no progress bar")
+    dm.set_defaults(func=demonstrate)
     d = sim.add_parser("drive", help="a simulated robot that drives by a server's /v1/stream, as a real one would",
                        description="A simulated Husky as its own process: it streams its camera frames, laser scans and "
                        "odometry to the server's /v1/stream under its name, drives by the plans that come back, takes "
