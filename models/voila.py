@@ -10,7 +10,8 @@ filming with a phone, a camera far higher than the robot's). The learner's rewar
   the start of an episode and afterwards among the frames from the previous ``I`` to 3 frames on;
   ``J_t``: the frame after ``I_t``;
 - ``R = F + V - lambda |a_steer|`` while alive, ``-10`` when done (a collision, or fewer than 10 matches
-  with ``I_t+1``), with ``F = d(O_t+1, I_t+1)`` and ``V = gamma d(O_t+1, J_t) - d(O_t, J_t)``.
+  with ``I_t+1``), with ``F = d(O_t+1, I_t+1)`` and ``V = gamma d(O_t+1, J_t) - d(O_t, J_t)``; an episode
+  whose retrieved frame comes within ``window`` of the demo's last frame has finished the route.
 
 The thesis used SuperPoint; here OpenCV's SIFT, ORB or AKAZE (no weights to fetch), chosen by
 measurement (``alignav bench voila-features``). Pure functions on images and arrays: no files, no simulator.
@@ -33,15 +34,24 @@ class RewardSettings:
 
     gamma: discount in the shaping term V; steer_penalty: lambda, per unit of |steering change|;
     done_reward: the reward of a done transition; min_matches: fewer matches with the retrieved demo
-    frame than this ends the episode; window: how many frames past the previous I_t the retrieval looks;
-    ratio: Lowe's 2-NN ratio test threshold.
+    frame than this for ``lost_after`` steps in a row ends the episode; window: how many frames past the
+    previous I_t the retrieval looks; advance_margin: the retrieval takes the earliest candidate with at
+    least this share of the best candidate's matches; ratio: Lowe's 2-NN ratio test threshold.
+
+    Two choices differ from the thesis's words, by measurement (``alignav bench voila-features``, a driver
+    on the demonstrated route): with the thesis's argmax the retrieval can only move on and noisy counts
+    ratchet it ahead of the robot (by 10 m over the hallway), where the earliest frame within 80 % of the
+    best tracks it; and ORB across the phone's viewpoint falls below 10 matches on about one step in ten
+    even on the demonstrated path, so one such step alone does not end an episode, three in a row do.
     """
 
     gamma: float = 0.99
     steer_penalty: float = 0.01
     done_reward: float = -10.0
     min_matches: int = 10
+    lost_after: int = 3
     window: int = 3
+    advance_margin: float = 0.8
     ratio: float = 0.75
 
 
@@ -131,34 +141,48 @@ class RewardStep:
 class DemoReward:
     """The reward of one episode against one demonstration: ``reset`` on the first view, ``step`` on each next one.
 
-    demo: the demonstration's features, in order. The state between calls is the last view's features
-    and the retrieved frame; nothing is learned.
+    demo: the demonstration's features, in order. Between calls it keeps the last view's features, the
+    retrieved frame and the last view's match counts (each view is matched against each candidate frame
+    once: a step costs the window's matches, not twice as many); nothing is learned.
     """
 
     demo: list[Features]
     settings: RewardSettings = field(default_factory=RewardSettings)
     frame: int = 0
     _last: Features | None = None
+    _last_counts: dict[int, int] = field(default_factory=dict)
+    _weak_steps: int = 0
+
+    def _density(self, count: int, frame: int) -> float:
+        return count / len(self.demo[frame]) if len(self.demo[frame]) else 0.0
 
     def reset(self, obs: Features) -> int:
         """Start an episode at view ``obs``: the nearest demo frame by linear search; returns its index."""
-        self.frame, _ = retrieve(obs, self.demo, None, self.settings.window, self.settings.ratio)
-        self._last = obs
+        if not self.demo:
+            raise ValueError("the demonstration has no frames")
+        self._last_counts = {i: count_matches(obs, f, self.settings.ratio) for i, f in enumerate(self.demo)}
+        self.frame = max(self._last_counts, key=lambda i: (self._last_counts[i], -i))
+        self._last, self._weak_steps = obs, 0
         return self.frame
 
     def step(self, obs_next: Features, steer_change: float, collided: bool = False) -> RewardStep:
         """The reward of the transition from the last view to ``obs_next``."""
         if self._last is None:
             raise RuntimeError("reset() the reward on the episode's first view before step()")
-        s = self.settings
-        j = min(self.frame + 1, len(self.demo) - 1)  # J_t: the frame after I_t
-        frame, matches = retrieve(obs_next, self.demo, self.frame, s.window, s.ratio)
-        f = match_density(obs_next, self.demo[frame], s.ratio)
-        v = s.gamma * match_density(obs_next, self.demo[j], s.ratio) - match_density(self._last, self.demo[j], s.ratio)
-        reason = "collision" if collided else "lost" if matches < s.min_matches else ""
-        done = bool(reason)
-        reward = voila_reward(f, v, steer_change, done, s)
-        if not done and frame == len(self.demo) - 1:
-            reason = "end"  # the route is done: alive, rewarded, and the episode ends
-        self.frame, self._last = frame, obs_next
-        return RewardStep(reward, done or reason == "end", frame, matches, f, v, reason)
+        s, last = self.settings, len(self.demo) - 1
+        candidates = range(self.frame, min(self.frame + s.window, last) + 1)
+        counts = {i: count_matches(obs_next, self.demo[i], s.ratio) for i in candidates}
+        best = max(counts.values())
+        frame = min(i for i in candidates if counts[i] >= s.advance_margin * best)  # I_t+1
+        j = min(self.frame + 1, last)  # J_t: the frame after I_t, always among the candidates
+        if j not in self._last_counts:
+            self._last_counts[j] = count_matches(self._last, self.demo[j], s.ratio)
+        f = self._density(counts[frame], frame)
+        v = s.gamma * self._density(counts[j], j) - self._density(self._last_counts[j], j)
+        self._weak_steps = self._weak_steps + 1 if counts[frame] < s.min_matches else 0
+        reason = "collision" if collided else "lost" if self._weak_steps >= s.lost_after else ""
+        reward = voila_reward(f, v, steer_change, bool(reason), s)
+        if not reason and frame >= last - s.window:
+            reason = "end"  # the demo's last frames are in reach: the route is done, rewarded, and the episode ends
+        self.frame, self._last, self._last_counts = frame, obs_next, counts
+        return RewardStep(reward, bool(reason), frame, counts[frame], f, v, reason)

@@ -4,7 +4,7 @@
 across, 320 x 240, carried along the world's route at walking speed with a gait: the camera bobs once
 per step (about 1.8 steps a second), sways sideways once per stride, and its heading, pitch and roll
 wander by a degree or two. ``robot``: the camera VOILA's robot learns with (``voila_camera``: 0.3 m
-up at the front of the base, level, 80 degrees across), driven along the same route at 0.6 m/s
+up at the front of its 0.5 m base, level, 80 degrees across), driven along the same route at 0.6 m/s
 without a gait: the "without mismatch" demonstration.
 
 Corners are rounded (a walker does not turn on the spot) and the heading follows the path's tangent
@@ -41,9 +41,9 @@ def phone_camera(height_m: float = 1.4, width: int = 320, height: int = 240) -> 
                                   [0.0, float(np.radians(5.0)), 0.0])
 
 
-def voila_camera(width: int = 160, height: int = 120) -> CameraModel:
+def voila_camera(width: int = 320, height: int = 240) -> CameraModel:
     """The forward camera VOILA's robot sees with: 0.3 m up at the front of the base, level, 80 degrees across."""
-    return CameraModel.from_mount(pinhole(width, height, 80.0), width, height, [0.52, 0.0, 0.30], [0.0, 0.0, 0.0])
+    return CameraModel.from_mount(pinhole(width, height, 80.0), width, height, [0.25, 0.0, 0.30], [0.0, 0.0, 0.0])
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ reward matches keypoints; a 4K phone video holds nothing the matcher needs at 4K
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import cv2
@@ -56,6 +57,9 @@ def read_demo_frames(source: str | Path, topic: str | None = None, max_side: int
 
 
 def _read_video(path: Path, max_side: int, every: int) -> list[np.ndarray]:
+    # FFmpeg prints its own complaint about a broken file ("moov atom not found") to stderr; the BadInput
+    # below says it once, naming the file. Read when OpenCV's FFmpeg backend opens its first file.
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():

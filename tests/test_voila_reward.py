@@ -98,6 +98,8 @@ def test_an_episode_that_follows_the_demo_is_rewarded_and_one_that_leaves_it_is_
         rewards.append(step.reward)
         assert not step.done and step.f > 0.2
     assert frames == sorted(frames) and frames[-1] >= 10 and min(rewards) > 0
+    # The retrieval takes the earliest frame within 80 % of the best: it does not run ahead of the learner.
+    assert all(abs(f - k) <= 1 for f, k in zip(frames, range(6, 12)))
     # Standing still scores less than moving on: V rewards approaching J_t, the frame after I_t.
     still, moving = DemoReward(demo), DemoReward(demo)
     for r in (still, moving):
@@ -105,9 +107,14 @@ def test_an_episode_that_follows_the_demo_is_rewarded_and_one_that_leaves_it_is_
     v_still = still.step(detect(orb, frame(STEP_PX * 20, noise=3, seed=1)), 0.0).v
     v_moving = moving.step(detect(orb, frame(STEP_PX * 21, noise=3, seed=1)), 0.0).v
     assert v_moving > v_still
-    # Views the demo never saw: fewer than 10 matches with I_t+1, so done at -10.
-    lost = reward.step(detect(orb, cv2.resize(data.hubble_deep_field(), (240, 180))), 0.0)
-    assert lost.done and lost.reason == "lost" and lost.reward == -10.0
+    # Views the demo never saw: fewer than 10 matches with I_t+1 three steps running, so done at -10.
+    elsewhere = detect(orb, cv2.resize(data.hubble_deep_field(), (240, 180)))
+    weak = [reward.step(elsewhere, 0.0) for _ in range(3)]
+    assert [w.done for w in weak] == [False, False, True] and weak[0].matches < 10
+    assert weak[-1].reason == "lost" and weak[-1].reward == -10.0 and weak[0].reward < 0.05
+    once = DemoReward(demo, RewardSettings(lost_after=1))  # the thesis's rule: one such step ends it
+    once.reset(demo[7])
+    assert once.step(elsewhere, 0.0).reason == "lost"
     hit = DemoReward(demo)
     hit.reset(demo[3])
     crash = hit.step(demo[4], 0.0, collided=True)
@@ -116,6 +123,7 @@ def test_an_episode_that_follows_the_demo_is_rewarded_and_one_that_leaves_it_is_
 
 def test_reaching_the_demos_last_frame_ends_the_episode_rewarded(orb, demo):
     reward = DemoReward(demo)
-    reward.reset(detect(orb, frame(STEP_PX * 58, noise=3)))
-    end = reward.step(detect(orb, frame(STEP_PX * 59, noise=3, seed=2)), 0.0)
-    assert end.done and end.reason == "end" and end.reward > 0
+    reward.reset(detect(orb, frame(STEP_PX * 57, noise=3)))
+    steps = [reward.step(detect(orb, frame(STEP_PX * k, noise=3, seed=int(2 * k))), 0.0) for k in (58, 59, 59.5)]
+    end = next(st for st in steps if st.done)
+    assert end.reason == "end" and end.frame >= 56 and end.reward > 0

@@ -134,8 +134,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     dm.add_argument("--agent", choices=("walker", "robot"), default="walker", help="who films (default walker)")
     dm.add_argument("--out", required=True, help="the MP4 to write")
     dm.add_argument("--seed", type=int, default=0, help="fixes the gait's phase and jitter and the textures (default 0)")
-    dm.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto",
-                    help="auto uses the EGL plugin where it loads, else TinyRenderer")
+    dm.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="tiny",
+                    help="tiny (default): TinyRenderer, which VOILA's training environment renders with too")
     dm.add_argument("--quiet", action="store_true", help="no progress bar")
     dm.set_defaults(func=demonstrate)
     d = sim.add_parser("drive", help="a simulated robot that drives by a server's /v1/stream, as a real one would",

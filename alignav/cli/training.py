@@ -51,9 +51,30 @@ def utility(args: argparse.Namespace) -> int:
     return 0
 
 
+def train_voila(args: argparse.Namespace) -> int:
+    from alignav.sim.worlds import load_world
+    world = load_world(args.world)  # bad inputs are refused before anything loads or trains
+    from alignav.store.demos import read_demo_frames
+    frames = read_demo_frames(args.demo, topic=args.topic)
+    from alignav.models.rae import RaeConfig
+    from alignav.workers.voila import VoilaConfig
+    from alignav.workers.voila import train_voila as run
+    config = VoilaConfig(method=args.method, steps=args.steps, random_frames=args.random_frames, seed=args.seed,
+                         learning_starts=min(1000, max(1, args.steps // 10)), rae=RaeConfig(epochs=args.rae_epochs))
+    out = run(frames, world, args.out, config, progress=not args.quiet,
+              lineage={"demo": str(Path(args.demo).resolve()), "world_file": world.source})
+    metrics = json.loads((out / "metrics.json").read_text())
+    episodes = metrics["episodes"]
+    last = episodes[-20:]
+    print(f"{out}: {args.method}, {config.steps} steps in {metrics['train_minutes']:.1f} min, {len(episodes)} episodes"
+          + (f", mean reward of the last {len(last)} {sum(e['reward'] for e in last) / len(last):.2f}" if last else "")
+          + f"; reward curve {out / 'reward.png'}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    tr = sub.add_parser("train", help="train terrain representations").add_subparsers(dest="train_command",
-                                                                                     required=True)
+    tr = sub.add_parser("train", help="train terrain representations (sterling) or a driving policy (voila)")
+    tr = tr.add_subparsers(dest="train_command", required=True)
     ts = tr.add_parser("sterling", help="STERLING (or an ablation) on a dataset; resumable, checkpointed, seeded")
     ts.add_argument("dataset", help="dataset folder (alignav dataset build)")
     ts.add_argument("--out", required=True, help="model artifact folder to create (resumes MODEL.partial if present)")
@@ -74,6 +95,25 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="epochs between checkpoints (default %(default)s)")
     ts.add_argument("--quiet", action="store_true", help="no progress bar")
     ts.set_defaults(func=train)
+
+    tv = tr.add_parser("voila", help="VOILA: a driving policy from one demonstration video, by RL in simulation",
+                       description="Learns to drive the route a demonstration shows (dissertation chapter 3): the demo's "
+                       "ORB features, random rollouts of the robot's camera in WORLD, a regularised autoencoder of them, "
+                       "then SAC on the autoencoder's latent of the last 3 views (or the laser scan, --method "
+                       "voila_lidar), rewarded by keypoint match density against the demo. Seeded; checkpointed every "
+                       "2000 steps; a killed run resumes from POLICY.partial when started again with the same arguments.")
+    tv.add_argument("demo", help="the demonstration: a video (MP4/MOV/AVI), a folder of images or a bag")
+    tv.add_argument("--world", required=True, help="built-in name or world file the robot learns in")
+    tv.add_argument("--out", required=True, help="policy artifact folder to create")
+    tv.add_argument("--method", choices=("voila", "voila_lidar"), default="voila",
+                    help="the policy's state: the camera's latent (voila) or the laser scan (voila_lidar)")
+    tv.add_argument("--steps", type=int, default=30_000, help="SAC environment steps (default %(default)s; thesis 100 k)")
+    tv.add_argument("--random-frames", type=int, default=3000, help="random-rollout frames for the autoencoder")
+    tv.add_argument("--rae-epochs", type=int, default=20, help="autoencoder epochs (default %(default)s)")
+    tv.add_argument("--topic", help="the image topic, when the demo is a bag with several")
+    tv.add_argument("--seed", type=int, default=0, help="fixes rollouts, starts, initialisation and sampling")
+    tv.add_argument("--quiet", action="store_true", help="no progress bars")
+    tv.set_defaults(func=train_voila)
 
     cl = sub.add_parser("cluster", help="k-means on a model's representations of a dataset, k by silhouette")
     cl.add_argument("model", help="trained model folder (alignav train sterling)")

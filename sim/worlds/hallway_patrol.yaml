@@ -1,5 +1,6 @@
 # VOILA's hallway patrol (dissertation chapter 3): a rectangular loop of corridors, patrolled clockwise by
-# taking the first right at each corner, past an alcove off the north corridor. Each corridor has its own
+# taking the first right at each corner, past an alcove off the north corridor, to the last corner (a
+# demonstration that ended where it began would look, at its end, like its start). Each corridor has its own
 # wall picture; posters and doors every few metres (each poster its own picture) and benches and bins
 # along the walls give the camera landmarks, as a real building's notice boards and doors do.
 # Written by a script once (posters placed every 3 m on each wall); edit it as any world file.
@@ -265,5 +266,4 @@ route:
 - [2.2, 11.8]
 - [17.8, 11.8]
 - [17.8, 2.2]
-- [2.2, 2.2]
-- [2.2, 4.0]
+- [3.6, 2.2]

@@ -1,0 +1,242 @@
+"""VOILA's reinforcement-learning environment: the robot's camera in a world, rewarded against one demonstration.
+
+A gymnasium ``Env``. The robot is VOILA's small base (a Jackal's footprint, 0.5 x 0.45 m) carrying
+``voila_camera``; its throttle and steering are state, and an action *changes* them (the thesis's action
+space): ``a = (d_steer, d_throttle)`` in [-1, 1]^2, scaled by ``steer_step`` and ``throttle_step``.
+Speed is ``throttle * max_speed_mps`` (throttle in [0, 1]: VOILA's tasks only drive forward), turn rate
+``steer * max_turn_rad_s``.
+
+The base moves kinematically at the control rate, in 5 substeps each checked against the world's
+walls and obstacles on a 5 cm occupancy grid: indoors the terrain's feel, which STERLING's physics
+exists for, adds nothing, and pybullet's wheel physics would cost 30 ms a step of the 100 k the thesis
+trains for. The camera and the laser still come from pybullet (TinyRenderer, ray casts).
+
+Observation: a dict of ``image`` (the camera, RGB uint8), ``scan`` (the laser, metres, 0 where nothing
+is in range) and ``action`` (the throttle and steering state). ``state.py``'s wrappers turn it into the
+policy's state (an autoencoder's latent, frame-stacked, or the scan). The reward is ``DemoReward``'s;
+an episode ends on a collision, on losing the demonstration (fewer than 10 matches), at its last
+frame, or after ``max_steps`` (truncated). ``info`` carries the true pose for evaluation only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import gymnasium as gym
+import numpy as np
+
+from alignav.models.geometry import pose2d_matrix, wrap_angle
+from alignav.models.voila import DemoReward, Features, RewardSettings, detect, make_detector
+
+from .demonstrate import voila_camera
+from .scene import Scene, pybullet
+from .worlds import WorldSpec
+
+FOOTPRINT_M = (0.5, 0.45)  # length, width: a Clearpath Jackal's
+SCAN_BEAMS = 64
+SCAN_RANGE_M = 8.0
+SCAN_HEIGHT_M = 0.25
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """control_hz: actions per second; max_speed_mps, max_turn_rad_s: at full throttle / full steer;
+    throttle_step, steer_step: how much one action of magnitude 1 changes them; max_steps: episode length
+    before truncation; start_jitter_m / start_jitter_deg: how far a start is drawn from the world's start
+    pose; width, height: the camera image; detector: the reward's local features."""
+
+    control_hz: float = 10.0
+    max_speed_mps: float = 0.8
+    max_turn_rad_s: float = 1.2
+    throttle_step: float = 0.25
+    steer_step: float = 0.25
+    max_steps: int = 800
+    start_jitter_m: float = 0.3
+    start_jitter_deg: float = 10.0
+    width: int = 320  # at 160 x 120 ORB finds too few keypoints to match the phone's view (10 or fewer)
+    height: int = 240
+    detector: str = "orb"
+
+
+def occupancy(spec: WorldSpec, cell_m: float = 0.05) -> np.ndarray:
+    """bool ``[ny, nx]``: cells a wall, an obstacle or the world's border covers (row 0 at y = 0)."""
+    nx, ny = int(np.ceil(spec.size_m[0] / cell_m)), int(np.ceil(spec.size_m[1] / cell_m))
+    grid = np.zeros((ny, nx), np.uint8)
+
+    def fill(corners: np.ndarray) -> None:
+        cv2.fillPoly(grid, [np.round(corners / cell_m - 0.5).astype(np.int32)], 1)
+
+    def rect(cx: float, cy: float, length: float, width: float, yaw: float) -> np.ndarray:
+        c, s = np.cos(yaw), np.sin(yaw)
+        local = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * [length / 2, width / 2]
+        return local @ np.array([[c, s], [-s, c]]) + [cx, cy]
+
+    for w in spec.walls:
+        mid = (np.array(w.start) + np.array(w.end)) / 2
+        yaw = np.arctan2(w.end[1] - w.start[1], w.end[0] - w.start[0])
+        fill(rect(mid[0], mid[1], w.length() + w.thickness_m, w.thickness_m, yaw))
+    for o in spec.obstacles:
+        if o.elevation_m > 0.4:  # a poster above the base's height is not in its way
+            continue
+        if o.kind == "box":
+            fill(rect(o.center[0], o.center[1], o.size[0], o.size[1], np.radians(o.yaw_deg)))
+        else:
+            cv2.circle(grid, (int(o.center[0] / cell_m), int(o.center[1] / cell_m)), int(np.ceil(o.radius / cell_m)), 1, -1)
+    grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = 1
+    return grid.astype(bool)
+
+
+def footprint_points(x: float, y: float, yaw: float, step_m: float = 0.05) -> np.ndarray:
+    """Points ``[N, 2]`` on the edge of the base's footprint at a pose."""
+    length, width = FOOTPRINT_M
+    xs = np.arange(-length / 2, length / 2 + 1e-9, step_m)
+    ys = np.arange(-width / 2, width / 2 + 1e-9, step_m)
+    edge = np.concatenate([np.column_stack([xs, np.full_like(xs, -width / 2)]), np.column_stack([xs, np.full_like(xs, width / 2)]),
+                           np.column_stack([np.full_like(ys, -length / 2), ys]), np.column_stack([np.full_like(ys, length / 2), ys])])
+    c, s = np.cos(yaw), np.sin(yaw)
+    return edge @ np.array([[c, s], [-s, c]]) + [x, y]
+
+
+class VoilaEnv(gym.Env):
+    """The robot in ``spec`` learning to follow ``demo`` (its frames' features: the demonstration, nothing else)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, spec: WorldSpec, demo: list[Features], settings: EnvSettings | None = None,
+                 reward: RewardSettings | None = None, seed: int = 0):
+        super().__init__()
+        self.spec, self.settings = spec, settings or EnvSettings()
+        s = self.settings
+        self.scene = Scene(spec, seed=seed, renderer="tiny")
+        self.camera = voila_camera(s.width, s.height)
+        self.detector = make_detector(s.detector)
+        self.reward_fn = DemoReward(demo, reward or RewardSettings())
+        self.grid, self.cell_m = occupancy(spec), 0.05
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_space = gym.spaces.Dict({
+            "image": gym.spaces.Box(0, 255, (s.height, s.width, 3), np.uint8),
+            "scan": gym.spaces.Box(0.0, SCAN_RANGE_M, (SCAN_BEAMS,), np.float32),
+            "action": gym.spaces.Box(np.array([-1.0, 0.0], np.float32), np.array([1.0, 1.0], np.float32))})
+        self._rng = np.random.default_rng(seed)
+        self.pose = np.zeros(3)
+        self.steer = self.throttle = 0.0
+        self.steps = 0
+
+    # -- the robot ------------------------------------------------------------------------------
+    def collides(self, x: float, y: float, yaw: float) -> bool:
+        pts = footprint_points(x, y, yaw)
+        i = np.floor(pts[:, 0] / self.cell_m).astype(int)
+        j = np.floor(pts[:, 1] / self.cell_m).astype(int)
+        outside = (i < 0) | (j < 0) | (i >= self.grid.shape[1]) | (j >= self.grid.shape[0])
+        return bool(outside.any() or self.grid[np.clip(j, 0, self.grid.shape[0] - 1), np.clip(i, 0, self.grid.shape[1] - 1)].any())
+
+    def scan(self) -> np.ndarray:
+        x, y, yaw = self.pose
+        angles = yaw + np.linspace(-np.pi, np.pi, SCAN_BEAMS, endpoint=False)
+        starts = np.column_stack([np.full(SCAN_BEAMS, x), np.full(SCAN_BEAMS, y), np.full(SCAN_BEAMS, SCAN_HEIGHT_M)])
+        ends = starts + np.column_stack([np.cos(angles), np.sin(angles), np.zeros(SCAN_BEAMS)]) * SCAN_RANGE_M
+        hits = pybullet.rayTestBatch(starts.tolist(), ends.tolist(), physicsClientId=self.scene.client)
+        return np.array([h[2] * SCAN_RANGE_M if h[0] >= 0 else SCAN_RANGE_M for h in hits], np.float32)
+
+    def _observe(self) -> tuple[dict, Features]:
+        image = self.scene.render(self.camera, pose2d_matrix(*self.pose))
+        obs = {"image": image, "scan": self.scan(), "action": np.array([self.steer, self.throttle], np.float32)}
+        return obs, detect(self.detector, image)
+
+    # -- gymnasium ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        s, start = self.settings, self.spec.start
+        for _ in range(100):  # a start pose near the world's, clear of everything
+            r, a = s.start_jitter_m * np.sqrt(self._rng.random()), self._rng.uniform(0, 2 * np.pi)
+            x, y = start.center[0] + r * np.cos(a), start.center[1] + r * np.sin(a)
+            yaw = np.radians(start.yaw_deg + self._rng.uniform(-s.start_jitter_deg, s.start_jitter_deg))
+            if not self.collides(x, y, yaw):
+                break
+        else:
+            raise RuntimeError(f"no collision-free start within {s.start_jitter_m} m of the world's start")
+        self.pose = np.array([x, y, yaw])
+        self.steer, self.throttle, self.steps = 0.0, 0.0, 0
+        obs, features = self._observe()
+        frame = self.reward_fn.reset(features)
+        return obs, {"pose": self.pose.copy(), "frame": frame}
+
+    def step(self, action):
+        s = self.settings
+        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        steer_change = float(a[0]) * s.steer_step
+        self.steer = float(np.clip(self.steer + steer_change, -1.0, 1.0))
+        self.throttle = float(np.clip(self.throttle + float(a[1]) * s.throttle_step, 0.0, 1.0))
+        v, w = self.throttle * s.max_speed_mps, self.steer * s.max_turn_rad_s
+        collided = False
+        dt = 1.0 / s.control_hz / 5
+        for _ in range(5):
+            x, y, yaw = self.pose
+            nxt = np.array([x + v * np.cos(yaw) * dt, y + v * np.sin(yaw) * dt, float(wrap_angle(yaw + w * dt))])
+            if self.collides(*nxt):
+                collided = True
+                break
+            self.pose = nxt
+        self.steps += 1
+        obs, features = self._observe()
+        r = self.reward_fn.step(features, steer_change, collided)
+        truncated = not r.done and self.steps >= s.max_steps
+        info = {"pose": self.pose.copy(), "frame": r.frame, "matches": r.matches, "reason": r.reason or
+                ("time" if truncated else ""), "collided": collided}
+        return obs, float(r.reward), bool(r.done), bool(truncated), info
+
+    def close(self) -> None:
+        self.scene.close()
+
+
+class LatentState(gym.Wrapper):
+    """The policy's state from an image encoder: the latents of the last ``stack`` views, the last action and
+    the throttle and steering state (actions change them, so the state must say where they are)."""
+
+    def __init__(self, env: VoilaEnv, encode, latent_dim: int, stack: int = 3):
+        super().__init__(env)
+        self.encode, self.stack = encode, stack
+        self._latents: list[np.ndarray] = []
+        self._last_action = np.zeros(2, np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (latent_dim * stack + 4,), np.float32)
+
+    def _state(self, obs: dict) -> np.ndarray:
+        return np.concatenate([*self._latents, self._last_action, obs["action"]]).astype(np.float32)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        z = np.asarray(self.encode(obs["image"]), np.float32)
+        self._latents = [z] * self.stack
+        self._last_action = np.zeros(2, np.float32)
+        return self._state(obs), info
+
+    def step(self, action):
+        obs, reward, done, truncated, info = self.env.step(action)
+        self._latents = self._latents[1:] + [np.asarray(self.encode(obs["image"]), np.float32)]
+        self._last_action = np.clip(np.asarray(action, np.float32), -1, 1)
+        return self._state(obs), reward, done, truncated, info
+
+
+class ScanState(gym.Wrapper):
+    """The LiDAR variant's state: the laser scan (scaled to [0, 1]), the last action and the throttle and steering."""
+
+    def __init__(self, env: VoilaEnv):
+        super().__init__(env)
+        self._last_action = np.zeros(2, np.float32)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, (SCAN_BEAMS + 4,), np.float32)
+
+    def _state(self, obs: dict) -> np.ndarray:
+        return np.concatenate([obs["scan"] / SCAN_RANGE_M, self._last_action, obs["action"]]).astype(np.float32)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._last_action = np.zeros(2, np.float32)
+        return self._state(obs), info
+
+    def step(self, action):
+        obs, reward, done, truncated, info = self.env.step(action)
+        self._last_action = np.clip(np.asarray(action, np.float32), -1, 1)
+        return self._state(obs), reward, done, truncated, info

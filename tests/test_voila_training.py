@@ -1,0 +1,110 @@
+"""VOILA's learning (workers/voila.py, sim/voila_env.py): the environment, the autoencoder state, SAC
+checkpointed and resumed, the LiDAR variant, rollouts scored against the demo's true path. Tiny
+configurations: these check behaviour and contracts; what VOILA learns is measured by ``bench voila``."""
+
+import json
+
+import numpy as np
+import pytest
+
+from alignav.models.errors import ModelError
+from alignav.models.rae import RaeConfig, RegularisedAutoencoder, latent_term, prepare_images, reconstruction_term
+from alignav.models.voila import RewardSettings
+from alignav.sim.demonstrate import demo_poses, render_demo
+from alignav.sim.scene import Scene
+from alignav.sim.voila_env import SCAN_BEAMS, VoilaEnv, occupancy
+from alignav.sim.worlds import parse_world
+from alignav.workers.voila import VoilaConfig, demo_features, rollouts, train_voila
+
+from .conftest import run_cli
+
+CORRIDOR = {"name": "corridor", "size_m": [9, 4], "ground": "cement",
+            "walls": [{"from": [0.2, 0.8], "to": [8.8, 0.8], "texture": "skimage:astronaut", "span_m": 1.0},
+                      {"from": [0.2, 3.2], "to": [8.8, 3.2], "texture": "skimage:coffee", "span_m": 1.0},
+                      {"from": [8.8, 0.8], "to": [8.8, 3.2], "texture": "skimage:rocket"}],
+            "obstacles": [{"kind": "box", "center": [4.5, 3.15], "size": [1.0, 0.04, 1.0], "elevation_m": 0.6,
+                           "texture": "skimage:chelsea"}],
+            "start": {"center": [1.0, 2.0], "radius_m": 0.1, "yaw_deg": 0}, "route": [[1.0, 2.0], [6.5, 2.0]]}
+TINY = VoilaConfig(steps=60, random_frames=40, learning_starts=20, batch_size=32, checkpoint_every=20,
+                   rae=RaeConfig(epochs=1, batch_size=16))
+
+
+@pytest.fixture(scope="module")
+def corridor():
+    spec = parse_world(CORRIDOR)
+    poses = demo_poses(spec, "robot", seed=0)
+    with Scene(spec, seed=0, renderer="tiny") as scene:
+        frames = list(render_demo(scene, "robot", poses))
+    return spec, frames, poses[:, 1:3]
+
+
+def test_the_environment_drives_by_changes_of_throttle_and_steering_and_stops_at_walls(corridor):
+    spec, frames, _ = corridor
+    env = VoilaEnv(spec, demo_features(frames), reward=RewardSettings(min_matches=0), seed=0)
+    try:
+        obs, info = env.reset(seed=0)
+        assert obs["image"].shape == (240, 320, 3) and obs["scan"].shape == (SCAN_BEAMS,)
+        assert np.linalg.norm(info["pose"][:2] - [1.0, 2.0]) <= 0.31 and info["frame"] <= 3
+        # The side walls 2.4 m apart (less their thickness): the beams to the right and left see them.
+        assert abs(obs["scan"][SCAN_BEAMS // 4] + obs["scan"][3 * SCAN_BEAMS // 4] - 2.25) < 0.15
+        _, r, done, _, info = env.step([0.0, 1.0])  # throttle 0 -> 0.25: 0.2 m/s for 0.1 s
+        assert obs["action"].tolist() == [0.0, 0.0] and env.throttle == 0.25 and not done
+        assert abs(np.linalg.norm(info["pose"][:2] - env.spec.start.center) - 0.02) < 0.32
+        frames_seen = []
+        for _ in range(200):  # full throttle, hard left: into the north wall
+            _, r, done, _, info = env.step([1.0, 1.0])
+            frames_seen.append(info["frame"])
+            if done:
+                break
+        assert done and info["collided"] and info["reason"] == "collision" and r == -10.0
+        assert info["pose"][1] < 3.2 - 0.2  # stopped short of the wall, not through it
+    finally:
+        env.close()
+    grid = occupancy(spec)
+    assert grid[int(0.8 / 0.05), int(4 / 0.05)] and not grid[int(2.0 / 0.05), int(4 / 0.05)]
+    assert not grid[int(3.05 / 0.05), int(4.5 / 0.05)]  # a poster 0.6 m up hangs above the base
+
+
+def test_the_autoencoder_terms_and_shapes():
+    model = RegularisedAutoencoder(latent_dim=16)
+    x = prepare_images(np.random.default_rng(0).integers(0, 255, (4, 240, 320, 3), dtype=np.uint8))
+    z = model.encode(x)
+    assert x.shape == (4, 3, 48, 64) and z.shape == (4, 16) and model.decode(z).shape == x.shape
+    assert float(reconstruction_term(x, x)) == 0.0
+    assert float(latent_term(z)) == pytest.approx(0.5 * float((z ** 2).sum(1).mean()))
+
+
+def test_voila_trains_is_killed_resumes_and_its_policy_drives(tmp_path, corridor):
+    spec, frames, true_path = corridor
+    out = tmp_path / "policy"
+    partial = train_voila(frames, spec, out, TINY, progress=False, stop_after_steps=30)
+    assert partial.name == "policy.partial" and (partial / "checkpoint.zip").exists() and (partial / "rae.pt").exists()
+    with pytest.raises(ModelError, match="another config"):
+        train_voila(frames, spec, out, VoilaConfig(**{**TINY.to_dict(), "seed": 1, "rae": TINY.rae}), progress=False)
+    done = train_voila(frames, spec, out, TINY, progress=False, lineage={"demo": "corridor.mp4"})
+    assert done == out and not partial.exists()
+    assert {"policy.zip", "rae.pt", "metrics.json", "lineage.json", "reward.png", "config.json"} <= {p.name for p in out.iterdir()}
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["env_steps"] == 60 and metrics["episodes"] and len(metrics["rae_losses"]) == 1
+    lineage = json.loads((out / "lineage.json").read_text())
+    assert {"method": "voila", "world": "corridor", "demo": "corridor.mp4"}.items() <= lineage.items()
+    with pytest.raises(ModelError, match="never overwritten"):
+        train_voila(frames, spec, out, TINY, progress=False)
+    scored = rollouts(out, spec, frames, true_path, count=1, max_steps=20)
+    assert scored["rollouts"] == 1 and np.isfinite(scored["hausdorff_m"]) and scored["hausdorff_m"] > 0
+    assert len(scored["per_rollout"][0]["path"]) == scored["per_rollout"][0]["steps"] + 1
+
+
+def test_the_lidar_variant_learns_on_the_scan(tmp_path, corridor):
+    spec, frames, true_path = corridor
+    out = train_voila(frames, spec, tmp_path / "lidar", VoilaConfig(**{**TINY.to_dict(), "method": "voila_lidar",
+                                                                       "rae": TINY.rae}), progress=False)
+    assert not (out / "rae.pt").exists() and (out / "policy.zip").exists()
+    assert rollouts(out, spec, frames, true_path, count=1, max_steps=10)["rollouts"] == 1
+
+
+def test_train_voila_refuses_a_broken_demo_in_one_line(tmp_path):
+    (tmp_path / "walk.mp4").write_text("not a video")
+    r = run_cli("train", "voila", str(tmp_path / "walk.mp4"), "--world", "hallway_patrol", "--out", str(tmp_path / "p"))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "walk.mp4" in r.stderr
+    assert not (tmp_path / "p").exists() and not (tmp_path / "p.partial").exists()
