@@ -27,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 from alignav.models.geometry import pose2d_matrix, wrap_angle
-from alignav.models.voila import DemoReward, Features, RewardSettings, detect, make_detector
+from alignav.models.voila import DemoReward, Features, RewardSettings, RewardStep, detect, make_detector
 
 from .demonstrate import voila_camera
 from .scene import Scene, pybullet
@@ -104,8 +104,11 @@ class VoilaEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, spec: WorldSpec, demo: list[Features], settings: EnvSettings | None = None,
-                 reward: RewardSettings | None = None, seed: int = 0):
+                 reward: RewardSettings | None = None, seed: int = 0, score: bool = True):
+        """``score=False`` drives without the reward (no keypoints: 0 a step, done only on a collision),
+        for the random rollouts the autoencoder learns from."""
         super().__init__()
+        self.score = score
         self.spec, self.settings = spec, settings or EnvSettings()
         s = self.settings
         self.scene = Scene(spec, seed=seed, renderer="tiny")
@@ -139,10 +142,10 @@ class VoilaEnv(gym.Env):
         hits = pybullet.rayTestBatch(starts.tolist(), ends.tolist(), physicsClientId=self.scene.client)
         return np.array([h[2] * SCAN_RANGE_M if h[0] >= 0 else SCAN_RANGE_M for h in hits], np.float32)
 
-    def _observe(self) -> tuple[dict, Features]:
+    def _observe(self) -> tuple[dict, Features | None]:
         image = self.scene.render(self.camera, pose2d_matrix(*self.pose))
         obs = {"image": image, "scan": self.scan(), "action": np.array([self.steer, self.throttle], np.float32)}
-        return obs, detect(self.detector, image)
+        return obs, detect(self.detector, image) if self.score else None
 
     # -- gymnasium ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -161,7 +164,7 @@ class VoilaEnv(gym.Env):
         self.pose = np.array([x, y, yaw])
         self.steer, self.throttle, self.steps = 0.0, 0.0, 0
         obs, features = self._observe()
-        frame = self.reward_fn.reset(features)
+        frame = self.reward_fn.reset(features) if features is not None else 0
         return obs, {"pose": self.pose.copy(), "frame": frame}
 
     def step(self, action):
@@ -182,7 +185,8 @@ class VoilaEnv(gym.Env):
             self.pose = nxt
         self.steps += 1
         obs, features = self._observe()
-        r = self.reward_fn.step(features, steer_change, collided)
+        r = self.reward_fn.step(features, steer_change, collided) if features is not None else \
+            RewardStep(-10.0 if collided else 0.0, collided, 0, 0, 0.0, 0.0, "collision" if collided else "")
         truncated = not r.done and self.steps >= s.max_steps
         info = {"pose": self.pose.copy(), "frame": r.frame, "matches": r.matches, "reason": r.reason or
                 ("time" if truncated else ""), "collided": collided}

@@ -191,9 +191,10 @@ def train_voila(demo_frames: list[np.ndarray], spec, out: str | Path, config: Vo
             rae.load_state_dict(torch.load(rae_path, weights_only=True))
             rae.eval()
         else:
-            collector = make_state_env(spec, demo, "voila_lidar", None, config.seed, RewardSettings(min_matches=0))
+            from alignav.sim.voila_env import VoilaEnv
+            collector = VoilaEnv(spec, demo, seed=config.seed, score=False)
             try:
-                images = random_rollout_images(collector.unwrapped, config.random_frames, config.seed, progress)
+                images = random_rollout_images(collector, config.random_frames, config.seed, progress)
             finally:
                 collector.close()
             rae, rae_losses = train_rae(images, config.rae, progress)
