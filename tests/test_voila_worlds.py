@@ -115,3 +115,27 @@ def test_the_hallway_patrol_is_a_loop_of_corridors_with_pictures_and_a_route():
     # Clockwise: the route's signed area is negative (every corner a right turn).
     xy = np.array(spec.route)
     assert 0.5 * np.sum(xy[:-1, 0] * xy[1:, 1] - xy[1:, 0] * xy[:-1, 1]) < 0
+
+
+def test_the_road_tracks_are_their_generators_output_with_a_clear_road_down_the_middle():
+    import yaml
+
+    from alignav.sim.roads import HELD_OUT_TRACKS, TRAINING_TRACKS, road_track
+    from alignav.sim.worlds import BUILTIN_DIR
+    assert TRAINING_TRACKS == (1, 2) and HELD_OUT_TRACKS == tuple(range(3, 13))
+    lengths, lights = [], []
+    for t in (*TRAINING_TRACKS, *HELD_OUT_TRACKS):
+        data = road_track(t)
+        assert yaml.safe_load((BUILTIN_DIR / f"road_track_{t:02d}.yaml").read_text()) == data
+        spec = load_world(f"road_track_{t:02d}")
+        (x0, y), (x1, _) = spec.route
+        lengths.append(x1 - x0)
+        lights.append(spec.brightness)
+        assert spec.terrain_at(x0 + 3, y) == "asphalt" and spec.library()["asphalt"].feel == spec.library()["cement"].feel
+        cars = [o for o in spec.obstacles if o.texture]
+        assert 2 <= len(cars) <= 5 and len({o.texture for o in cars}) == len(cars)
+        for car in cars:  # parked at a curb, at least 0.5 m clear of the route down the middle
+            assert abs(car.center[1] - y) - car.size[1] / 2 >= 0.5
+    assert min(lengths) >= 15 and max(lengths) <= 40 and len(set(lights)) >= 10 and min(lights) < 0.8 < 1.1 < max(lights)
+    with pytest.raises(ValueError, match="1 to 12"):
+        road_track(13)
