@@ -196,11 +196,41 @@ class VoilaEnv(gym.Env):
         self.scene.close()
 
 
+class TaskMix(gym.Env):
+    """Several (world, demonstration) environments as one: each episode runs in one of them, drawn at random
+    (the road experiment trains on two tracks). Observations, actions and rewards are each one's own."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, envs: list[VoilaEnv], seed: int = 0):
+        super().__init__()
+        if not envs:
+            raise ValueError("no environments to mix")
+        self.envs, self.current = envs, envs[0]
+        self.action_space, self.observation_space = envs[0].action_space, envs[0].observation_space
+        self._rng = np.random.default_rng(seed)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.current = self.envs[int(self._rng.integers(len(self.envs)))]
+        obs, info = self.current.reset(seed=None if seed is None else seed, options=options)
+        return obs, info | {"world": self.current.spec.name}
+
+    def step(self, action):
+        obs, reward, done, truncated, info = self.current.step(action)
+        return obs, reward, done, truncated, info | {"world": self.current.spec.name}
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
 class LatentState(gym.Wrapper):
     """The policy's state from an image encoder: the latents of the last ``stack`` views, the last action and
     the throttle and steering state (actions change them, so the state must say where they are)."""
 
-    def __init__(self, env: VoilaEnv, encode, latent_dim: int, stack: int = 3):
+    def __init__(self, env: gym.Env, encode, latent_dim: int, stack: int = 3):
         super().__init__(env)
         self.encode, self.stack = encode, stack
         self._latents: list[np.ndarray] = []
@@ -227,7 +257,7 @@ class LatentState(gym.Wrapper):
 class ScanState(gym.Wrapper):
     """The LiDAR variant's state: the laser scan (scaled to [0, 1]), the last action and the throttle and steering."""
 
-    def __init__(self, env: VoilaEnv):
+    def __init__(self, env: gym.Env):
         super().__init__(env)
         self._last_action = np.zeros(2, np.float32)
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (SCAN_BEAMS + 4,), np.float32)

@@ -77,11 +77,11 @@ def test_the_autoencoder_terms_and_shapes():
 def test_voila_trains_is_killed_resumes_and_its_policy_drives(tmp_path, corridor):
     spec, frames, true_path = corridor
     out = tmp_path / "policy"
-    partial = train_voila(frames, spec, out, TINY, progress=False, stop_after_steps=30)
+    partial = train_voila([(spec, frames)], out, TINY, progress=False, stop_after_steps=30)
     assert partial.name == "policy.partial" and (partial / "checkpoint.zip").exists() and (partial / "rae.pt").exists()
     with pytest.raises(ModelError, match="another config"):
-        train_voila(frames, spec, out, VoilaConfig(**{**TINY.to_dict(), "seed": 1, "rae": TINY.rae}), progress=False)
-    done = train_voila(frames, spec, out, TINY, progress=False, lineage={"demo": "corridor.mp4"})
+        train_voila([(spec, frames)], out, VoilaConfig(**{**TINY.to_dict(), "seed": 1, "rae": TINY.rae}), progress=False)
+    done = train_voila([(spec, frames)], out, TINY, progress=False, lineage={"demo": "corridor.mp4"})
     assert done == out and not partial.exists()
     assert {"policy.zip", "rae.pt", "metrics.json", "lineage.json", "reward.png", "config.json"} <= {p.name for p in out.iterdir()}
     metrics = json.loads((out / "metrics.json").read_text())
@@ -89,18 +89,21 @@ def test_voila_trains_is_killed_resumes_and_its_policy_drives(tmp_path, corridor
     lineage = json.loads((out / "lineage.json").read_text())
     assert {"method": "voila", "world": "corridor", "demo": "corridor.mp4"}.items() <= lineage.items()
     with pytest.raises(ModelError, match="never overwritten"):
-        train_voila(frames, spec, out, TINY, progress=False)
-    scored = rollouts(out, spec, frames, true_path, count=1, max_steps=20)
+        train_voila([(spec, frames)], out, TINY, progress=False)
+    scored = rollouts(out, spec, true_path, count=1, max_steps=20)
     assert scored["rollouts"] == 1 and np.isfinite(scored["hausdorff_m"]) and scored["hausdorff_m"] > 0
     assert len(scored["per_rollout"][0]["path"]) == scored["per_rollout"][0]["steps"] + 1
 
 
 def test_the_lidar_variant_learns_on_the_scan(tmp_path, corridor):
     spec, frames, true_path = corridor
-    out = train_voila(frames, spec, tmp_path / "lidar", VoilaConfig(**{**TINY.to_dict(), "method": "voila_lidar",
-                                                                       "rae": TINY.rae}), progress=False)
+    # Two worlds at once (the road tracks train on two): here the corridor and its mirror image.
+    mirrored = parse_world({**CORRIDOR, "name": "corridor_b", "walls": CORRIDOR["walls"][::-1]})
+    lidar = VoilaConfig(**{**TINY.to_dict(), "method": "voila_lidar", "rae": TINY.rae})
+    out = train_voila([(spec, frames), (mirrored, frames)], tmp_path / "lidar", lidar, progress=False)
     assert not (out / "rae.pt").exists() and (out / "policy.zip").exists()
-    assert rollouts(out, spec, frames, true_path, count=1, max_steps=10)["rollouts"] == 1
+    assert json.loads((out / "lineage.json").read_text())["world"] == ["corridor", "corridor_b"]
+    assert rollouts(out, spec, true_path, count=1, max_steps=10)["rollouts"] == 1
 
 
 def test_train_voila_refuses_a_broken_demo_in_one_line(tmp_path):

@@ -104,17 +104,20 @@ def train_rae(images: np.ndarray, cfg: RaeConfig, progress: bool = True) -> tupl
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total += float(loss) * len(x)
+            total += loss.item() * len(x)
         losses.append(total / len(x_all))
     model.eval()
     return model, losses
 
 
-def make_state_env(spec, demo: list[Features], method: str, rae: RegularisedAutoencoder | None, seed: int,
-                   reward: RewardSettings | None = None, settings=None):
-    """The environment with the policy's state: the autoencoder's stacked latents, or the laser scan."""
-    from alignav.sim.voila_env import LatentState, ScanState, VoilaEnv
-    env = VoilaEnv(spec, demo, settings, reward, seed=seed)
+def make_state_env(tasks: list[tuple], method: str, rae: RegularisedAutoencoder | None, seed: int,
+                   reward: RewardSettings | None = None, settings=None, score: bool = True):
+    """The environment with the policy's state (the autoencoder's stacked latents, or the laser scan) over
+    ``tasks``: (world spec, demo features) pairs, one drawn per episode; ``score=False``: no reward (driving
+    a trained policy needs none)."""
+    from alignav.sim.voila_env import LatentState, ScanState, TaskMix, VoilaEnv
+    envs = [VoilaEnv(spec, demo, settings, reward, seed=seed + k, score=score) for k, (spec, demo) in enumerate(tasks)]
+    env = envs[0] if len(envs) == 1 else TaskMix(envs, seed)
     if method == "voila_lidar":
         return ScanState(env)
     if rae is None:
@@ -164,11 +167,13 @@ def _checkpoint(model, work: Path, episodes: list[dict]) -> None:
     os.replace(tmp, work / "episodes.json")
 
 
-def train_voila(demo_frames: list[np.ndarray], spec, out: str | Path, config: VoilaConfig, progress: bool = True,
+def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progress: bool = True,
                 lineage: dict | None = None, stop_after_steps: int | None = None) -> Path:
-    """Train a policy on one demonstration in world ``spec``; returns the artifact path. ``stop_after_steps``
-    ends the run early, leaving the checkpoint, as a kill would (for tests)."""
+    """Train a policy on ``tasks``, (world spec, demo frames) pairs (one, or several drawn per episode); returns
+    the artifact path. ``stop_after_steps`` ends the run early, leaving the checkpoint, as a kill would (tests)."""
     from stable_baselines3 import SAC
+    if not tasks:
+        raise ValueError("no (world, demonstration) to learn from")
     out = Path(out)
     if out.exists():
         raise ModelError(f"{out} exists already: a policy artifact is never overwritten")
@@ -182,7 +187,7 @@ def train_voila(demo_frames: list[np.ndarray], spec, out: str | Path, config: Vo
         work.mkdir(parents=True)
         cfg_path.write_text(json.dumps(config.to_dict(), indent=1))
     t0 = time.perf_counter()
-    demo = demo_features(demo_frames)
+    featured = [(spec, demo_features(frames)) for spec, frames in tasks]
     rae = None
     if config.method == "voila":
         rae_path = work / "rae.pt"
@@ -192,16 +197,19 @@ def train_voila(demo_frames: list[np.ndarray], spec, out: str | Path, config: Vo
             rae.eval()
         else:
             from alignav.sim.voila_env import VoilaEnv
-            collector = VoilaEnv(spec, demo, seed=config.seed, score=False)
-            try:
-                images = random_rollout_images(collector, config.random_frames, config.seed, progress)
-            finally:
-                collector.close()
-            rae, rae_losses = train_rae(images, config.rae, progress)
+            parts = []
+            for k, (spec, demo) in enumerate(featured):  # the random frames shared out between the worlds
+                collector = VoilaEnv(spec, demo, seed=config.seed + k, score=False)
+                try:
+                    n = config.random_frames // len(featured) + (k < config.random_frames % len(featured))
+                    parts.append(random_rollout_images(collector, n, config.seed + k, progress))
+                finally:
+                    collector.close()
+            rae, rae_losses = train_rae(np.concatenate(parts), config.rae, progress)
             torch.save(rae.state_dict(), work / "rae.tmp")
             os.replace(work / "rae.tmp", rae_path)
             (work / "rae_losses.json").write_text(json.dumps(rae_losses))
-    env = make_state_env(spec, demo, config.method, rae, config.seed)
+    env = make_state_env(featured, config.method, rae, config.seed)
     try:
         episodes: list[dict] = json.loads((work / "episodes.json").read_text()) if (work / "episodes.json").exists() else []
         if (work / "checkpoint.zip").exists():
@@ -228,9 +236,11 @@ def train_voila(demo_frames: list[np.ndarray], spec, out: str | Path, config: Vo
     metrics = {"env_steps": config.steps, "episodes": episodes, "train_minutes": prior + minutes,
                "rae_losses": json.loads((work / "rae_losses.json").read_text()) if (work / "rae_losses.json").exists() else []}
     (work / "metrics.json").write_text(json.dumps(metrics))
-    (work / "lineage.json").write_text(json.dumps((lineage or {}) | {"method": config.method, "world": spec.name,
-                                                                      "demo_frames": len(demo_frames)}, indent=1))
-    plot_rewards(episodes, work / "reward.png", f"{config.method} in {spec.name}")
+    worlds = [spec.name for spec, _ in tasks]
+    (work / "lineage.json").write_text(json.dumps((lineage or {}) | {
+        "method": config.method, "world": worlds[0] if len(worlds) == 1 else worlds,
+        "demo_frames": [len(frames) for _, frames in tasks] if len(tasks) > 1 else len(tasks[0][1])}, indent=1))
+    plot_rewards(episodes, work / "reward.png", f"{config.method} in {', '.join(worlds)}")
     for f in ("checkpoint.zip", "replay.pkl", "episodes.json"):
         (work / f).unlink(missing_ok=True)
     os.replace(work, out)
@@ -280,15 +290,14 @@ def hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
     return float(max(directed_hausdorff(a, b)[0], directed_hausdorff(b, a)[0]))
 
 
-def rollouts(artifact: str | Path, spec, demo_frames: list[np.ndarray], true_path: np.ndarray, count: int = 5,
-             seed: int = 100, max_steps: int = 1500, goal_radius_m: float = 1.0) -> dict:
-    """The policy driven from ``count`` randomised starts, deterministically. It needs no demonstration to drive;
-    the demo's features only keep the environment's reward running. A rollout ends at a collision, within
-    ``goal_radius_m`` of the demonstrated path's end (evaluation only: the true path), or after ``max_steps``."""
+def rollouts(artifact: str | Path, spec, true_path: np.ndarray, count: int = 5, seed: int = 100, max_steps: int = 1500,
+             goal_radius_m: float = 1.0) -> dict:
+    """The policy driven from ``count`` randomised starts, deterministically, with no demonstration (it needs
+    none to drive). A rollout ends at a collision, within ``goal_radius_m`` of the demonstrated path's end
+    (evaluation only: the true path), or after ``max_steps``."""
     from alignav.sim.voila_env import EnvSettings
     model, config, rae = load_policy(artifact)
-    env = make_state_env(spec, demo_features(demo_frames), config.method, rae, seed, RewardSettings(min_matches=0),
-                         EnvSettings(max_steps=max_steps))
+    env = make_state_env([(spec, [])], config.method, rae, seed, None, EnvSettings(max_steps=max_steps), score=False)
     out = []
     try:
         for k in range(count):

@@ -72,6 +72,12 @@ def voila_features(args: argparse.Namespace) -> int:
     return main(args.out, world=args.world, spots=args.spots, seed=args.seed, renderer=args.renderer)
 
 
+def voila(args: argparse.Namespace) -> int:
+    from alignav.bench.voila import main
+    return main(args.out, worlds=args.world, methods=args.methods, steps=args.steps, rollouts_per=args.rollouts,
+                cache=args.cache, seed=args.seed)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks (print and save JSON + Markdown)").add_subparsers(
         dest="bench_command", required=True)
@@ -196,3 +202,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     bvf.add_argument("--seed", type=int, default=0, help="textures, gait, spots and the robot's offsets (default 0)")
     bvf.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto", help="auto: EGL where it loads")
     bvf.set_defaults(func=voila_features)
+    bvo = bench.add_parser("voila", help="VOILA's tables: Hausdorff distance from the demo in the hallway patrol and on "
+                           "12 road tracks (2 trained, 10 held out)")
+    bvo.add_argument("--out", default="bench/results/voila.json", help=OUT_HELP)
+    bvo.add_argument("--world", nargs="+", choices=("hallway", "road"), default=["hallway", "road"],
+                     help="which experiments (default both)")
+    bvo.add_argument("--methods", nargs="+", default=["voila", "voila_no_mismatch", "voila_lidar", "suboptimal", "random"],
+                     help="voila, voila_no_mismatch, voila_lidar, suboptimal, random (default all)")
+    bvo.add_argument("--steps", type=int, default=30_000, help="SAC environment steps per policy (default %(default)s)")
+    bvo.add_argument("--rollouts", type=int, default=5, help="rollouts per policy and world (default 5)")
+    bvo.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    bvo.add_argument("--cache", default="runs/bench-cache", help="demos and policies, reused and resumed")
+    bvo.set_defaults(func=voila)

@@ -52,17 +52,21 @@ def utility(args: argparse.Namespace) -> int:
 
 
 def train_voila(args: argparse.Namespace) -> int:
+    from alignav.models.errors import AlignavError
     from alignav.sim.worlds import load_world
-    world = load_world(args.world)  # bad inputs are refused before anything loads or trains
+    if len(args.world) != len(args.demo):
+        raise AlignavError(f"give one --world per demonstration: {len(args.demo)} demos, {len(args.world)} worlds")
+    worlds = [load_world(w) for w in args.world]  # bad inputs are refused before anything loads or trains
     from alignav.store.demos import read_demo_frames
-    frames = read_demo_frames(args.demo, topic=args.topic)
+    tasks = [(world, read_demo_frames(d, topic=args.topic)) for world, d in zip(worlds, args.demo)]
     from alignav.models.rae import RaeConfig
     from alignav.workers.voila import VoilaConfig
     from alignav.workers.voila import train_voila as run
     config = VoilaConfig(method=args.method, steps=args.steps, random_frames=args.random_frames, seed=args.seed,
                          learning_starts=min(1000, max(1, args.steps // 10)), rae=RaeConfig(epochs=args.rae_epochs))
-    out = run(frames, world, args.out, config, progress=not args.quiet,
-              lineage={"demo": str(Path(args.demo).resolve()), "world_file": world.source})
+    demos = [str(Path(d).resolve()) for d in args.demo]
+    out = run(tasks, args.out, config, progress=not args.quiet,
+              lineage={"demo": demos[0] if len(demos) == 1 else demos, "world_file": [w.source for w in worlds]})
     metrics = json.loads((out / "metrics.json").read_text())
     episodes = metrics["episodes"]
     last = episodes[-20:]
@@ -102,8 +106,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "then SAC on the autoencoder's latent of the last 3 views (or the laser scan, --method "
                        "voila_lidar), rewarded by keypoint match density against the demo. Seeded; checkpointed every "
                        "2000 steps; a killed run resumes from POLICY.partial when started again with the same arguments.")
-    tv.add_argument("demo", help="the demonstration: a video (MP4/MOV/AVI), a folder of images or a bag")
-    tv.add_argument("--world", required=True, help="built-in name or world file the robot learns in")
+    tv.add_argument("demo", nargs="+", help="the demonstration: a video (MP4/MOV/AVI), a folder of images or a bag; "
+                    "several, each with its --world, train one policy on all (an episode draws one)")
+    tv.add_argument("--world", required=True, nargs="+", help="built-in name or world file the robot learns in, one per demo")
     tv.add_argument("--out", required=True, help="policy artifact folder to create")
     tv.add_argument("--method", choices=("voila", "voila_lidar"), default="voila",
                     help="the policy's state: the camera's latent (voila) or the laser scan (voila_lidar)")
