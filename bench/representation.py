@@ -45,12 +45,14 @@ METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 # that e.g. a planner change does not re-record every bag and retrain every model.
 RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/errors.py")
 NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py",  # closed-loop driving records nothing
-                "sim/generate.py", "sim/demonstrate.py")  # nor does writing world files or filming demonstrations
+                "sim/generate.py", "sim/demonstrate.py", "sim/roads.py",  # nor does writing world files or filming demos
+                "sim/voila_env.py")  # VOILA's RL environment
 TRAINING_SOURCES = ("store", "models", "workers")
 # Serving: arcs and commands, costmaps, how an encoder is served; no dataset or training code imports them.
 NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py", "models/serving.py",
                 "store/costcache.py", "store/machine.py", "store/service.py",
-                "models/voila.py", "store/demos.py")  # VOILA's reward and demonstrations: nothing STERLING trains on
+                "models/voila.py", "models/rae.py", "store/demos.py",  # VOILA's reward, state encoder and demonstrations,
+                "workers/voila.py", "models/gaifo.py", "workers/gaifo.py")  # its jobs: nothing STERLING trains on
 PROFILE = "husky-sim"  # the robot profile the benchmarks' datasets are cut with (its YAML is in their key)
 
 

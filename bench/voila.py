@@ -7,10 +7,12 @@ driven from 5 randomised starts and scored by the Hausdorff distance (m) between
 and the rollout (mean of the rollouts) and its collisions. Methods: ``voila`` (the walker's video, the
 viewpoint mismatch), ``voila_no_mismatch`` (the robot's own camera), ``voila_lidar`` (the laser as the
 state, the robot's demo, as in the thesis's table), ``suboptimal`` (a zig-zag route 0.5 m from the
-walls: a path, not a policy) and ``random`` (uniformly random actions: an untrained policy).
+walls: a path, not a policy), ``random`` (uniformly random actions: an untrained policy) and the
+thesis's baseline GAIfO (``gaifo`` from the walker's video, ``gaifo_no_mismatch`` from the robot's; the
+same autoencoder state, PPO, 3 times VOILA's environment steps).
 ``road``: a policy trained on road tracks 1 and 2 (walker demos) driven on all 12, per track the
 Hausdorff distance and collisions; a track is passed when a rollout reaches the end within 1 m
-Hausdorff without a collision. GAIfO (the thesis's baseline) is not built yet and is not reported.
+Hausdorff without a collision.
 
 Demonstrations and policies are cached under ``--cache`` (keyed by the world, the demonstrator, the
 training settings and the code that makes them), so a cut run resumes: a policy's training resumes from
@@ -34,14 +36,18 @@ from alignav.sim.roads import HELD_OUT_TRACKS, TRAINING_TRACKS
 from alignav.sim.scene import Scene
 from alignav.sim.worlds import WorldSpec, load_world
 from alignav.store.demos import read_demo_frames, read_demo_path, write_demo_path, write_demo_video
+from alignav.workers.gaifo import GaifoConfig, train_gaifo
 from alignav.workers.voila import VoilaConfig, hausdorff_m, rollouts, train_voila
 
 log = logging.getLogger(__name__)
-METHODS = ("voila", "voila_no_mismatch", "voila_lidar", "suboptimal", "random")
-DEMONSTRATOR = {"voila": "walker", "voila_no_mismatch": "robot", "voila_lidar": "robot"}
+METHODS = ("voila", "voila_no_mismatch", "voila_lidar", "gaifo", "gaifo_no_mismatch", "suboptimal", "random")
+DEMONSTRATOR = {"voila": "walker", "voila_no_mismatch": "robot", "voila_lidar": "robot", "gaifo": "walker",
+                "gaifo_no_mismatch": "robot"}
+GAIFO_STEP_FACTOR = 3  # GAIfO gets this many times VOILA's environment steps (the thesis gave it 10)
 DEMO_SOURCES = ("sim/demonstrate.py", "sim/scene.py", "sim/ground.py", "sim/terrains.py", "sim/textures.py",
                 "sim/worlds.py", "store/demos.py")
-POLICY_SOURCES = ("workers/voila.py", "models/voila.py", "models/rae.py", "sim/voila_env.py")
+POLICY_SOURCES = ("workers/voila.py", "models/voila.py", "models/rae.py", "sim/voila_env.py", "workers/gaifo.py",
+                  "models/gaifo.py")
 
 
 def demonstration(spec: WorldSpec, agent: str, cache: Path, seed: int = 0) -> Path:
@@ -59,7 +65,16 @@ def demonstration(spec: WorldSpec, agent: str, cache: Path, seed: int = 0) -> Pa
     return video
 
 
-def policy(method: str, tasks: list[tuple[WorldSpec, Path]], config: VoilaConfig, cache: Path) -> Path:
+def method_config(method: str, config: VoilaConfig) -> VoilaConfig | GaifoConfig:
+    """The training settings of ``method``: VOILA's with its state, or GAIfO's with the same autoencoder."""
+    if method.startswith("gaifo"):
+        return GaifoConfig(steps=config.steps * GAIFO_STEP_FACTOR, random_frames=config.random_frames, seed=config.seed,
+                           rae=config.rae)
+    return VoilaConfig(**{**config.to_dict(), "method": "voila_lidar" if method == "voila_lidar" else "voila",
+                          "rae": config.rae})
+
+
+def policy(method: str, tasks: list[tuple[WorldSpec, Path]], config: VoilaConfig | GaifoConfig, cache: Path) -> Path:
     """The policy trained for ``method`` on (world, demo video) pairs, once per settings and code (resumed if cut)."""
     parts = [method, json.dumps(config.to_dict(), sort_keys=True), source_digest(*POLICY_SOURCES),
              *(f"{spec.fingerprint()}:{video.name}" for spec, video in tasks)]
@@ -67,8 +82,9 @@ def policy(method: str, tasks: list[tuple[WorldSpec, Path]], config: VoilaConfig
     out = cache / "voila" / "policies" / f"{'+'.join(s.name for s, _ in tasks)}-{method}-{key}"
     if not out.exists():
         log.info("training %s on %s (%d steps)", method, ", ".join(s.name for s, _ in tasks), config.steps)
-        train_voila([(spec, read_demo_frames(video)) for spec, video in tasks], out, config,
-                    lineage={"demo": [str(v) for _, v in tasks]})
+        train = train_gaifo if isinstance(config, GaifoConfig) else train_voila
+        train([(spec, read_demo_frames(video)) for spec, video in tasks], out, config,  # type: ignore[arg-type]
+              lineage={"demo": [str(v) for _, v in tasks]})
     return out
 
 
@@ -129,9 +145,7 @@ def hallway(methods: list[str], config: VoilaConfig, count: int, cache: Path, ou
             paths[method] = np.array(r["per_rollout"][0]["path"])
             continue
         video = demonstration(spec, DEMONSTRATOR[method], cache)
-        cfg = VoilaConfig(**{**config.to_dict(), "method": "voila_lidar" if method == "voila_lidar" else "voila",
-                             "rae": config.rae})
-        artifact = policy(method, [(spec, video)], cfg, cache)
+        artifact = policy(method, [(spec, video)], method_config(method, config), cache)
         r = rollouts(artifact, spec, read_demo_path(video), count=count, seed=100)
         metrics = json.loads((artifact / "metrics.json").read_text())
         results[method] = {k: r[k] for k in ("hausdorff_m", "collisions", "rollouts", "reached_end")} | {
@@ -151,9 +165,7 @@ def road(methods: list[str], config: VoilaConfig, count: int, cache: Path) -> di
     trained = {}
     for method in [m for m in methods if m in DEMONSTRATOR]:
         tasks = [(specs[t], demonstration(specs[t], DEMONSTRATOR[method], cache)) for t in TRAINING_TRACKS]
-        cfg = VoilaConfig(**{**config.to_dict(), "method": "voila_lidar" if method == "voila_lidar" else "voila",
-                             "rae": config.rae})
-        trained[method] = policy(method, tasks, cfg, cache)
+        trained[method] = policy(method, tasks, method_config(method, config), cache)
     for t, spec in specs.items():
         entry: dict = {"held_out": t in HELD_OUT_TRACKS}
         walker = demonstration(spec, "walker", cache)
@@ -177,8 +189,7 @@ def main(out: str, worlds: list[str], methods: list[str], steps: int, rollouts_p
         raise ValueError(f"unknown methods {sorted(unknown)}; known: {', '.join(METHODS)}")
     cache_dir, out_path = Path(cache), Path(out)
     config = VoilaConfig(steps=steps, seed=seed, learning_starts=min(1000, max(1, steps // 10)))
-    results: dict = {"steps": steps, "rollouts": rollouts_per, "methods": methods,
-                     "not_built": ["gaifo", "gaifo_no_mismatch"]}
+    results: dict = {"steps": steps, "gaifo_steps": steps * GAIFO_STEP_FACTOR, "rollouts": rollouts_per, "methods": methods}
     if "hallway" in worlds:
         results["hallway"] = hallway(methods, config, rollouts_per, cache_dir, out_path)
     if "road" in worlds:
@@ -188,15 +199,17 @@ def main(out: str, worlds: list[str], methods: list[str], steps: int, rollouts_p
 
 def markdown(r: dict) -> str:
     lines = [f"VOILA in simulation: Hausdorff distance (m) from the demonstrated path, mean of {r['rollouts']} rollouts from "
-             f"randomised starts; SAC for {r['steps']} environment steps. Not built yet: {', '.join(r['not_built'])}.", ""]
+             f"randomised starts; VOILA: SAC for {r['steps']} environment steps; GAIfO: PPO for {r['gaifo_steps']}.", ""]
     expert = {"voila": "walker's phone (1.4 m)", "voila_no_mismatch": "robot camera", "voila_lidar": "robot camera",
+              "gaifo": "walker's phone (1.4 m)", "gaifo_no_mismatch": "robot camera",
               "suboptimal": "zig-zag route", "random": "uniform random actions"}
-    thesis = {"voila": 0.783, "voila_no_mismatch": 0.665, "voila_lidar": 0.487, "suboptimal": 0.806, "random": 1.192}
+    thesis = {"voila": "0.783", "voila_no_mismatch": "0.665", "voila_lidar": "0.487", "suboptimal": "0.806", "random": "1.192",
+              "gaifo": "-", "gaifo_no_mismatch": "-"}
     if "hallway" in r:
         lines += ["Hallway patrol:", "", "| demonstration | policy | Hausdorff (m) | thesis (real hallway) | collisions | "
                   "reached the end | env steps | train min |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for m, e in r["hallway"].items():
-            lines.append(f"| {expert[m]} | {m} | {e['hausdorff_m']:.3f} | {thesis[m]:.3f} | {e['collisions']}/{e['rollouts']} | "
+            lines.append(f"| {expert[m]} | {m} | {e['hausdorff_m']:.3f} | {thesis[m]} | {e['collisions']}/{e['rollouts']} | "
                          f"{e.get('reached_end', '-')} | {e['env_steps']} | {e['train_minutes']:.1f} |")
     if "road" in r:
         methods = [m for m in r["methods"] if m in next(iter(r["road"]["tracks"].values()))]

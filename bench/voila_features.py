@@ -8,6 +8,12 @@ same spot and from 1, 2 and 5 m further along the route. Per detector (SIFT, ORB
 density d(robot view, phone view) at each distance (a good reward is high at 0 m and falls with
 distance), the retrieval error (the robot view's nearest demo frame by linear search over a walker
 demonstration of the whole route, in metres along the route) and the time one detection and one match take.
+
+Then the reward as an episode sees it: a driver steered along the route by its true pose (evaluation
+only), against the walker's demo and the robot's own, with the thesis's retrieval (the best of the
+window) and with the earliest frame within 80 % of the best (``RewardSettings.advance_margin``): how far
+the retrieved frame's place lies from the driver (median, and at the end), and how often a step has
+fewer than 10 matches (what ends an episode).
 """
 
 from __future__ import annotations
@@ -48,7 +54,7 @@ def robot_views(scene: Scene, path: np.ndarray, arc: np.ndarray, spots: np.ndarr
     return {"views": views, "arc": where}
 
 
-def main(out: str, world: str = "hallway_patrol", spots: int = 40, seed: int = 0, renderer: str = "auto") -> int:
+def main(out: str, world: str = "hallway_patrol", spots: int = 40, seed: int = 0, renderer: str = "tiny") -> int:
     spec = load_world(world)
     rng = np.random.default_rng(seed)
     path = route_path(spec)
@@ -92,8 +98,44 @@ def main(out: str, world: str = "hallway_patrol", spots: int = 40, seed: int = 0
     best = max(results["detectors"], key=lambda n: (results["detectors"][n]["retrieval_within_1m"],
                                                     results["detectors"][n]["contrast_0_vs_5m"]))
     results["chosen"] = best
+    results["driver"] = {f"{agent}, margin {margin:g}": drive_route(spec, agent, margin, seed)
+                         for agent in ("walker", "robot") for margin in (1.0, 0.8)}
     plot_curves(results, Path(out).with_suffix(".png"))
     return save(out, results, markdown)
+
+
+def drive_route(spec, agent: str, margin: float, seed: int) -> dict:
+    """A driver steered along the route by its true pose through VOILA's environment, the reward's retrieval
+    followed: the distance (m, along the route) between the retrieved demo frame's place and the driver's."""
+    from alignav.models.voila import RewardSettings
+    from alignav.sim.voila_env import VoilaEnv
+    from alignav.workers.voila import demo_features
+    path = route_path(spec)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    poses = demo_poses(spec, agent, seed)
+    with Scene(spec, seed=seed, renderer="tiny") as scene:
+        demo = list(render_demo(scene, agent, poses))
+    demo_arc = np.array([arc[np.argmin(np.linalg.norm(path - p[1:3], axis=1))] for p in poses])
+    env = VoilaEnv(spec, demo_features(demo), reward=RewardSettings(min_matches=0, advance_margin=margin), seed=seed)
+    matches, lag = [], []
+    try:
+        _, info = env.reset(seed=seed)
+        for _ in range(int(arc[-1] / 0.06) + 100):
+            x, y, yaw = info["pose"]
+            i = int(np.argmin(np.linalg.norm(path - [x, y], axis=1)))
+            target = path[min(i + 40, len(path) - 1)]
+            err = (np.arctan2(target[1] - y, target[0] - x) - yaw + np.pi) % (2 * np.pi) - np.pi
+            action = [np.clip((np.clip(err / 0.6, -1, 1) - env.steer) / 0.25, -1, 1), np.clip((0.75 - env.throttle) / 0.25, -1, 1)]
+            _, _, done, truncated, info = env.step(action)
+            matches.append(info["matches"])
+            lag.append(float(demo_arc[info["frame"]] - arc[int(np.argmin(np.linalg.norm(path - info["pose"][:2], axis=1)))]))
+            if done or truncated or i >= len(path) - 5:
+                break
+    finally:
+        env.close()
+    m = np.array(matches)
+    return {"steps": len(m), "matches_p10": float(np.percentile(m, 10)), "matches_median": float(np.median(m)),
+            "share_below_10": float(np.mean(m < 10)), "lead_m_median": float(np.median(lag)), "lead_m_end": lag[-1]}
 
 
 def plot_curves(r: dict, out: Path) -> None:
@@ -126,4 +168,12 @@ def markdown(r: dict) -> str:
         lines.append(f"| {n} | " + " | ".join(f"{e['density'][str(d)]['mean']:.3f}" for d in ds) +
                      f" | {e['contrast_0_vs_5m']:.2f} | {e['retrieval_error_m_median']:.2f} | {e['retrieval_within_1m']:.2f} | "
                      f"{e['keypoints_demo_median']:.0f}, {e['keypoints_robot_median']:.0f} | {e['detect_ms']:.1f} | {e['match_ms']:.2f} |")
+    if "driver" in r:
+        lines += ["", "A driver on the demonstrated route (true pose), the reward's retrieval followed: how far the retrieved "
+                  "frame's place runs ahead of the driver (m along the route; negative: behind) and the matches per step.", "",
+                  "| demo, retrieval margin | steps | retrieved lead median (m) | lead at the end (m) | matches p10 / median "
+                  "| steps below 10 matches |", "| --- | --- | --- | --- | --- | --- |"]
+        for name, d in r["driver"].items():
+            lines.append(f"| {name} | {d['steps']} | {d['lead_m_median']:.2f} | {d['lead_m_end']:.2f} | "
+                         f"{d['matches_p10']:.0f} / {d['matches_median']:.0f} | {d['share_below_10']:.2f} |")
     return "\n".join(lines) + "\n"

@@ -6,14 +6,17 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from alignav.models.errors import ModelError
+from alignav.models.gaifo import TransitionDiscriminator, discriminator_loss, imitation_reward
 from alignav.models.rae import RaeConfig, RegularisedAutoencoder, latent_term, prepare_images, reconstruction_term
 from alignav.models.voila import RewardSettings
 from alignav.sim.demonstrate import demo_poses, render_demo
 from alignav.sim.scene import Scene
 from alignav.sim.voila_env import SCAN_BEAMS, VoilaEnv, occupancy
 from alignav.sim.worlds import parse_world
+from alignav.workers.gaifo import GaifoConfig, train_gaifo
 from alignav.workers.voila import VoilaConfig, demo_features, rollouts, train_voila
 
 from .conftest import run_cli
@@ -111,3 +114,26 @@ def test_train_voila_refuses_a_broken_demo_in_one_line(tmp_path):
     r = run_cli("train", "voila", str(tmp_path / "walk.mp4"), "--world", "hallway_patrol", "--out", str(tmp_path / "p"))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "walk.mp4" in r.stderr
     assert not (tmp_path / "p").exists() and not (tmp_path / "p.partial").exists()
+
+
+def test_gaifos_reward_is_minus_log_one_minus_d_and_its_loss_falls_as_d_separates():
+    logits = torch.tensor([-3.0, 0.0, 2.5])
+    d = torch.sigmoid(logits)
+    assert torch.allclose(imitation_reward(logits), -torch.log(1 - d), atol=1e-5)
+    disc = TransitionDiscriminator(4)
+    s, s_next = torch.zeros(2, 4), torch.ones(2, 4)
+    assert disc(s, s_next).shape == (2,)
+    confused = discriminator_loss(torch.zeros(8), torch.zeros(8))
+    assert float(confused) == pytest.approx(2 * np.log(2), abs=1e-5)
+    assert float(discriminator_loss(torch.full((8,), 4.0), torch.full((8,), -4.0))) < 0.1 < float(confused)
+
+
+def test_gaifo_trains_on_the_same_state_resumes_and_its_policy_drives(tmp_path, corridor):
+    spec, frames, true_path = corridor
+    cfg = GaifoConfig(steps=64, random_frames=40, n_steps=32, disc_epochs=1, rae=RaeConfig(epochs=1, batch_size=16))
+    partial = train_gaifo([(spec, frames)], tmp_path / "gaifo", cfg, progress=False, stop_after_steps=32)
+    assert (partial / "checkpoint.zip").exists() and (partial / "disc.pt").exists()
+    out = train_gaifo([(spec, frames)], tmp_path / "gaifo", cfg, progress=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["env_steps"] == 64 and len(metrics["disc_losses"]) == 2 and (out / "policy.zip").exists()
+    assert rollouts(out, spec, true_path, count=1, max_steps=10)["rollouts"] == 1

@@ -125,6 +125,32 @@ def make_state_env(tasks: list[tuple], method: str, rae: RegularisedAutoencoder 
     return LatentState(env, lambda img: encode_images(rae, img[None])[0], rae.latent_dim)
 
 
+def autoencoder_for(work: Path, featured: list[tuple], random_frames: int, cfg: RaeConfig, seed: int,
+                    progress: bool = True) -> RegularisedAutoencoder:
+    """The run's autoencoder: ``work/rae.pt`` if a cut run made it already, else random rollouts shared out
+    between the worlds and the autoencoder trained on them (saved whole, then renamed into place)."""
+    rae_path = work / "rae.pt"
+    rae = RegularisedAutoencoder(cfg.latent_dim)
+    if rae_path.exists():
+        rae.load_state_dict(torch.load(rae_path, weights_only=True))
+        rae.eval()
+        return rae
+    from alignav.sim.voila_env import VoilaEnv
+    parts = []
+    for k, (spec, demo) in enumerate(featured):
+        collector = VoilaEnv(spec, demo, seed=seed + k, score=False)
+        try:
+            n = random_frames // len(featured) + (k < random_frames % len(featured))
+            parts.append(random_rollout_images(collector, n, seed + k, progress))
+        finally:
+            collector.close()
+    rae, losses = train_rae(np.concatenate(parts), cfg, progress)
+    torch.save(rae.state_dict(), work / "rae.tmp")
+    os.replace(work / "rae.tmp", rae_path)
+    (work / "rae_losses.json").write_text(json.dumps(losses))
+    return rae
+
+
 class _Progress:
     """SB3 callback pieces: a progress bar, the episode log and the checkpoints (built lazily: SB3 imports)."""
 
@@ -188,27 +214,8 @@ def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progre
         cfg_path.write_text(json.dumps(config.to_dict(), indent=1))
     t0 = time.perf_counter()
     featured = [(spec, demo_features(frames)) for spec, frames in tasks]
-    rae = None
-    if config.method == "voila":
-        rae_path = work / "rae.pt"
-        if rae_path.exists():
-            rae = RegularisedAutoencoder(config.rae.latent_dim)
-            rae.load_state_dict(torch.load(rae_path, weights_only=True))
-            rae.eval()
-        else:
-            from alignav.sim.voila_env import VoilaEnv
-            parts = []
-            for k, (spec, demo) in enumerate(featured):  # the random frames shared out between the worlds
-                collector = VoilaEnv(spec, demo, seed=config.seed + k, score=False)
-                try:
-                    n = config.random_frames // len(featured) + (k < config.random_frames % len(featured))
-                    parts.append(random_rollout_images(collector, n, config.seed + k, progress))
-                finally:
-                    collector.close()
-            rae, rae_losses = train_rae(np.concatenate(parts), config.rae, progress)
-            torch.save(rae.state_dict(), work / "rae.tmp")
-            os.replace(work / "rae.tmp", rae_path)
-            (work / "rae_losses.json").write_text(json.dumps(rae_losses))
+    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress) \
+        if config.method == "voila" else None
     env = make_state_env(featured, config.method, rae, config.seed)
     try:
         episodes: list[dict] = json.loads((work / "episodes.json").read_text()) if (work / "episodes.json").exists() else []
@@ -269,19 +276,22 @@ def plot_rewards(episodes: list[dict], out: Path, title: str) -> None:
 
 
 def load_policy(artifact: str | Path):
-    """A trained policy's SB3 model, its config and (for the image state) its frozen autoencoder."""
+    """A trained policy's SB3 model (VOILA's SAC or GAIfO's PPO), the state it reads (``voila``: the
+    autoencoder's latents; ``voila_lidar``: the scan) and, for the image state, its frozen autoencoder."""
     from stable_baselines3 import SAC
     artifact = Path(artifact)
     if not (artifact / "policy.zip").exists():
         raise ModelError(f"{artifact}: not a VOILA policy artifact (no policy.zip)")
     raw = json.loads((artifact / "config.json").read_text())
-    config = VoilaConfig(**{**raw, "rae": RaeConfig(**raw["rae"])})
     rae = None
-    if config.method == "voila":
-        rae = RegularisedAutoencoder(config.rae.latent_dim)
+    if raw["method"] in ("voila", "gaifo"):  # the image state
+        rae = RegularisedAutoencoder(raw["rae"]["latent_dim"])
         rae.load_state_dict(torch.load(artifact / "rae.pt", weights_only=True))
         rae.eval()
-    return SAC.load(str(artifact / "policy.zip"), device="cpu"), config, rae
+    if raw["method"] == "gaifo":
+        from stable_baselines3 import PPO
+        return PPO.load(str(artifact / "policy.zip"), device="cpu"), "voila", rae
+    return SAC.load(str(artifact / "policy.zip"), device="cpu"), raw["method"], rae
 
 
 def hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
@@ -296,8 +306,8 @@ def rollouts(artifact: str | Path, spec, true_path: np.ndarray, count: int = 5, 
     none to drive). A rollout ends at a collision, within ``goal_radius_m`` of the demonstrated path's end
     (evaluation only: the true path), or after ``max_steps``."""
     from alignav.sim.voila_env import EnvSettings
-    model, config, rae = load_policy(artifact)
-    env = make_state_env([(spec, [])], config.method, rae, seed, None, EnvSettings(max_steps=max_steps), score=False)
+    model, state, rae = load_policy(artifact)
+    env = make_state_env([(spec, [])], state, rae, seed, None, EnvSettings(max_steps=max_steps), score=False)
     out = []
     try:
         for k in range(count):

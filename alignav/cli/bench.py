@@ -200,15 +200,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     bvf.add_argument("--world", default="hallway_patrol", help="built-in name or world file with a route")
     bvf.add_argument("--spots", type=int, default=40, help="spots along the route (default 40)")
     bvf.add_argument("--seed", type=int, default=0, help="textures, gait, spots and the robot's offsets (default 0)")
-    bvf.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="auto", help="auto: EGL where it loads")
+    bvf.add_argument("--renderer", choices=("auto", "egl", "tiny"), default="tiny",
+                     help="tiny (default): TinyRenderer, as VOILA's environment renders")
     bvf.set_defaults(func=voila_features)
     bvo = bench.add_parser("voila", help="VOILA's tables: Hausdorff distance from the demo in the hallway patrol and on "
                            "12 road tracks (2 trained, 10 held out)")
     bvo.add_argument("--out", default="bench/results/voila.json", help=OUT_HELP)
     bvo.add_argument("--world", nargs="+", choices=("hallway", "road"), default=["hallway", "road"],
                      help="which experiments (default both)")
-    bvo.add_argument("--methods", nargs="+", default=["voila", "voila_no_mismatch", "voila_lidar", "suboptimal", "random"],
-                     help="voila, voila_no_mismatch, voila_lidar, suboptimal, random (default all)")
+    bvo.add_argument("--methods", nargs="+", default=["voila", "voila_no_mismatch", "voila_lidar", "gaifo", "gaifo_no_mismatch",
+                                                      "suboptimal", "random"],
+                     help="voila, voila_no_mismatch, voila_lidar, gaifo, gaifo_no_mismatch, suboptimal, random (default all)")
     bvo.add_argument("--steps", type=int, default=30_000, help="SAC environment steps per policy (default %(default)s)")
     bvo.add_argument("--rollouts", type=int, default=5, help="rollouts per policy and world (default 5)")
     bvo.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
