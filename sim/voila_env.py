@@ -3,8 +3,9 @@
 A gymnasium ``Env``. The robot is VOILA's small base (a Jackal's footprint, 0.5 x 0.45 m) carrying
 ``voila_camera``; its throttle and steering are state, and an action *changes* them (the thesis's action
 space): ``a = (d_steer, d_throttle)`` in [-1, 1]^2, scaled by ``steer_step`` and ``throttle_step``.
-Speed is ``throttle * max_speed_mps`` (throttle in [0, 1]: VOILA's tasks only drive forward), turn rate
-``steer * max_turn_rad_s``.
+Speed is ``throttle * max_speed_mps`` with throttle in [``min_throttle``, 1] (VOILA's tasks only drive
+forward, and never stop: a first 15 k-step run whose throttle could reach 0 learned to stand 4 m along
+the route and collect F, about 0.3 a step, until the time limit), turn rate ``steer * max_turn_rad_s``.
 
 The base moves kinematically at the control rate, in 5 substeps each checked against the world's
 walls and obstacles on a 5 cm occupancy grid: indoors the terrain's feel, which STERLING's physics
@@ -51,6 +52,7 @@ class EnvSettings:
     max_turn_rad_s: float = 1.2
     throttle_step: float = 0.25
     steer_step: float = 0.25
+    min_throttle: float = 0.25
     max_steps: int = 800
     start_jitter_m: float = 0.3
     start_jitter_deg: float = 10.0
@@ -162,7 +164,7 @@ class VoilaEnv(gym.Env):
         else:
             raise RuntimeError(f"no collision-free start within {s.start_jitter_m} m of the world's start")
         self.pose = np.array([x, y, yaw])
-        self.steer, self.throttle, self.steps = 0.0, 0.0, 0
+        self.steer, self.throttle, self.steps = 0.0, s.min_throttle, 0
         obs, features = self._observe()
         frame = self.reward_fn.reset(features) if features is not None else 0
         return obs, {"pose": self.pose.copy(), "frame": frame}
@@ -172,7 +174,7 @@ class VoilaEnv(gym.Env):
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
         steer_change = float(a[0]) * s.steer_step
         self.steer = float(np.clip(self.steer + steer_change, -1.0, 1.0))
-        self.throttle = float(np.clip(self.throttle + float(a[1]) * s.throttle_step, 0.0, 1.0))
+        self.throttle = float(np.clip(self.throttle + float(a[1]) * s.throttle_step, s.min_throttle, 1.0))
         v, w = self.throttle * s.max_speed_mps, self.steer * s.max_turn_rad_s
         collided = False
         dt = 1.0 / s.control_hz / 5

@@ -50,9 +50,12 @@ def test_the_environment_drives_by_changes_of_throttle_and_steering_and_stops_at
         assert np.linalg.norm(info["pose"][:2] - [1.0, 2.0]) <= 0.31 and info["frame"] <= 3
         # The side walls 2.4 m apart (less their thickness): the beams to the right and left see them.
         assert abs(obs["scan"][SCAN_BEAMS // 4] + obs["scan"][3 * SCAN_BEAMS // 4] - 2.25) < 0.15
-        _, r, done, _, info = env.step([0.0, 1.0])  # throttle 0 -> 0.25: 0.2 m/s for 0.1 s
-        assert obs["action"].tolist() == [0.0, 0.0] and env.throttle == 0.25 and not done
-        assert abs(np.linalg.norm(info["pose"][:2] - env.spec.start.center) - 0.02) < 0.32
+        start = info["pose"].copy()
+        _, r, done, _, info = env.step([0.0, -1.0])  # the throttle cannot go below its least: the base rolls on
+        assert obs["action"].tolist() == [0.0, 0.25] and env.throttle == 0.25 and not done
+        assert np.linalg.norm(info["pose"][:2] - start[:2]) == pytest.approx(0.25 * 0.8 * 0.1, abs=1e-6)
+        env.step([0.0, 1.0])
+        assert env.throttle == 0.5
         frames_seen = []
         for _ in range(200):  # full throttle, hard left: into the north wall
             _, r, done, _, info = env.step([1.0, 1.0])
