@@ -28,7 +28,7 @@ CORRIDOR = {"name": "corridor", "size_m": [9, 4], "ground": "cement",
             "obstacles": [{"kind": "box", "center": [4.5, 3.15], "size": [1.0, 0.04, 1.0], "elevation_m": 0.6,
                            "texture": "skimage:chelsea"}],
             "start": {"center": [1.0, 2.0], "radius_m": 0.1, "yaw_deg": 0}, "route": [[1.0, 2.0], [6.5, 2.0]]}
-TINY = VoilaConfig(steps=60, random_frames=40, learning_starts=20, batch_size=32, checkpoint_every=20,
+TINY = VoilaConfig(steps=60, random_frames=40, learning_starts=20, batch_size=32, checkpoint_every=20, camera=(160, 120),
                    rae=RaeConfig(epochs=1, batch_size=16))
 
 
@@ -133,7 +133,8 @@ def test_gaifos_reward_is_minus_log_one_minus_d_and_its_loss_falls_as_d_separate
 
 def test_gaifo_trains_on_the_same_state_resumes_and_its_policy_drives(tmp_path, corridor):
     spec, frames, true_path = corridor
-    cfg = GaifoConfig(steps=64, random_frames=40, n_steps=32, disc_epochs=1, rae=RaeConfig(epochs=1, batch_size=16))
+    cfg = GaifoConfig(steps=64, random_frames=40, n_steps=32, disc_epochs=1, camera=(160, 120),
+                      rae=RaeConfig(epochs=1, batch_size=16))
     partial = train_gaifo([(spec, frames)], tmp_path / "gaifo", cfg, progress=False, stop_after_steps=32)
     assert (partial / "checkpoint.zip").exists() and (partial / "disc.pt").exists()
     out = train_gaifo([(spec, frames)], tmp_path / "gaifo", cfg, progress=False)

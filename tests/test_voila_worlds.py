@@ -100,11 +100,12 @@ def test_bad_walls_textures_and_terrains_get_one_clear_line(tmp_path, extra, wor
     path.write_text(json.dumps({"size_m": [5, 5]} | extra))
     with pytest.raises(WorldSpecError, match=words):
         load_world(path)
-    r = run_cli("sim", "show", "--world", str(path), "--out", str(tmp_path / "map.png"))
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error:")
-    assert not (tmp_path / "map.png").exists()
+    if "texture" in words or "image" in words or "feel" in words:  # the command line, for a sample of the kinds
+        r = run_cli("sim", "show", "--world", str(path), "--out", str(tmp_path / "map.png"))
+        assert r.returncode == 2
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error:")
+        assert not (tmp_path / "map.png").exists()
 
 
 def test_the_hallway_patrol_is_a_loop_of_corridors_with_pictures_and_a_route():

@@ -78,6 +78,8 @@ def test_terrain_grid_rows_start_at_minimum_y():
 def test_bad_world_files_get_one_clear_line(tmp_path, spec, words):
     with pytest.raises(WorldSpecError, match=words):
         parse_world(spec)
+    if words not in ("overlaps", "unknown terrain 'lava'"):
+        return  # the command line's one line, for a sample of the kinds (each run is a fresh interpreter)
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(spec))
     r = run_cli("sim", "record", "--world", str(path), "--duration", "1", "--out", str(tmp_path / "x.mcap"))

@@ -45,6 +45,7 @@ class GaifoConfig:
     disc_lr: float = 3e-4
     disc_batch: int = 256
     seed: int = 0
+    camera: tuple[int, int] = (320, 240)
     rae: RaeConfig = field(default_factory=RaeConfig)
 
     def to_dict(self) -> dict:
@@ -97,7 +98,7 @@ def train_gaifo(tasks: list[tuple], out: str | Path, config: GaifoConfig, progre
         raise ModelError(f"{out} exists already: a policy artifact is never overwritten")
     work = out.with_name(out.name + ".partial")
     cfg_path = work / "config.json"
-    if cfg_path.exists() and json.loads(cfg_path.read_text()) != config.to_dict():
+    if cfg_path.exists() and json.loads(cfg_path.read_text()) != json.loads(json.dumps(config.to_dict())):
         raise ModelError(f"{work} holds a run with another config; remove it or use another --out")
     if not cfg_path.exists():
         shutil.rmtree(work, ignore_errors=True)
@@ -107,7 +108,7 @@ def train_gaifo(tasks: list[tuple], out: str | Path, config: GaifoConfig, progre
     torch.manual_seed(config.seed)
     t0 = time.perf_counter()
     featured = [(spec, demo_features(frames)) for spec, frames in tasks]
-    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress)
+    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress, config.camera)
     expert = np.concatenate([np.concatenate([z[:-1], z[1:]], axis=1) for z in
                              (encode_images(rae, np.stack(frames)) for _, frames in tasks)]).astype(np.float32)
     disc = TransitionDiscriminator(config.rae.latent_dim)
@@ -118,7 +119,10 @@ def train_gaifo(tasks: list[tuple], out: str | Path, config: GaifoConfig, progre
         saved = torch.load(work / "disc.pt", weights_only=True)
         disc.load_state_dict(saved["disc"])
         opt.load_state_dict(saved["opt"])
-    env = LearnedReward(make_state_env(featured, "voila", rae, config.seed, score=False), disc, config.rae.latent_dim)
+    from alignav.sim.voila_env import EnvSettings
+    settings = EnvSettings(width=config.camera[0], height=config.camera[1])
+    env = LearnedReward(make_state_env(featured, "voila", rae, config.seed, settings=settings, score=False), disc,
+                        config.rae.latent_dim)
     try:
         if (work / "checkpoint.zip").exists():
             model = PPO.load(str(work / "checkpoint.zip"), env=env, device="cpu")

@@ -53,6 +53,7 @@ class VoilaConfig:
     gamma: float = 0.99
     checkpoint_every: int = 2000
     seed: int = 0
+    camera: tuple[int, int] = (320, 240)  # the robot camera's width and height (pixels)
     rae: RaeConfig = field(default_factory=RaeConfig)
 
     def __post_init__(self):
@@ -126,7 +127,7 @@ def make_state_env(tasks: list[tuple], method: str, rae: RegularisedAutoencoder 
 
 
 def autoencoder_for(work: Path, featured: list[tuple], random_frames: int, cfg: RaeConfig, seed: int,
-                    progress: bool = True) -> RegularisedAutoencoder:
+                    progress: bool = True, camera: tuple[int, int] = (320, 240)) -> RegularisedAutoencoder:
     """The run's autoencoder: ``work/rae.pt`` if a cut run made it already, else random rollouts shared out
     between the worlds and the autoencoder trained on them (saved whole, then renamed into place)."""
     rae_path = work / "rae.pt"
@@ -135,10 +136,10 @@ def autoencoder_for(work: Path, featured: list[tuple], random_frames: int, cfg: 
         rae.load_state_dict(torch.load(rae_path, weights_only=True))
         rae.eval()
         return rae
-    from alignav.sim.voila_env import VoilaEnv
+    from alignav.sim.voila_env import EnvSettings, VoilaEnv
     parts = []
     for k, (spec, demo) in enumerate(featured):
-        collector = VoilaEnv(spec, demo, seed=seed + k, score=False)
+        collector = VoilaEnv(spec, demo, EnvSettings(width=camera[0], height=camera[1]), seed=seed + k, score=False)
         try:
             n = random_frames // len(featured) + (k < random_frames % len(featured))
             parts.append(random_rollout_images(collector, n, seed + k, progress))
@@ -206,7 +207,7 @@ def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progre
     work = out.with_name(out.name + ".partial")
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     cfg_path = work / "config.json"
-    if cfg_path.exists() and json.loads(cfg_path.read_text()) != config.to_dict():
+    if cfg_path.exists() and json.loads(cfg_path.read_text()) != json.loads(json.dumps(config.to_dict())):
         raise ModelError(f"{work} holds a run with another config; remove it or use another --out")
     if not cfg_path.exists():
         shutil.rmtree(work, ignore_errors=True)
@@ -214,9 +215,11 @@ def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progre
         cfg_path.write_text(json.dumps(config.to_dict(), indent=1))
     t0 = time.perf_counter()
     featured = [(spec, demo_features(frames)) for spec, frames in tasks]
-    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress) \
+    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress, config.camera) \
         if config.method == "voila" else None
-    env = make_state_env(featured, config.method, rae, config.seed)
+    from alignav.sim.voila_env import EnvSettings
+    env = make_state_env(featured, config.method, rae, config.seed, settings=EnvSettings(width=config.camera[0],
+                                                                                       height=config.camera[1]))
     try:
         episodes: list[dict] = json.loads((work / "episodes.json").read_text()) if (work / "episodes.json").exists() else []
         if (work / "checkpoint.zip").exists():
@@ -277,7 +280,8 @@ def plot_rewards(episodes: list[dict], out: Path, title: str) -> None:
 
 def load_policy(artifact: str | Path):
     """A trained policy's SB3 model (VOILA's SAC or GAIfO's PPO), the state it reads (``voila``: the
-    autoencoder's latents; ``voila_lidar``: the scan) and, for the image state, its frozen autoencoder."""
+    autoencoder's latents; ``voila_lidar``: the scan), for the image state its frozen autoencoder, and the
+    camera size it learned with."""
     from stable_baselines3 import SAC
     artifact = Path(artifact)
     if not (artifact / "policy.zip").exists():
@@ -288,10 +292,11 @@ def load_policy(artifact: str | Path):
         rae = RegularisedAutoencoder(raw["rae"]["latent_dim"])
         rae.load_state_dict(torch.load(artifact / "rae.pt", weights_only=True))
         rae.eval()
+    camera = tuple(raw.get("camera", (320, 240)))
     if raw["method"] == "gaifo":
         from stable_baselines3 import PPO
-        return PPO.load(str(artifact / "policy.zip"), device="cpu"), "voila", rae
-    return SAC.load(str(artifact / "policy.zip"), device="cpu"), raw["method"], rae
+        return PPO.load(str(artifact / "policy.zip"), device="cpu"), "voila", rae, camera
+    return SAC.load(str(artifact / "policy.zip"), device="cpu"), raw["method"], rae, camera
 
 
 def hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
@@ -306,8 +311,9 @@ def rollouts(artifact: str | Path, spec, true_path: np.ndarray, count: int = 5, 
     none to drive). A rollout ends at a collision, within ``goal_radius_m`` of the demonstrated path's end
     (evaluation only: the true path), or after ``max_steps``."""
     from alignav.sim.voila_env import EnvSettings
-    model, state, rae = load_policy(artifact)
-    env = make_state_env([(spec, [])], state, rae, seed, None, EnvSettings(max_steps=max_steps), score=False)
+    model, state, rae, camera = load_policy(artifact)
+    env = make_state_env([(spec, [])], state, rae, seed, None, EnvSettings(max_steps=max_steps, width=camera[0],
+                                                                          height=camera[1]), score=False)
     out = []
     try:
         for k in range(count):
