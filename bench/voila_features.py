@@ -2,7 +2,8 @@
 
     alignav bench voila-features --out bench/results/voila_features.json [--world hallway_patrol] [--spots 40]
 
-At spots along a world's route, the walker's phone view (1.4 m up, with its gait) is paired with the
+At spots along a world's route, the walker's phone view (1.4 m up, with its gait; through an MP4, as a
+demonstration reaches training) is paired with the
 robot's view (VOILA's 0.3 m camera, a little off the route and turned, as a learner would be) from the
 same spot and from 1, 2 and 5 m further along the route. Per detector (SIFT, ORB, AKAZE): the match
 density d(robot view, phone view) at each distance (a good reward is high at 0 m and falls with
@@ -61,7 +62,7 @@ def main(out: str, world: str = "hallway_patrol", spots: int = 40, seed: int = 0
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     poses = demo_poses(spec, "walker", seed)
     with Scene(spec, seed=seed, renderer=renderer) as scene:
-        demo = list(render_demo(scene, "walker", poses, phone_camera()))
+        demo = through_video(list(render_demo(scene, "walker", poses, phone_camera())))
         # The demo frame nearest each spot stands for "the phone's view from the same spot".
         usable = np.flatnonzero(arc < arc[-1] - max(DISTANCES_M) - 0.5)
         chosen = np.sort(rng.choice(usable, size=min(spots, len(usable)), replace=False))
@@ -104,6 +105,17 @@ def main(out: str, world: str = "hallway_patrol", spots: int = 40, seed: int = 0
     return save(out, results, markdown)
 
 
+def through_video(frames: list[np.ndarray]) -> list[np.ndarray]:
+    """The frames as a demonstration reaches training: written as an MP4 and read back (its compression smooths
+    the renderer's aliasing, which matters to ORB across viewpoints: matched raw, a driver on the route saw a
+    median of 8 matches with the walker's demo, against 29 through the video)."""
+    import tempfile
+
+    from alignav.store.demos import read_demo_frames, write_demo_video
+    with tempfile.TemporaryDirectory() as tmp:
+        return read_demo_frames(write_demo_video(Path(tmp) / "demo.mp4", frames))
+
+
 def drive_route(spec, agent: str, margin: float, seed: int) -> dict:
     """A driver steered along the route by its true pose through VOILA's environment, the reward's retrieval
     followed: the distance (m, along the route) between the retrieved demo frame's place and the driver's."""
@@ -114,7 +126,7 @@ def drive_route(spec, agent: str, margin: float, seed: int) -> dict:
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     poses = demo_poses(spec, agent, seed)
     with Scene(spec, seed=seed, renderer="tiny") as scene:
-        demo = list(render_demo(scene, agent, poses))
+        demo = through_video(list(render_demo(scene, agent, poses)))
     demo_arc = np.array([arc[np.argmin(np.linalg.norm(path - p[1:3], axis=1))] for p in poses])
     env = VoilaEnv(spec, demo_features(demo), reward=RewardSettings(min_matches=0, advance_margin=margin), seed=seed)
     matches, lag = [], []

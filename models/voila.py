@@ -38,11 +38,12 @@ class RewardSettings:
     previous I_t the retrieval looks; advance_margin: the retrieval takes the earliest candidate with at
     least this share of the best candidate's matches; ratio: Lowe's 2-NN ratio test threshold.
 
-    Two choices differ from the thesis's words, by measurement (``alignav bench voila-features``, a driver
-    on the demonstrated route): with the thesis's argmax the retrieval can only move on and noisy counts
-    ratchet it ahead of the robot (by 10 m over the hallway), where the earliest frame within 80 % of the
-    best tracks it; and ORB across the phone's viewpoint falls below 10 matches on about one step in ten
-    even on the demonstrated path, so one such step alone does not end an episode, three in a row do.
+    Two choices differ from the thesis's words (``alignav bench voila-features``: a driver steered along
+    the demonstrated hallway route by its true pose). The thesis's argmax retrieval can only move on, and
+    noisy counts ratchet it ahead of the robot (walker's demo: a median lead of 3.2 m); the earliest frame
+    within 80 % of the best halves that (1.3 m). And one weak step alone does not end an episode, three in
+    a row do: across the phone's viewpoint ORB finds fewer than 10 matches on about half the steps even on
+    the demonstrated path (with the robot's own demo, on none).
     """
 
     gamma: float = 0.99
