@@ -41,9 +41,11 @@ class RewardSettings:
     Two choices differ from the thesis's words (``alignav bench voila-features``: a driver steered along
     the demonstrated hallway route by its true pose). The thesis's argmax retrieval can only move on, and
     noisy counts ratchet it ahead of the robot (walker's demo: a median lead of 3.2 m); the earliest frame
-    within 80 % of the best halves that (1.3 m). And one weak step alone does not end an episode, three in
-    a row do: across the phone's viewpoint ORB finds fewer than 10 matches on about half the steps even on
-    the demonstrated path (with the robot's own demo, on none).
+    within 80 % of the best halves that (1.3 m), though with the robot's own demo, whose frames are 6 cm
+    apart, it lags instead (7.5 m behind at the route's end, where the argmax tracks it exactly): which
+    margin suits which demo is open. And one weak step alone does not end an episode, three in a row do:
+    across the phone's viewpoint ORB finds fewer than 10 matches on about half the steps even on the
+    demonstrated path (with the robot's own demo and the argmax, on none).
     """
 
     gamma: float = 0.99
