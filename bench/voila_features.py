@@ -106,9 +106,8 @@ def main(out: str, world: str = "hallway_patrol", spots: int = 40, seed: int = 0
 
 
 def through_video(frames: list[np.ndarray]) -> list[np.ndarray]:
-    """The frames as a demonstration reaches training: written as an MP4 and read back (its compression smooths
-    the renderer's aliasing, which matters to ORB across viewpoints: matched raw, a driver on the route saw a
-    median of 8 matches with the walker's demo, against 29 through the video)."""
+    """The frames as a demonstration reaches training: written as an MP4 and read back, so the features are
+    measured on what training matches against (compressed), not on the renderer's raw output."""
     import tempfile
 
     from alignav.store.demos import read_demo_frames, write_demo_video

@@ -112,16 +112,19 @@ def match_density(o1: Features, o2: Features, ratio: float = 0.75) -> float:
     return count_matches(o1, o2, ratio) / len(o2) if len(o2) else 0.0
 
 
-def retrieve(obs: Features, demo: list[Features], previous: int | None, window: int = 3,
-             ratio: float = 0.75) -> tuple[int, int]:
-    """The demo frame most like ``obs`` and its match count: a linear search over the whole demo when
-    ``previous`` is None (an episode's first frame), else among frames ``previous .. previous + window``."""
+def retrieve(obs: Features, demo: list[Features], previous: int | None, window: int = 3, ratio: float = 0.75,
+             margin: float = 1.0) -> tuple[int, dict[int, int]]:
+    """The demo frame most like ``obs`` and the match counts of every candidate: a linear search over the whole
+    demo when ``previous`` is None (an episode's first view), else among frames ``previous .. previous + window``.
+    The frame taken is the earliest candidate with at least ``margin`` times the best count (1: the best,
+    ties to the earlier frame)."""
     if not demo:
         raise ValueError("the demonstration has no frames")
-    candidates = range(len(demo)) if previous is None else range(previous, min(previous + window, len(demo) - 1) + 1)
-    counts = [(count_matches(obs, demo[i], ratio), i) for i in candidates]
-    best_count, best = max(counts, key=lambda c: (c[0], -c[1]))  # ties go to the earlier frame
-    return best, best_count
+    last = len(demo) - 1
+    candidates = range(len(demo)) if previous is None else range(previous, min(previous + window, last) + 1)
+    counts = {i: count_matches(obs, demo[i], ratio) for i in candidates}
+    best = max(counts.values())
+    return min(i for i in candidates if counts[i] >= margin * best), counts
 
 
 def voila_reward(f: float, v: float, steer_change: float, done: bool, settings: RewardSettings) -> float:
@@ -161,10 +164,7 @@ class DemoReward:
 
     def reset(self, obs: Features) -> int:
         """Start an episode at view ``obs``: the nearest demo frame by linear search; returns its index."""
-        if not self.demo:
-            raise ValueError("the demonstration has no frames")
-        self._last_counts = {i: count_matches(obs, f, self.settings.ratio) for i, f in enumerate(self.demo)}
-        self.frame = max(self._last_counts, key=lambda i: (self._last_counts[i], -i))
+        self.frame, self._last_counts = retrieve(obs, self.demo, None, ratio=self.settings.ratio)
         self._last, self._weak_steps = obs, 0
         return self.frame
 
@@ -173,10 +173,7 @@ class DemoReward:
         if self._last is None:
             raise RuntimeError("reset() the reward on the episode's first view before step()")
         s, last = self.settings, len(self.demo) - 1
-        candidates = range(self.frame, min(self.frame + s.window, last) + 1)
-        counts = {i: count_matches(obs_next, self.demo[i], s.ratio) for i in candidates}
-        best = max(counts.values())
-        frame = min(i for i in candidates if counts[i] >= s.advance_margin * best)  # I_t+1
+        frame, counts = retrieve(obs_next, self.demo, self.frame, s.window, s.ratio, s.advance_margin)  # I_t+1
         j = min(self.frame + 1, last)  # J_t: the frame after I_t, always among the candidates
         if j not in self._last_counts:
             self._last_counts[j] = count_matches(self._last, self.demo[j], s.ratio)

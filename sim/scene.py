@@ -93,6 +93,7 @@ class Scene:
         library = spec.library()
         self._feels = [library[n].feel for n in self.names]
         self.texture = draw_ground_texture(spec, self.rng, texture_px_per_m, photos)
+        self._pictures = 0  # textured bodies so far: each writes its own mesh and picture files
         self._build_ground()
         self._build_obstacles()
         self._build_walls()
@@ -212,7 +213,8 @@ class Scene:
                       yaw: float) -> int:
         """A static box body whose four side faces each show ``picture`` upright (pybullet's own box maps a
         texture atlas onto its faces, so the mesh is written here with one whole picture per face)."""
-        index = len(list(self._workdir.glob("picture-*.obj")))
+        index = self._pictures
+        self._pictures += 1
         obj, png = self._workdir / f"picture-{index}.obj", self._workdir / f"picture-{index}.png"
         obj.write_text(box_obj(half))
         cv2.imwrite(str(png), cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))

@@ -4,8 +4,8 @@ A gymnasium ``Env``. The robot is VOILA's small base (a Jackal's footprint, 0.5 
 ``voila_camera``; its throttle and steering are state, and an action *changes* them (the thesis's action
 space): ``a = (d_steer, d_throttle)`` in [-1, 1]^2, scaled by ``steer_step`` and ``throttle_step``.
 Speed is ``throttle * max_speed_mps`` with throttle in [``min_throttle``, 1] (VOILA's tasks only drive
-forward, and never stop: a first 15 k-step run whose throttle could reach 0 learned to stand 4 m along
-the route and collect F, about 0.3 a step, until the time limit), turn rate ``steer * max_turn_rad_s``.
+forward, and never stop: a first run whose throttle could reach 0, stopped after 8 k of its 15 k steps,
+had learned to stand 4 m along the route and collect F, about 0.3 a step, until the time limit), turn rate ``steer * max_turn_rad_s``.
 
 The base moves kinematically at the control rate, in 5 substeps each checked against the world's
 walls and obstacles on a 5 cm occupancy grid: indoors the terrain's feel, which STERLING's physics

@@ -69,11 +69,11 @@ def test_detectors_are_named_and_not_mixed(orb):
 
 def test_retrieval_searches_the_whole_demo_first_then_only_the_next_frames(orb, demo):
     obs = detect(orb, frame(STEP_PX * 40 + 3, noise=3))
-    best, matches = retrieve(obs, demo, None)
-    assert best == 40 and matches >= 10
+    best, counts = retrieve(obs, demo, None)
+    assert best == 40 and counts[40] >= 10 and len(counts) == len(demo)
     # From frame 10 the window reaches 13: the view of frame 40 is not found, the best of 10..13 is.
-    near, _ = retrieve(obs, demo, 10, window=3)
-    assert 10 <= near <= 13
+    near, counts = retrieve(obs, demo, 10, window=3)
+    assert 10 <= near <= 13 and sorted(counts) == [10, 11, 12, 13]
     assert retrieve(obs, demo, 59, window=3)[0] == 59  # the window stops at the demo's end
     with pytest.raises(ValueError, match="no frames"):
         retrieve(obs, [], None)

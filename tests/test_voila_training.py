@@ -56,10 +56,8 @@ def test_the_environment_drives_by_changes_of_throttle_and_steering_and_stops_at
         assert np.linalg.norm(info["pose"][:2] - start[:2]) == pytest.approx(0.25 * 0.8 * 0.1, abs=1e-6)
         env.step([0.0, 1.0])
         assert env.throttle == 0.5
-        frames_seen = []
         for _ in range(200):  # full throttle, hard left: into the north wall
             _, r, done, _, info = env.step([1.0, 1.0])
-            frames_seen.append(info["frame"])
             if done:
                 break
         assert done and info["collided"] and info["reason"] == "collision" and r == -10.0

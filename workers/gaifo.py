@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,11 +24,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from alignav.models.errors import ModelError
 from alignav.models.gaifo import TransitionDiscriminator, discriminator_loss, imitation_reward
 from alignav.models.rae import RaeConfig, encode_images
 
-from .voila import autoencoder_for, demo_features, make_state_env, plot_rewards
+from .voila import autoencoder_for, demo_features, make_state_env, open_work, plot_rewards
 
 
 @dataclass(frozen=True)
@@ -94,17 +92,7 @@ def train_gaifo(tasks: list[tuple], out: str | Path, config: GaifoConfig, progre
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     out = Path(out)
-    if out.exists():
-        raise ModelError(f"{out} exists already: a policy artifact is never overwritten")
-    work = out.with_name(out.name + ".partial")
-    cfg_path = work / "config.json"
-    if cfg_path.exists() and json.loads(cfg_path.read_text()) != json.loads(json.dumps(config.to_dict())):
-        raise ModelError(f"{work} holds a run with another config; remove it or use another --out")
-    if not cfg_path.exists():
-        shutil.rmtree(work, ignore_errors=True)
-        work.mkdir(parents=True)
-        cfg_path.write_text(json.dumps(config.to_dict(), indent=1))
-    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    work = open_work(out, config.to_dict())
     torch.manual_seed(config.seed)
     t0 = time.perf_counter()
     featured = [(spec, demo_features(frames)) for spec, frames in tasks]

@@ -66,6 +66,24 @@ class VoilaConfig:
         return dataclasses.asdict(self)
 
 
+def open_work(out: Path, config: dict) -> Path:
+    """``OUT.partial``, the folder a policy run works in: made with ``config.json`` for a new run, reused for a
+    cut run of the same config; ModelError when ``OUT`` is complete or the partial run has another config."""
+    if out.exists():
+        raise ModelError(f"{out} exists already: a policy artifact is never overwritten")
+    work = out.with_name(out.name + ".partial")
+    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    cfg_path = work / "config.json"
+    if cfg_path.exists():
+        if json.loads(cfg_path.read_text()) != json.loads(json.dumps(config)):  # tuples are lists in JSON
+            raise ModelError(f"{work} holds a run with another config; remove it or use another --out")
+        return work
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    cfg_path.write_text(json.dumps(config, indent=1))
+    return work
+
+
 def demo_features(frames: list[np.ndarray], detector: str = "orb") -> list[Features]:
     det = make_detector(detector)
     return [detect(det, f) for f in frames]
@@ -202,17 +220,7 @@ def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progre
     if not tasks:
         raise ValueError("no (world, demonstration) to learn from")
     out = Path(out)
-    if out.exists():
-        raise ModelError(f"{out} exists already: a policy artifact is never overwritten")
-    work = out.with_name(out.name + ".partial")
-    torch.set_num_threads(max(1, os.cpu_count() or 1))
-    cfg_path = work / "config.json"
-    if cfg_path.exists() and json.loads(cfg_path.read_text()) != json.loads(json.dumps(config.to_dict())):
-        raise ModelError(f"{work} holds a run with another config; remove it or use another --out")
-    if not cfg_path.exists():
-        shutil.rmtree(work, ignore_errors=True)
-        work.mkdir(parents=True)
-        cfg_path.write_text(json.dumps(config.to_dict(), indent=1))
+    work = open_work(out, config.to_dict())
     t0 = time.perf_counter()
     featured = [(spec, demo_features(frames)) for spec, frames in tasks]
     rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress, config.camera) \
