@@ -31,11 +31,11 @@ import numpy as np
 
 from alignav.bench.report import save
 from alignav.bench.representation import source_digest
-from alignav.sim.demonstrate import demo_poses, render_demo, route_path
+from alignav.sim.demonstrate import route_path
 from alignav.sim.roads import HELD_OUT_TRACKS, TRAINING_TRACKS
-from alignav.sim.scene import Scene
 from alignav.sim.worlds import WorldSpec, load_world
-from alignav.store.demos import read_demo_frames, read_demo_path, write_demo_path, write_demo_video
+from alignav.store.demos import path_file, read_demo_frames, read_demo_path
+from alignav.workers.demonstrations import film_demonstration
 from alignav.workers.gaifo import GaifoConfig, train_gaifo
 from alignav.workers.voila import VoilaConfig, hausdorff_m, rollouts, train_voila
 
@@ -44,10 +44,10 @@ METHODS = ("voila", "voila_no_mismatch", "voila_lidar", "gaifo", "gaifo_no_misma
 DEMONSTRATOR = {"voila": "walker", "voila_no_mismatch": "robot", "voila_lidar": "robot", "gaifo": "walker",
                 "gaifo_no_mismatch": "robot"}
 GAIFO_STEP_FACTOR = 3  # GAIfO gets this many times VOILA's environment steps (the thesis gave it 10)
-DEMO_SOURCES = ("sim/demonstrate.py", "sim/scene.py", "sim/ground.py", "sim/terrains.py", "sim/textures.py",
+DEMO_SOURCES = ("workers/demonstrations.py", "sim/demonstrate.py", "sim/scene.py", "sim/ground.py", "sim/terrains.py", "sim/textures.py",
                 "sim/worlds.py", "store/demos.py")
-POLICY_SOURCES = ("workers/voila.py", "models/voila.py", "models/rae.py", "sim/voila_env.py", "workers/gaifo.py",
-                  "models/gaifo.py")
+POLICY_SOURCES = ("workers/voila.py", "models/voila.py", "models/rae.py", "models/drive.py", "models/actor.py",
+                  "sim/voila_env.py", "workers/gaifo.py", "models/gaifo.py")
 
 
 def demonstration(spec: WorldSpec, agent: str, cache: Path, seed: int = 0) -> Path:
@@ -55,12 +55,9 @@ def demonstration(spec: WorldSpec, agent: str, cache: Path, seed: int = 0) -> Pa
     key = hashlib.sha1(f"{spec.fingerprint()}-{source_digest(*DEMO_SOURCES)}-{seed}".encode()).hexdigest()[:10]
     video = cache / "voila" / "demos" / f"{spec.name}-{agent}-{key}.mp4"
     if not video.exists():
-        poses = demo_poses(spec, agent, seed)
-        with Scene(spec, seed=seed, renderer="tiny") as scene:
-            frames = list(render_demo(scene, agent, poses))
         tmp = video.with_name("tmp-" + video.name)
-        write_demo_video(tmp, frames)
-        write_demo_path(video, poses, {"world": spec.name, "agent": agent, "seed": seed})
+        made = film_demonstration(spec, agent, tmp, seed)
+        made["path"].rename(path_file(video))
         tmp.rename(video)
     return video
 

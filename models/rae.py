@@ -10,29 +10,14 @@ random crops and affine augmentations). The loss terms are plain functions of te
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .config import RaeConfig
+
 IMAGE_SIZE = (48, 64)  # height, width the encoder sees
-
-
-@dataclass(frozen=True)
-class RaeConfig:
-    """latent_dim: the state's size per frame; latent_penalty: beta on ||z||^2; decoder_decay: L2 on the
-    decoder's weights; shift_px: the random shift of each training image; epochs, batch_size, lr: training."""
-
-    latent_dim: int = 50
-    latent_penalty: float = 1e-3
-    decoder_decay: float = 1e-6
-    shift_px: int = 3
-    epochs: int = 20
-    batch_size: int = 128
-    lr: float = 1e-3
-    seed: int = 0
 
 
 class RegularisedAutoencoder(nn.Module):

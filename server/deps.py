@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Annotated
 
 from fastapi import Depends, Request
+from starlette.requests import Request as StarletteRequest
 
-from alignav.store.errors import TooLarge
+from alignav.store.errors import BadInput, TooLarge
 from alignav.store.service import Service
 
 from .auth import allow
@@ -69,3 +72,59 @@ async def spool_body_limited(request: Request, limit: int, path: Path) -> str:
         path.unlink(missing_ok=True)
         raise
     return h.hexdigest()
+
+
+UPLOAD_CONTENT = {  # an upload's body in the OpenAPI schema: raw bytes, or a multipart form with a file field
+    "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
+    "multipart/form-data": {"schema": {"type": "object", "properties": {"file": {"type": "string", "format": "binary"}},
+                                       "required": ["file"]}}}
+
+
+@asynccontextmanager
+async def received_upload(request: Request, service: Service, suffix: str) -> AsyncIterator[tuple[Path, str, str]]:
+    """An uploaded file (the raw body, or a multipart form's first file) spooled to a scratch file within the
+    upload limit: yields (path, the client's file name or "", sha256); the scratch file is removed afterwards."""
+    limit = service.limits.max_upload_bytes
+    tmp = service.artifacts.temp_file(suffix)
+    try:
+        if request.headers.get("content-type", "").startswith("multipart/form-data"):
+            raw = service.artifacts.temp_file(".multipart")
+            try:
+                await spool_body_limited(request, limit, raw)
+                filename, digest = await _replay_form_file(request, raw, tmp)
+            finally:
+                raw.unlink(missing_ok=True)
+        else:
+            digest = await spool_body_limited(request, limit, tmp)
+            filename = ""
+        yield tmp, filename, digest
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+async def _replay_form_file(request: Request, raw_path, out_path) -> tuple[str, str]:
+    """Parse a spooled multipart body; copy its first file to ``out_path``; return its name and sha256."""
+    def chunks():
+        with open(raw_path, "rb") as f:
+            while chunk := f.read(1 << 20):
+                yield chunk
+    it = chunks()
+
+    async def receive():
+        chunk = next(it, None)
+        return {"type": "http.request", "body": chunk or b"", "more_body": chunk is not None}
+    form = await StarletteRequest(request.scope, receive).form(max_files=1, max_fields=10)
+    try:
+        upload = next((v for v in form.values() if hasattr(v, "filename")), None)
+        if upload is None:
+            raise BadInput("the multipart body has no file field")
+        h = hashlib.sha256()
+        with open(out_path, "wb") as f:
+            while chunk := upload.file.read(1 << 20):
+                h.update(chunk)
+                f.write(chunk)
+        return upload.filename or "", h.hexdigest()
+    finally:
+        await form.close()
+
+

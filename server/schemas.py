@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from alignav.models.config import TRAINED_METHODS, TrainConfig
+from alignav.models.config import TRAINED_METHODS, TrainConfig, VoilaConfig
 
 TRAIN = TrainConfig()
 
@@ -272,3 +272,111 @@ class GoalIn(BaseModel):
 class GoalOut(BaseModel):
     name: str
     goal: list[float]
+
+
+# ---------------------------------------------------------------------------------------------- VOILA
+VOILA = VoilaConfig()
+
+
+class DemonstrationOut(BaseModel):
+    id: str
+    name: str
+    format: Literal["video", "ros1", "mcap"]
+    size_bytes: int
+    sha256: str
+    frames: int
+    width: int
+    height: int
+    topic: str | None
+    world: str | None = Field(description="the simulated world it was filmed in (None: a user's own video)")
+    has_path: bool = Field(description="its true path is known (simulated demonstrations; for evaluation only)")
+    strip_url: str
+    created_at: float
+
+
+class FilmDemonstrationIn(BaseModel):
+    """Film a demonstration in the simulator: a person walking a built-in world's route with a phone
+    (``walker``), or the robot's own camera driven along it (``robot``)."""
+    model_config = Finite
+    world: str = Field(max_length=64)
+    agent: Literal["walker", "robot"] = "walker"
+
+
+class VoilaConfigIn(BaseModel):
+    """The VOILA training settings a client may set; the defaults are the algorithm's (``VoilaConfig``)."""
+    model_config = Finite
+    steps: int = Field(VOILA.steps, ge=1, le=1_000_000, description="SAC's environment steps (the thesis: 100 k)")
+    random_frames: int = Field(VOILA.random_frames, ge=1, le=100_000, description="random-rollout frames for the autoencoder")
+    learning_starts: int = Field(VOILA.learning_starts, ge=1, le=100_000)
+    batch_size: int = Field(VOILA.batch_size, ge=4, le=4096)
+    checkpoint_every: int = Field(VOILA.checkpoint_every, ge=10, le=1_000_000)
+    seed: int = Field(VOILA.seed, ge=0, le=2**31 - 1)
+    camera: tuple[int, int] = Field(VOILA.camera, description="the robot camera's width and height, pixels")
+    rae_epochs: int = Field(VOILA.rae.epochs, ge=1, le=1000, description="the autoencoder's training epochs")
+
+    def to_config(self) -> dict:
+        raw = self.model_dump()
+        return {k: v for k, v in raw.items() if k != "rae_epochs"} | {"rae": {"epochs": raw["rae_epochs"]}}
+
+
+class PolicyIn(BaseModel):
+    model_config = Finite
+    demonstration_id: str = Field(max_length=40)
+    world: str = Field(max_length=64, description="a built-in world the policy learns in")
+    method: Literal["voila", "voila_lidar"] = "voila"
+    config: VoilaConfigIn = VoilaConfigIn()
+
+
+class PolicyOut(BaseModel):
+    id: str
+    version: int
+    demonstration_id: str
+    world: str
+    method: str
+    config: dict
+    state: Literal["pending", "ready", "failed"]
+    metrics: dict | None
+    job_id: str | None
+    lineage: dict
+    created_at: float
+
+
+class EpisodeOut(BaseModel):
+    step: int = Field(description="SAC's environment step at the episode's end")
+    reward: float
+    length: int
+    end: str = Field(description="collision | lost | end | time")
+    frame: int = Field(description="the demonstration frame it had reached")
+
+
+class PolicyDeploymentIn(BaseModel):
+    model_config = Finite
+    policy_id: str = Field(max_length=40)
+
+
+class PolicyDeploymentOut(BaseModel):
+    seq: int
+    policy_id: str
+    action: Literal["deploy", "rollback"]
+    previous_seq: int | None
+    created_at: float
+
+
+class ScanIn(BaseModel):
+    """A laser scan for the LiDAR policy: ranges in metres, counter-clockwise from straight behind."""
+    model_config = Finite
+    scan: list[float] = Field(min_length=1, max_length=4096)
+
+
+class ActOut(BaseModel):
+    policy_id: str
+    policy_version: int
+    method: str
+    robot: str
+    v: float = Field(description="forward speed, m/s")
+    omega: float = Field(description="turn rate, rad/s (counter-clockwise)")
+    steer: float = Field(description="the steering it holds, -1 to 1")
+    throttle: float = Field(description="the throttle it holds, a fraction of full speed")
+    action: list[float] = Field(description="the policy's action: the changes of steering and throttle")
+    step: int = Field(description="frames this robot's drive has had since it started or reset")
+    latency_ms: float

@@ -2,18 +2,18 @@
 
 A gymnasium ``Env``. The robot is VOILA's small base (a Jackal's footprint, 0.5 x 0.45 m) carrying
 ``voila_camera``; its throttle and steering are state, and an action *changes* them (the thesis's action
-space): ``a = (d_steer, d_throttle)`` in [-1, 1]^2, scaled by ``steer_step`` and ``throttle_step``.
-Speed is ``throttle * max_speed_mps`` with throttle in [``min_throttle``, 1] (VOILA's tasks only drive
-forward, and never stop: a first run whose throttle could reach 0, stopped after 8 k of its 15 k steps,
-had learned to stand 4 m along the route and collect F, about 0.3 a step, until the time limit), turn rate ``steer * max_turn_rad_s``.
+space), by models/drive.py's rules, which the service's driver shares. The throttle never drops below
+``min_throttle``: VOILA's tasks only drive forward, and a first run whose throttle could reach 0, stopped
+after 8 k of its 15 k steps, had learned to stand 4 m along the route and collect F, about 0.3 a step,
+until the time limit.
 
 The base moves kinematically at the control rate, in 5 substeps each checked against the world's
 walls and obstacles on a 5 cm occupancy grid: indoors the terrain's feel, which STERLING's physics
 exists for, adds nothing, and pybullet's wheel physics would cost 30 ms a step of the 100 k the thesis
 trains for. The camera and the laser still come from pybullet (TinyRenderer, ray casts).
 
-Observation: a dict of ``image`` (the camera, RGB uint8), ``scan`` (the laser, metres, 0 where nothing
-is in range) and ``action`` (the throttle and steering state). ``state.py``'s wrappers turn it into the
+Observation: a dict of ``image`` (the camera, RGB uint8), ``scan`` (the laser, metres, its range where
+nothing is in range) and ``action`` (the steering and throttle). The wrappers below turn it into the
 policy's state (an autoencoder's latent, frame-stacked, or the scan). The reward is ``DemoReward``'s;
 an episode ends on a collision, on losing the demonstration (fewer than 10 matches), at its last
 frame, or after ``max_steps`` (truncated). ``info`` carries the true pose for evaluation only.
@@ -21,12 +21,13 @@ frame, or after ``max_steps`` (truncated). ``info`` carries the true pose for ev
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import gymnasium as gym
 import numpy as np
 
+from alignav.models.drive import SCAN_RANGE_M, Controls, ControlState, apply_action, latent_state, scan_state, velocity_command
 from alignav.models.geometry import pose2d_matrix, wrap_angle
 from alignav.models.voila import DemoReward, Features, RewardSettings, RewardStep, detect, make_detector
 
@@ -36,23 +37,16 @@ from .worlds import WorldSpec
 
 FOOTPRINT_M = (0.5, 0.45)  # length, width: a Clearpath Jackal's
 SCAN_BEAMS = 64
-SCAN_RANGE_M = 8.0
 SCAN_HEIGHT_M = 0.25
 
 
 @dataclass(frozen=True)
 class EnvSettings:
-    """control_hz: actions per second; max_speed_mps, max_turn_rad_s: at full throttle / full steer;
-    throttle_step, steer_step: how much one action of magnitude 1 changes them; max_steps: episode length
-    before truncation; start_jitter_m / start_jitter_deg: how far a start is drawn from the world's start
-    pose; width, height: the camera image; detector: the reward's local features."""
+    """controls: how actions steer and throttle (models/drive.py); max_steps: episode length before
+    truncation; start_jitter_m / start_jitter_deg: how far a start is drawn from the world's start pose;
+    width, height: the camera image; detector: the reward's local features."""
 
-    control_hz: float = 10.0
-    max_speed_mps: float = 0.8
-    max_turn_rad_s: float = 1.2
-    throttle_step: float = 0.25
-    steer_step: float = 0.25
-    min_throttle: float = 0.25
+    controls: Controls = field(default_factory=Controls)
     max_steps: int = 800
     start_jitter_m: float = 0.3
     start_jitter_deg: float = 10.0
@@ -125,7 +119,7 @@ class VoilaEnv(gym.Env):
             "action": gym.spaces.Box(np.array([-1.0, 0.0], np.float32), np.array([1.0, 1.0], np.float32))})
         self._rng = np.random.default_rng(seed)
         self.pose = np.zeros(3)
-        self.steer = self.throttle = 0.0
+        self.control = ControlState.start(self.settings.controls)
         self.steps = 0
 
     # -- the robot ------------------------------------------------------------------------------
@@ -136,6 +130,18 @@ class VoilaEnv(gym.Env):
         outside = (i < 0) | (j < 0) | (i >= self.grid.shape[1]) | (j >= self.grid.shape[0])
         return bool(outside.any() or self.grid[np.clip(j, 0, self.grid.shape[0] - 1), np.clip(i, 0, self.grid.shape[1] - 1)].any())
 
+    def move(self, v: float, omega: float) -> bool:
+        """Drive at (v m/s, omega rad/s) for one control period, in 5 substeps each checked for a collision;
+        stops before the substep that would collide and returns whether one did."""
+        dt = 1.0 / self.settings.controls.control_hz / 5
+        for _ in range(5):
+            x, y, yaw = self.pose
+            nxt = np.array([x + v * np.cos(yaw) * dt, y + v * np.sin(yaw) * dt, float(wrap_angle(yaw + omega * dt))])
+            if self.collides(*nxt):
+                return True
+            self.pose = nxt
+        return False
+
     def scan(self) -> np.ndarray:
         x, y, yaw = self.pose
         angles = yaw + np.linspace(-np.pi, np.pi, SCAN_BEAMS, endpoint=False)
@@ -144,10 +150,14 @@ class VoilaEnv(gym.Env):
         hits = pybullet.rayTestBatch(starts.tolist(), ends.tolist(), physicsClientId=self.scene.client)
         return np.array([h[2] * SCAN_RANGE_M if h[0] >= 0 else SCAN_RANGE_M for h in hits], np.float32)
 
-    def _observe(self) -> tuple[dict, Features | None]:
+    def observe(self) -> dict:
+        """What the robot senses now (camera, scan, steering and throttle), without scoring it."""
+        return self._observe(score=False)[0]
+
+    def _observe(self, score: bool | None = None) -> tuple[dict, Features | None]:
         image = self.scene.render(self.camera, pose2d_matrix(*self.pose))
-        obs = {"image": image, "scan": self.scan(), "action": np.array([self.steer, self.throttle], np.float32)}
-        return obs, detect(self.detector, image) if self.score else None
+        obs = {"image": image, "scan": self.scan(), "action": self.control.as_array()}
+        return obs, detect(self.detector, image) if (self.score if score is None else score) else None
 
     # -- gymnasium ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -164,27 +174,15 @@ class VoilaEnv(gym.Env):
         else:
             raise RuntimeError(f"no collision-free start within {s.start_jitter_m} m of the world's start")
         self.pose = np.array([x, y, yaw])
-        self.steer, self.throttle, self.steps = 0.0, s.min_throttle, 0
+        self.control, self.steps = ControlState.start(s.controls), 0
         obs, features = self._observe()
         frame = self.reward_fn.reset(features) if features is not None else 0
         return obs, {"pose": self.pose.copy(), "frame": frame}
 
     def step(self, action):
         s = self.settings
-        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        steer_change = float(a[0]) * s.steer_step
-        self.steer = float(np.clip(self.steer + steer_change, -1.0, 1.0))
-        self.throttle = float(np.clip(self.throttle + float(a[1]) * s.throttle_step, s.min_throttle, 1.0))
-        v, w = self.throttle * s.max_speed_mps, self.steer * s.max_turn_rad_s
-        collided = False
-        dt = 1.0 / s.control_hz / 5
-        for _ in range(5):
-            x, y, yaw = self.pose
-            nxt = np.array([x + v * np.cos(yaw) * dt, y + v * np.sin(yaw) * dt, float(wrap_angle(yaw + w * dt))])
-            if self.collides(*nxt):
-                collided = True
-                break
-            self.pose = nxt
+        self.control, steer_change = apply_action(self.control, action, s.controls)
+        collided = self.move(*velocity_command(self.control, s.controls))
         self.steps += 1
         obs, features = self._observe()
         r = self.reward_fn.step(features, steer_change, collided) if features is not None else \
@@ -240,7 +238,7 @@ class LatentState(gym.Wrapper):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (latent_dim * stack + 4,), np.float32)
 
     def _state(self, obs: dict) -> np.ndarray:
-        return np.concatenate([*self._latents, self._last_action, obs["action"]]).astype(np.float32)
+        return latent_state(self._latents, self._last_action, ControlState(*(float(v) for v in obs["action"])))
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
@@ -265,7 +263,7 @@ class ScanState(gym.Wrapper):
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (SCAN_BEAMS + 4,), np.float32)
 
     def _state(self, obs: dict) -> np.ndarray:
-        return np.concatenate([obs["scan"] / SCAN_RANGE_M, self._last_action, obs["action"]]).astype(np.float32)
+        return scan_state(obs["scan"], SCAN_RANGE_M, self._last_action, ControlState(*(float(v) for v in obs["action"])))
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)

@@ -1,4 +1,5 @@
-"""The metadata database: SQLAlchemy tables for recordings, datasets, models, jobs and deployments.
+"""The metadata database: SQLAlchemy tables for recordings, datasets, models, jobs and deployments, and for
+VOILA's demonstrations, policies and policy deployments.
 
 SQLite in WAL mode by default (readers never wait for the one writer; several processes share the
 file), any SQLAlchemy URL otherwise (``postgresql+psycopg://...``). Rows only describe artifacts; the
@@ -76,7 +77,7 @@ class Model(Base):
 class Job(Base):
     __tablename__ = "jobs"
     id: Mapped[str] = mapped_column(String(40), primary_key=True)
-    kind: Mapped[str] = mapped_column(String(32))  # build_dataset | train_model | fit_utility
+    kind: Mapped[str] = mapped_column(String(32))  # build_dataset | train_model | fit_utility | adapt_model | ... (workers/jobs.py)
     target_id: Mapped[str] = mapped_column(String(40))
     params: Mapped[dict] = mapped_column(JSON, default=dict)
     # queued|running|succeeded|failed|cancelled; indexed (schema 2): counted per scrape, scanned by the reaper
@@ -101,6 +102,48 @@ class Deployment(Base):
     utility_revision: Mapped[int] = mapped_column(Integer)
     action: Mapped[str] = mapped_column(String(16))  # deploy | rollback
     previous_seq: Mapped[int | None] = mapped_column(Integer, nullable=True)  # what a rollback returns to
+    created_at: Mapped[float] = mapped_column(Float, default=now)
+
+
+class Demonstration(Base):
+    """A person's (or a robot's) video of a route, or a bag with a camera topic: VOILA learns from its frames."""
+    __tablename__ = "demonstrations"
+    id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    name: Mapped[str] = mapped_column(String(255))
+    format: Mapped[str] = mapped_column(String(16))  # video | ros1 | mcap
+    size_bytes: Mapped[int] = mapped_column(Integer)
+    sha256: Mapped[str] = mapped_column(String(64), index=True)
+    frames: Mapped[int] = mapped_column(Integer)
+    width: Mapped[int] = mapped_column(Integer)
+    height: Mapped[int] = mapped_column(Integer)
+    topic: Mapped[str | None] = mapped_column(String(255), nullable=True)  # a bag's image topic
+    world: Mapped[str | None] = mapped_column(String(64), nullable=True)  # recorded in this simulated world
+    has_path: Mapped[bool] = mapped_column(Boolean, default=False)  # its true path is known (simulated: evaluation only)
+    created_at: Mapped[float] = mapped_column(Float, default=now)
+
+
+class Policy(Base):
+    """A driving policy learned from a demonstration in a world (VOILA)."""
+    __tablename__ = "policies"
+    id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    version: Mapped[int] = mapped_column(Integer, unique=True)
+    demonstration_id: Mapped[str] = mapped_column(ForeignKey("demonstrations.id"))
+    world: Mapped[str] = mapped_column(String(64))
+    method: Mapped[str] = mapped_column(String(32))
+    config: Mapped[dict] = mapped_column(JSON)
+    state: Mapped[str] = mapped_column(String(16), default="pending")  # pending | ready | failed
+    metrics: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    job_id: Mapped[str | None] = mapped_column(String(40), nullable=True)
+    created_at: Mapped[float] = mapped_column(Float, default=now)
+
+
+class PolicyDeployment(Base):
+    """Which policy robots drive with: append-only like ``deployments``."""
+    __tablename__ = "policy_deployments"
+    seq: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    policy_id: Mapped[str] = mapped_column(ForeignKey("policies.id"))
+    action: Mapped[str] = mapped_column(String(16))  # deploy | rollback
+    previous_seq: Mapped[int | None] = mapped_column(Integer, nullable=True)
     created_at: Mapped[float] = mapped_column(Float, default=now)
 
 

@@ -48,9 +48,38 @@ def _v2_indexes(conn: Connection) -> None:
     conn.execute(text("CREATE INDEX ix_jobs_state ON jobs (state)"))
 
 
+def _v3_voila_tables(conn: Connection) -> None:
+    """VOILA's tables as version 3 made them, written out here (not store/db.py's classes, which move on)."""
+    from sqlalchemy import JSON, Boolean, Column, Float, ForeignKey, Integer, MetaData, String, Table
+    meta = MetaData()
+    Table("models", meta, Column("id", String(40), primary_key=True))  # only for the foreign keys to resolve
+    Table("demonstrations", meta,
+          Column("id", String(40), primary_key=True), Column("name", String(255), nullable=False),
+          Column("format", String(16), nullable=False), Column("size_bytes", Integer, nullable=False),
+          Column("sha256", String(64), nullable=False, index=True), Column("frames", Integer, nullable=False),
+          Column("width", Integer, nullable=False), Column("height", Integer, nullable=False),
+          Column("topic", String(255), nullable=True), Column("world", String(64), nullable=True),
+          Column("has_path", Boolean, nullable=False), Column("created_at", Float, nullable=False))
+    Table("policies", meta,
+          Column("id", String(40), primary_key=True), Column("version", Integer, nullable=False, unique=True),
+          Column("demonstration_id", String(40), ForeignKey("demonstrations.id"), nullable=False),
+          Column("world", String(64), nullable=False), Column("method", String(32), nullable=False),
+          Column("config", JSON, nullable=False), Column("state", String(16), nullable=False),
+          Column("metrics", JSON, nullable=True), Column("job_id", String(40), nullable=True),
+          Column("created_at", Float, nullable=False))
+    Table("policy_deployments", meta,
+          Column("seq", Integer, primary_key=True, autoincrement=True),
+          Column("policy_id", String(40), ForeignKey("policies.id"), nullable=False),
+          Column("action", String(16), nullable=False), Column("previous_seq", Integer, nullable=True),
+          Column("created_at", Float, nullable=False))
+    for name in ("demonstrations", "policies", "policy_deployments"):
+        meta.tables[name].create(conn)
+
+
 MIGRATIONS: tuple[Migration, ...] = (
     Migration(2, "schema_info; indexes on recordings.sha256 (uploads) and jobs.state (job counts, the reaper)",
               _v2_indexes),
+    Migration(3, "VOILA: demonstrations, policies, policy_deployments", _v3_voila_tables),
 )
 SCHEMA_VERSION = MIGRATIONS[-1].version
 

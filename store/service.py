@@ -34,6 +34,7 @@ from alignav.models.profile import RobotProfile
 from alignav.models.serving import SpeedTable
 from alignav.models.utility import RankingError, validate_ranking
 
+from . import history
 from .artifacts import ArtifactStore
 from .bags import topic_summary
 from .costcache import CostCache
@@ -42,6 +43,7 @@ from .errors import BadInput, Conflict, InvalidRequest, NotFound, PreconditionFa
 from .images import decode_image
 from .jobs import JobLedger
 from .machine import describe_machine, machine_fingerprint
+from .policies import PolicyStore
 from .profiles import builtin_profiles, load_profile
 from .schema import upgrade
 
@@ -119,6 +121,7 @@ class Service:
         self.costs = CostCache(self._load_cost_model)
         self._active: tuple[float, Deployment] | None = None  # (monotonic time read, the active deployment)
         self._profiles: dict[str, RobotProfile] = {}
+        self.policies = PolicyStore(self)  # VOILA: demonstrations, policies, driving (store/policies.py)
 
     # ------------------------------------------------------------------ helpers
     def public_message(self, message: str) -> str:
@@ -427,15 +430,11 @@ class Service:
             model = self._get(s, Model, model_id, "model")
             if model.utility_revision is None:
                 raise Conflict(f"model {model_id} has no fitted utility yet: rank its clusters first")
-            active = s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(1)).first()
-            row = Deployment(model_id=model_id, utility_revision=model.utility_revision, action="deploy",
-                             previous_seq=active.seq if active else None)
-            s.add(row)
-        return row
+            return history.append_deploy(s, Deployment, model_id=model_id, utility_revision=model.utility_revision)
 
     def active_deployment(self) -> Deployment:
         with self.sessions() as s:
-            row = s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(1)).first()
+            row = history.newest(s, Deployment)
         if row is None:
             raise Conflict("nothing is deployed yet: POST /v1/deployments {model_id} first")
         return row
@@ -448,18 +447,11 @@ class Service:
 
     def _rollback(self) -> Deployment:
         with self.sessions.begin() as s:
-            active = s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(1)).first()
-            if active is None or active.previous_seq is None:
-                raise Conflict("there is no earlier deployment to roll back to")
-            target = s.get(Deployment, active.previous_seq)
-            row = Deployment(model_id=target.model_id, utility_revision=target.utility_revision, action="rollback",
-                             previous_seq=target.previous_seq)
-            s.add(row)
-        return row
+            return history.append_rollback(s, Deployment, ("model_id", "utility_revision"))
 
     def deployment_history(self, limit: int = 50) -> list[Deployment]:
         with self.sessions() as s:
-            return list(s.scalars(select(Deployment).order_by(Deployment.seq.desc()).limit(limit)))
+            return history.history(s, Deployment, limit)
 
     def _load_cost_model(self, model_id: str, revision: int) -> TerrainCostModel:
         from .registry import load_cost_model  # torch model loading only where costs are asked for

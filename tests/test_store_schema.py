@@ -182,7 +182,7 @@ def test_a_new_and_an_upgraded_database_have_the_same_tables(db, tmp_path):
             c.execute(text(f"DROP DATABASE {name} WITH (FORCE)"))
         admin.dispose()
     assert fresh == upgraded
-    assert "schema_info" in fresh and len(fresh) == 6
+    assert "schema_info" in fresh and "policy_deployments" in fresh and len(fresh) == 9
 
 
 def test_this_releases_data_directory_upgrades_under_the_next_and_is_then_refused_here(tmp_path):

@@ -52,10 +52,10 @@ def test_the_environment_drives_by_changes_of_throttle_and_steering_and_stops_at
         assert abs(obs["scan"][SCAN_BEAMS // 4] + obs["scan"][3 * SCAN_BEAMS // 4] - 2.25) < 0.15
         start = info["pose"].copy()
         _, r, done, _, info = env.step([0.0, -1.0])  # the throttle cannot go below its least: the base rolls on
-        assert obs["action"].tolist() == [0.0, 0.25] and env.throttle == 0.25 and not done
+        assert obs["action"].tolist() == [0.0, 0.25] and env.control.throttle == 0.25 and not done
         assert np.linalg.norm(info["pose"][:2] - start[:2]) == pytest.approx(0.25 * 0.8 * 0.1, abs=1e-6)
         env.step([0.0, 1.0])
-        assert env.throttle == 0.5
+        assert env.control.throttle == 0.5
         for _ in range(200):  # full throttle, hard left: into the north wall
             _, r, done, _, info = env.step([1.0, 1.0])
             if done:
@@ -72,7 +72,7 @@ def test_the_environment_drives_by_changes_of_throttle_and_steering_and_stops_at
 def test_the_autoencoder_terms_and_shapes():
     model = RegularisedAutoencoder(latent_dim=16)
     x = prepare_images(np.random.default_rng(0).integers(0, 255, (4, 240, 320, 3), dtype=np.uint8))
-    z = model.encode(x)
+    z = model.encode(x).detach()
     assert x.shape == (4, 3, 48, 64) and z.shape == (4, 16) and model.decode(z).shape == x.shape
     assert float(reconstruction_term(x, x)) == 0.0
     assert float(latent_term(z)) == pytest.approx(0.5 * float((z ** 2).sum(1).mean()))

@@ -115,7 +115,7 @@ def train_gaifo(tasks: list[tuple], out: str | Path, config: GaifoConfig, progre
         if (work / "checkpoint.zip").exists():
             model = PPO.load(str(work / "checkpoint.zip"), env=env, device="cpu")
         else:
-            model = PPO("MlpPolicy", env, n_steps=config.n_steps, batch_size=256, seed=config.seed, device="cpu",
+            model = PPO("MlpPolicy", env, n_steps=config.n_steps, batch_size=min(256, config.n_steps), seed=config.seed, device="cpu",
                         policy_kwargs={"net_arch": [256, 256, 256]}, verbose=0)
         done = int(model.num_timesteps)
         target = config.steps if stop_after_steps is None else min(config.steps, stop_after_steps)

@@ -25,6 +25,8 @@ from alignav.store.service import Service
 
 from .adaptation import adapt_model_job
 from .clustering import cluster, fit_ranking_utility
+from .demonstrations import record_demonstration_job
+from .policies import train_policy_job
 from .training import train_model
 
 log = logging.getLogger(__name__)
@@ -97,6 +99,8 @@ JOB_KINDS: dict[str, Callable[[Service, Job, Callable[[float, str], None]], str]
     "train_model": train_model_job,
     "fit_utility": fit_utility_job,
     "adapt_model": adapt_model_job,
+    "record_demonstration": record_demonstration_job,
+    "train_policy": train_policy_job,
 }
 
 
@@ -163,6 +167,7 @@ def run_job(service: Service, job_id: str, worker: str | None = None) -> str | N
 
 
 def _discard_work(service: Service, job: Job) -> None:
-    kind = {"build_dataset": "datasets", "train_model": "models", "adapt_model": "models"}.get(job.kind)
+    kind = {"build_dataset": "datasets", "train_model": "models", "adapt_model": "models", "train_policy": "policies",
+            "record_demonstration": "demonstrations"}.get(job.kind)
     if kind is not None:
         shutil.rmtree(service.artifacts.work_dir(kind, job.target_id), ignore_errors=True)

@@ -8,7 +8,8 @@ scan instead (the reward still comes from the camera).
 
 Artifact (``POLICY/``, immutable once complete): ``policy.zip`` (SB3), ``rae.pt`` (the encoder, for the
 image state), ``config.json``, ``metrics.json`` (episode rewards and lengths, env steps, minutes),
-``lineage.json`` (demo, world, method), ``reward.png`` (the reward curve). The run works in
+``lineage.json`` (demo, world, method), ``reward.png`` (the reward curve), ``actor.pt`` (the policy's actor
+alone, tensors only: what the service loads, models/actor.py). The run works in
 ``POLICY.partial/``: the autoencoder once, then a checkpoint of the policy and its replay buffer every
 ``checkpoint_every`` steps, so a killed run resumes where it was when started again with the same
 arguments; the folder is renamed only when complete.
@@ -16,54 +17,33 @@ arguments; the folder is renamed only when complete.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import os
 import shutil
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
+from alignav.models.actor import ActorNet
+from alignav.models.config import VoilaConfig
 from alignav.models.errors import ModelError
 from alignav.models.rae import RaeConfig, RegularisedAutoencoder, encode_images, make_optimiser, prepare_images, rae_loss, random_shift
 from alignav.models.voila import Features, RewardSettings, detect, make_detector
 
 log = logging.getLogger(__name__)
-METHODS = ("voila", "voila_lidar")
 
 
-@dataclass(frozen=True)
-class VoilaConfig:
-    """method: ``voila`` (image state) or ``voila_lidar``; steps: SAC's environment steps (the thesis: 100 k);
-    random_frames: camera frames of random rollouts the autoencoder learns from; learning_starts: random
-    steps before SAC updates; checkpoint_every: steps between checkpoints; seed: everything random."""
-
-    method: str = "voila"
-    steps: int = 30_000
-    random_frames: int = 3000
-    learning_starts: int = 1000
-    batch_size: int = 256
-    buffer_size: int = 100_000
-    lr: float = 3e-4
-    gamma: float = 0.99
-    checkpoint_every: int = 2000
-    seed: int = 0
-    camera: tuple[int, int] = (320, 240)  # the robot camera's width and height (pixels)
-    rae: RaeConfig = field(default_factory=RaeConfig)
-
-    def __post_init__(self):
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
-        if self.steps < 1 or self.random_frames < 1:
-            raise ValueError("steps and random_frames must be positive")
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+def export_actor(sac) -> ActorNet:
+    """The SAC policy's actor (its deterministic action) as a plain network, for serving without stable-baselines3."""
+    net = ActorNet(int(sac.observation_space.shape[0]), tuple(sac.actor.net_arch), int(sac.action_space.shape[0]))
+    net.latent_pi.load_state_dict(sac.actor.latent_pi.state_dict())
+    net.mu.load_state_dict(sac.actor.mu.state_dict())
+    return net.eval()
 
 
 def open_work(out: Path, config: dict) -> Path:
@@ -174,7 +154,8 @@ class _Progress:
     """SB3 callback pieces: a progress bar, the episode log and the checkpoints (built lazily: SB3 imports)."""
 
     @staticmethod
-    def make(work: Path, total: int, done: int, every: int, progress: bool, episodes: list[dict]):
+    def make(work: Path, total: int, done: int, every: int, progress: bool, episodes: list[dict],
+             on_progress: Callable[[int, int], None] | None = None, report_every: int = 100):
         from stable_baselines3.common.callbacks import BaseCallback
 
         class Callback(BaseCallback):
@@ -193,6 +174,8 @@ class _Progress:
                     self.ep_reward, self.ep_len = 0.0, 0
                 if self.num_timesteps % every == 0:
                     _checkpoint(self.model, work, episodes)
+                if on_progress is not None and self.num_timesteps % report_every == 0:
+                    on_progress(int(self.num_timesteps), total)
                 return True
 
             def _on_training_end(self) -> None:
@@ -207,15 +190,24 @@ def _checkpoint(model, work: Path, episodes: list[dict]) -> None:
         tmp = work / f"tmp-{name}"
         save(str(tmp))
         os.replace(tmp, work / name)
-    tmp = work / "episodes.json.tmp"
-    tmp.write_text(json.dumps(episodes))
-    os.replace(tmp, work / "episodes.json")
+    _write_json(work / "episodes.json", episodes)
+
+
+def _write_json(path: Path, value) -> None:
+    """Written whole, then renamed into place: a reader never sees half of it."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(value))
+    os.replace(tmp, path)
 
 
 def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progress: bool = True,
-                lineage: dict | None = None, stop_after_steps: int | None = None) -> Path:
+                lineage: dict | None = None, stop_after_steps: int | None = None,
+                on_progress: Callable[[int, int], None] | None = None, live_episodes: bool = False) -> Path:
     """Train a policy on ``tasks``, (world spec, demo frames) pairs (one, or several drawn per episode); returns
-    the artifact path. ``stop_after_steps`` ends the run early, leaving the checkpoint, as a kill would (tests)."""
+    the artifact path. ``stop_after_steps`` ends the run early, leaving the checkpoint, as a kill would (tests).
+    ``on_progress(steps_done, steps_total)`` is called every 100 steps (the job's report; it may raise to stop);
+    ``live_episodes``: the episodes so far are written to ``OUT.partial/episodes-live.json`` then too (for a
+    reward curve while it trains; the checkpoint's own log is written only with the checkpoint)."""
     from stable_baselines3 import SAC
     if not tasks:
         raise ValueError("no (world, demonstration) to learn from")
@@ -241,12 +233,18 @@ def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progre
             done = 0
         target = config.steps if stop_after_steps is None else min(config.steps, stop_after_steps)
         if target > done:
-            callback = _Progress.make(work, config.steps, done, config.checkpoint_every, progress, episodes)
+            def report(steps: int, total: int) -> None:
+                if live_episodes:
+                    _write_json(work / "episodes-live.json", episodes)
+                if on_progress is not None:
+                    on_progress(steps, total)
+            callback = _Progress.make(work, config.steps, done, config.checkpoint_every, progress, episodes, report)
             model.learn(total_timesteps=target - done, callback=callback, reset_num_timesteps=False)
             _checkpoint(model, work, episodes)
         if target < config.steps:
             return work
         model.save(str(work / "policy.zip"))
+        torch.save(export_actor(model).to_checkpoint(), work / "actor.pt")
     finally:
         env.close()
     minutes = (time.perf_counter() - t0) / 60
@@ -259,7 +257,7 @@ def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progre
         "method": config.method, "world": worlds[0] if len(worlds) == 1 else worlds,
         "demo_frames": [len(frames) for _, frames in tasks] if len(tasks) > 1 else len(tasks[0][1])}, indent=1))
     plot_rewards(episodes, work / "reward.png", f"{config.method} in {', '.join(worlds)}")
-    for f in ("checkpoint.zip", "replay.pkl", "episodes.json"):
+    for f in ("checkpoint.zip", "replay.pkl", "episodes.json", "episodes-live.json"):
         (work / f).unlink(missing_ok=True)
     os.replace(work, out)
     return out

@@ -54,20 +54,10 @@ def record(args: argparse.Namespace) -> int:
 def demonstrate(args: argparse.Namespace) -> int:
     from alignav.sim.worlds import load_world
     world = load_world(args.world)  # a bad file is refused before the simulator loads
-    from tqdm import tqdm
-
-    from alignav.sim.demonstrate import demo_poses, render_demo
-    from alignav.sim.scene import Scene
-    from alignav.store.demos import write_demo_path, write_demo_video
-    poses = demo_poses(world, args.agent, args.seed)
-    with Scene(world, seed=args.seed, renderer=args.renderer) as scene:
-        frames = list(tqdm(render_demo(scene, args.agent, poses), total=len(poses), unit="frame",
-                           desc=f"{args.agent} in {world.name}", disable=args.quiet))
-    video = write_demo_video(args.out, frames)
-    path = write_demo_path(video, poses, {"world": world.name, "agent": args.agent, "seed": args.seed})
-    length = float(sum(((b[1] - a[1]) ** 2 + (b[2] - a[2]) ** 2) ** 0.5 for a, b in zip(poses[:-1], poses[1:])))
-    print(f"{video}: {len(frames)} frames ({frames[0].shape[1]}x{frames[0].shape[0]}), {length:.1f} m walked; "
-          f"true path (evaluation only) in {path}")
+    from alignav.workers.demonstrations import film_demonstration
+    made = film_demonstration(world, args.agent, args.out, args.seed, args.renderer, progress=not args.quiet)
+    print(f"{made['video']}: {made['frames']} frames ({made['width']}x{made['height']}), {made['length_m']:.1f} m walked; "
+          f"true path (evaluation only) in {made['path']}")
     return 0
 
 
@@ -94,6 +84,39 @@ def drive(args: argparse.Namespace) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     return drive_robot(cfg, stop)
+
+
+def drive_policy(args: argparse.Namespace) -> int:
+    import os
+    import re
+    import signal
+    import sys
+    import threading
+
+    from alignav.models.errors import AlignavError
+    token = args.token or os.environ.get("ALIGNAV_ROBOT_TOKEN", "")
+    if not token:
+        raise AlignavError("a robot token is needed: --token T or ALIGNAV_ROBOT_TOKEN")
+    if re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", args.robot) is None:
+        raise AlignavError(f"--robot {args.robot!r}: use 1 to 64 characters of A-Z, a-z, 0-9, '_', '.', '-'")
+    if args.steps < 1:
+        raise AlignavError("--steps must be at least 1")
+    from alignav.sim.worlds import load_world
+    load_world(args.world)  # a bad file is refused before the simulator loads
+    from alignav.sim.policy_drive import PolicyDriveConfig
+    from alignav.sim.policy_drive import drive_policy as drive
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+
+    def step_line(step: dict) -> None:
+        if args.json_lines:
+            sys.stdout.write(json.dumps(step) + "\n")
+            sys.stdout.flush()
+    summary = drive(PolicyDriveConfig(server=args.server, token=token, world=args.world, robot=args.robot,
+                                      seed=args.seed, max_steps=args.steps), step_line, stop)
+    print(json.dumps({"summary": summary} if args.json_lines else summary, indent=None if args.json_lines else 1))
+    return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -159,3 +182,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--stop-with-parent", action="store_true",
                    help="stop when the process that started it exits (for robots a UI or a demo starts)")
     d.set_defaults(func=drive)
+    dp = sim.add_parser("drive-policy", help="VOILA's simulated robot driving with the server's deployed policy (POST /v1/act)",
+                        description="VOILA's robot (its camera at 0.3 m, 80 degrees) in a world, from the route's start: "
+                        "each step its camera frame (or its laser scan, for a LiDAR policy) goes to the server's "
+                        "POST /v1/act under its name, and the command that comes back drives it for 0.1 s. Ends at a "
+                        "collision, at the route's end, after --steps, or at SIGTERM/SIGINT; prints a summary (path, "
+                        "collided, reached_end, hausdorff_m to the world's route).")
+    dp.add_argument("--server", required=True, help="the alignav server, e.g. http://127.0.0.1:8000")
+    dp.add_argument("--token", help="a robot token (default: env ALIGNAV_ROBOT_TOKEN, which keeps it out of ps)")
+    dp.add_argument("--world", required=True, help="built-in name or a world file path")
+    dp.add_argument("--robot", default="voila-sim", help="its name on the server (default voila-sim)")
+    dp.add_argument("--seed", type=int, default=0, help="the start pose's jitter (default 0)")
+    dp.add_argument("--steps", type=int, default=1500, help="most control steps, 10 a second (default 1500)")
+    dp.add_argument("--json-lines", action="store_true", help="print each step as a JSON line, then {\"summary\": ...}")
+    dp.set_defaults(func=drive_policy)

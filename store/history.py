@@ -1,0 +1,45 @@
+"""Append-only deployment histories: which model (or policy) serves is the newest row of a table, and a
+rollback appends a row too, a copy of the one before the active one. One rule for cost models
+(``deployments``) and VOILA's policies (``policy_deployments``): a switch is one insert, atomic on any database,
+and the history says who served when."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from .errors import Conflict
+
+
+def newest(s: Session, table) -> Any | None:
+    """The active row (highest ``seq``) of a deployment table, None if nothing was ever deployed."""
+    return s.scalars(select(table).order_by(table.seq.desc()).limit(1)).first()
+
+
+def append_deploy(s: Session, table, **fields) -> Any:
+    """Add a ``deploy`` row with ``fields``, pointing back at the active one; returns it."""
+    active = newest(s, table)
+    row = table(action="deploy", previous_seq=active.seq if active else None, **fields)
+    s.add(row)
+    return row
+
+
+def append_rollback(s: Session, table, copied: tuple[str, ...]) -> Any:
+    """Add a ``rollback`` row that serves what the row before the active one served (its ``copied`` fields);
+    Conflict when there is nothing earlier."""
+    active = newest(s, table)
+    if active is None or active.previous_seq is None:
+        raise Conflict("there is no earlier deployment to roll back to")
+    target = s.get(table, active.previous_seq)
+    if target is None:  # rows are never deleted: a history with a hole was edited by hand
+        raise Conflict(f"deployment {active.previous_seq}, which the active one follows, is missing from the history")
+    row = table(action="rollback", previous_seq=target.previous_seq, **{f: getattr(target, f) for f in copied})
+    s.add(row)
+    return row
+
+
+def history(s: Session, table, limit: int = 50) -> list:
+    """Newest first."""
+    return list(s.scalars(select(table).order_by(table.seq.desc()).limit(limit)))
