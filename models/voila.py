@@ -98,17 +98,20 @@ def detect(detector: cv2.Feature2D, image: np.ndarray, max_features: int = 1000)
 
 
 def count_matches(a: Features, b: Features, ratio: float = 0.75) -> int:
-    """Matches from a's keypoints to b's that pass Lowe's ratio test (best closer than ``ratio`` x second best)."""
+    """b's keypoints matched by a's under Lowe's ratio test (best closer than ``ratio`` x second best), each
+    counted once: several of a's keypoints (a view with many more of them, grass, a repeated texture) may pick
+    the same one of b's, and counting each pick would let the density pass 1 (a first 60-step run on grass
+    earned 1000 a episode so)."""
     if len(a) == 0 or len(b) < 2:
         return 0
     if a.norm != b.norm:
         raise ValueError("features of two different detectors cannot be matched")
     pairs = cv2.BFMatcher(a.norm).knnMatch(a.descriptors, b.descriptors, k=2)
-    return sum(1 for p in pairs if len(p) == 2 and p[0].distance < ratio * p[1].distance)
+    return len({p[0].trainIdx for p in pairs if len(p) == 2 and p[0].distance < ratio * p[1].distance})
 
 
 def match_density(o1: Features, o2: Features, ratio: float = 0.75) -> float:
-    """d(O1, O2): matches between O1 and O2 over the keypoints detected in O2 (0 where O2 has none)."""
+    """d(O1, O2) in [0, 1]: O2's keypoints that O1's match, over the keypoints detected in O2 (0 where O2 has none)."""
     return count_matches(o1, o2, ratio) / len(o2) if len(o2) else 0.0
 
 

@@ -49,12 +49,14 @@ def drive_policy(cfg: PolicyDriveConfig, on_step: Callable[[dict], None] | None 
     spec = load_world(cfg.world)
     route = route_path(spec) if spec.route else None
     headers = {"Authorization": f"Bearer {cfg.token}"}
-    env = VoilaEnv(spec, [], EnvSettings(max_steps=cfg.max_steps), seed=cfg.seed, score=False)
     path, collided, reached, policy, steps = [], False, False, None, 0
-    try:
-        obs, info = env.reset(seed=cfg.seed)
-        path.append(info["pose"][:2].tolist())
-        with httpx.Client(base_url=cfg.server.rstrip("/"), headers=headers, timeout=cfg.timeout_s) as http:
+    with httpx.Client(base_url=cfg.server.rstrip("/"), headers=headers, timeout=cfg.timeout_s) as http:
+        width, height = _camera_of_deployed(http)
+        env = VoilaEnv(spec, [], EnvSettings(max_steps=cfg.max_steps, width=width, height=height), seed=cfg.seed,
+                       score=False)
+        try:
+            obs, info = env.reset(seed=cfg.seed)
+            path.append(info["pose"][:2].tolist())
             ask = _Asker(http, cfg.robot)
             for steps in range(1, cfg.max_steps + 1):
                 if stop is not None and stop.is_set():
@@ -71,8 +73,8 @@ def drive_policy(cfg: PolicyDriveConfig, on_step: Callable[[dict], None] | None 
                              "omega": command["omega"], "policy_id": policy, "collided": collided, "reached_end": reached})
                 if collided or reached:
                     break
-    finally:
-        env.close()
+        finally:
+            env.close()
     out = {"world": spec.name, "robot": cfg.robot, "policy_id": policy, "steps": steps, "collided": collided,
            "reached_end": reached, "path": np.round(np.array(path), 3).tolist()}
     if route is not None:
@@ -80,6 +82,18 @@ def drive_policy(cfg: PolicyDriveConfig, on_step: Callable[[dict], None] | None 
         xy = np.array(path)
         out["hausdorff_m"] = float(max(directed_hausdorff(xy, route)[0], directed_hausdorff(route, xy)[0]))
     return out
+
+
+def _camera_of_deployed(http: httpx.Client) -> tuple[int, int]:
+    """The camera size the deployed policy learned with (the robot renders at it: the server would scale it)."""
+    r = http.get("/v1/policy-deployments/active")
+    if r.status_code != 200:
+        raise AlignavError(f"no policy to drive with: HTTP {r.status_code}: {r.text[:200]}")
+    r = http.get(f"/v1/policies/{r.json()['policy_id']}")
+    if r.status_code != 200:
+        raise AlignavError(f"the deployed policy: HTTP {r.status_code}: {r.text[:200]}")
+    width, height = r.json()["config"].get("camera", (320, 240))
+    return int(width), int(height)
 
 
 class _Asker:

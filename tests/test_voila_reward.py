@@ -11,6 +11,7 @@ from skimage import data
 from alignav.models.voila import (
     DETECTORS,
     DemoReward,
+    Features,
     RewardSettings,
     count_matches,
     detect,
@@ -51,6 +52,16 @@ def test_match_density_is_high_for_the_same_view_low_for_another_and_counts_over
     assert match_density(a_noisy, a) == pytest.approx(count_matches(a_noisy, a) / len(a))
     flat = detect(orb, np.full((120, 160, 3), 128, np.uint8))
     assert len(flat) == 0 and match_density(a, flat) == 0.0 and match_density(flat, a) == 0.0
+
+
+def test_a_keypoint_of_the_second_image_counts_once_however_many_of_the_first_pick_it(orb):
+    """A view with many more keypoints than the demo frame (grass, a repeated texture) cannot push the density
+    past 1: each of O2's keypoints counts once, however many of O1's pick it."""
+    b = detect(orb, frame(100))
+    few = Features(b.points[:5], b.descriptors[:5], b.norm)
+    many = Features(np.repeat(b.points[:5], 40, axis=0), np.repeat(b.descriptors[:5], 40, axis=0), b.norm)
+    assert count_matches(many, few) <= 5 and match_density(many, few) <= 1.0
+    assert count_matches(few, b) == 5 and match_density(many, b) == pytest.approx(5 / len(b))
 
 
 def test_every_offered_detector_finds_the_same_view(orb):

@@ -8,16 +8,25 @@ import numpy as np
 import pytest
 import torch
 
+from alignav.models.actor import ActorNet
+from alignav.models.drive import Controls, PolicyDriver, velocity_command
 from alignav.models.errors import ModelError
 from alignav.models.gaifo import TransitionDiscriminator, discriminator_loss, imitation_reward
-from alignav.models.rae import RaeConfig, RegularisedAutoencoder, latent_term, prepare_images, reconstruction_term
+from alignav.models.rae import (
+    RaeConfig,
+    RegularisedAutoencoder,
+    encode_images,
+    latent_term,
+    prepare_images,
+    reconstruction_term,
+)
 from alignav.models.voila import RewardSettings
 from alignav.sim.demonstrate import demo_poses, render_demo
 from alignav.sim.scene import Scene
-from alignav.sim.voila_env import SCAN_BEAMS, VoilaEnv, occupancy
+from alignav.sim.voila_env import SCAN_BEAMS, EnvSettings, VoilaEnv, occupancy
 from alignav.sim.worlds import parse_world
 from alignav.workers.gaifo import GaifoConfig, train_gaifo
-from alignav.workers.voila import VoilaConfig, demo_features, rollouts, train_voila
+from alignav.workers.voila import VoilaConfig, demo_features, make_state_env, rollouts, train_voila
 
 from .conftest import run_cli
 
@@ -97,6 +106,35 @@ def test_voila_trains_is_killed_resumes_and_its_policy_drives(tmp_path, corridor
     scored = rollouts(out, spec, true_path, count=1, max_steps=20)
     assert scored["rollouts"] == 1 and np.isfinite(scored["hausdorff_m"]) and scored["hausdorff_m"] > 0
     assert len(scored["per_rollout"][0]["path"]) == scored["per_rollout"][0]["steps"] + 1
+    # What the service loads (actor.pt, weights only) is SAC's deterministic action.
+    from stable_baselines3 import SAC
+    sac = SAC.load(str(out / "policy.zip"), device="cpu")
+    actor = ActorNet.from_checkpoint(torch.load(out / "actor.pt", weights_only=True))
+    states = np.random.default_rng(0).normal(size=(16, actor.state_dim)).astype(np.float32)
+    assert np.allclose(np.stack([actor.act(s) for s in states]), sac.predict(states, deterministic=True)[0], atol=1e-5)
+
+
+def test_the_services_driver_reads_the_state_the_environment_trained_on(corridor):
+    """One frame at a time, ``PolicyDriver`` (the service) builds the same state as the training wrapper and
+    holds the same steering and throttle, so a policy drives as it learned to."""
+    spec, _, _ = corridor
+    torch.manual_seed(0)
+    rae = RegularisedAutoencoder(8).eval()
+    env = make_state_env([(spec, [])], "voila", rae, 0, settings=EnvSettings(width=160, height=120), score=False)
+    actions = np.random.default_rng(0).uniform(-1, 1, (8, 2)).astype(np.float32)
+    seen: list[np.ndarray] = []
+    driver = PolicyDriver(lambda st: (seen.append(st), actions[len(seen) - 1])[1], "latent")
+    try:
+        state, _ = env.reset(seed=0)
+        for k in range(len(actions)):
+            command = driver.step(encode_images(rae, env.unwrapped.observe()["image"][None])[0])
+            assert np.allclose(seen[k], state, atol=1e-6), k
+            state, *_ = env.step(actions[k])
+            control = env.unwrapped.control
+            assert (command["steer"], command["throttle"]) == pytest.approx((control.steer, control.throttle))
+            assert (command["v"], command["omega"]) == pytest.approx(velocity_command(control, Controls()))
+    finally:
+        env.close()
 
 
 def test_the_lidar_variant_learns_on_the_scan(tmp_path, corridor):
@@ -139,3 +177,22 @@ def test_gaifo_trains_on_the_same_state_resumes_and_its_policy_drives(tmp_path, 
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["env_steps"] == 64 and len(metrics["disc_losses"]) == 2 and (out / "policy.zip").exists()
     assert rollouts(out, spec, true_path, count=1, max_steps=10)["rollouts"] == 1
+
+
+def test_the_driver_clips_actions_keeps_the_least_throttle_and_starts_afresh_on_reset():
+    states: list[np.ndarray] = []
+    driver = PolicyDriver(lambda st: (states.append(st), np.array([5.0, -5.0]))[1], "scan")
+    first = driver.step(np.full(64, np.inf))  # a beam that sees nothing reads the laser's range
+    assert first["action"] == [1.0, -1.0] and (first["steer"], first["throttle"]) == (0.25, 0.25)
+    assert first["v"] == pytest.approx(0.25 * 0.8) and first["omega"] == pytest.approx(0.25 * 1.2)
+    assert np.allclose(states[0][:64], 1.0) and states[0][64:].tolist() == [0.0, 0.0, 0.0, 0.25]
+    for _ in range(5):
+        last = driver.step(np.full(64, 4.0))
+    assert (last["steer"], last["throttle"], last["step"]) == (1.0, 0.25, 6)
+    assert np.allclose(states[-1][:64], 0.5) and states[-1][64:].tolist() == [1.0, -1.0, 1.0, 0.25]
+    driver.reset()
+    assert driver.step(np.zeros(64))["step"] == 1 and states[-1][64:].tolist() == [0.0, 0.0, 0.0, 0.25]
+    with pytest.raises(ValueError, match="non-finite"):
+        PolicyDriver(lambda st: np.zeros(2), "latent").step(np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError, match="'latent' or 'scan'"):
+        PolicyDriver(lambda st: np.zeros(2), "pixels")

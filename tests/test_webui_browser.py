@@ -47,6 +47,8 @@ def page(server, ui):
     watch = {"/costmaps/r0": "SetPositionMessage", "/paths/r0/goal": "SetPositionMessage",
              f"/costmaps/{EXTERNAL}": "SetPositionMessage"}
     watch |= {f"/rank/c{c['id']}/grid": "ImageMessage" for c in server.pipeline["clusters"]}
+    watch |= {"/teach/demo_path": "LineSegmentsMessage", "/teach/rollout": "LineSegmentsMessage",
+              "/teach/ground": "ImageMessage"}
     with browser_page() as page:
         page.scene = SceneMessages(page, watch)
 
@@ -262,3 +264,56 @@ def test_the_ui_refuses_a_wrong_token_and_an_unknown_world_with_one_line(server)
     assert "is --token one of the server's tokens?" in r.stderr
     r = run_cli("ui", "--server", server.url, "--token", TOKENS["operator"], "--robot", "atlantis")
     assert r.returncode == 2 and "--robot: no world 'atlantis'" in r.stderr
+
+
+def test_the_teach_tab_films_uploads_trains_deploys_and_drives_a_voila_policy(server, page, tmp_path):
+    """VOILA from the page: a walker filmed in the simulator, a video uploaded, a policy trained (tiny settings),
+    its reward curve, deployed, and VOILA's simulated robot driving with it by POST /v1/act."""
+    from alignav.store.demos import read_demo_frames, write_demo_video
+    page.get_by_role("tab", name="Teach").click()
+    page.get_by_role("button", name="Film in the simulator").wait_for(timeout=30_000)
+    page.get_by_role("combobox", name="World").first.click()
+    page.get_by_role("option", name="grass_bush", exact=True).click()
+    page.get_by_role("button", name="Film in the simulator").click()
+    page.get_by_text("frames of 320x240, filmed in grass_bush").wait_for(timeout=180_000)
+    demos = server.client.get("/v1/demonstrations", headers=auth("operator")).json()
+    assert len(demos) == 1 and demos[0]["world"] == "grass_bush" and demos[0]["has_path"]
+    _wait_for(lambda: page.scene.count("/teach/demo_path") and page.scene.count("/teach/ground"), 30, page,
+              "the demonstration's path on the world's ground")
+
+    # A video of one's own (here: the filmed one backwards), through the upload button.
+    video = next((server.data_dir / "artifacts" / "demonstrations" / demos[0]["id"]).glob("demo.*"))
+    backwards = write_demo_video(tmp_path / "backwards.mp4", read_demo_frames(video)[::-1])
+    with page.expect_file_chooser() as chooser:
+        page.get_by_role("button", name="Upload a video").click()
+    chooser.value.set_files(str(backwards))
+    page.get_by_text("Stored demo_").wait_for(timeout=60_000)
+    uploaded = [d for d in server.client.get("/v1/demonstrations", headers=auth("operator")).json() if d["id"] != demos[0]["id"]]
+    assert len(uploaded) == 1 and uploaded[0]["world"] is None and uploaded[0]["frames"] == demos[0]["frames"]
+    screenshot(page, SHOTS / "teach-demonstration.png")
+
+    # Train on the filmed one, with settings small enough for a test.
+    page.get_by_role("combobox", name="Demonstration").first.click()
+    page.get_by_role("option", name=f"({demos[0]['id']})", exact=False).click()
+    page.get_by_text("Advanced", exact=True).first.click()  # the folder opens
+    for label, value in (("Steps", "60"), ("Random frames", "40"), ("Autoencoder epochs", "1"), ("Learning starts", "20"),
+                         ("Drive steps", "30")):
+        field = page.get_by_label(label, exact=True).first
+        field.fill(value)
+        field.press("Enter")
+    page.get_by_role("combobox", name="Camera").first.click()
+    page.get_by_role("option", name="160x120 (fast, for trying it out)").click()
+    page.get_by_role("button", name="Train").click()
+    page.get_by_text("trained: 60 steps").wait_for(timeout=300_000)
+    policies = server.client.get("/v1/policies", headers=auth("operator")).json()
+    assert len(policies) == 1 and policies[0]["config"]["steps"] == 60 and policies[0]["config"]["camera"] == [160, 120]
+    assert policies[0]["demonstration_id"] == demos[0]["id"] and policies[0]["world"] == "grass_bush"
+
+    page.get_by_role("button", name="Deploy", exact=True).click()
+    _wait_for(lambda: server.client.get("/v1/policy-deployments/active", headers=auth("operator")).status_code == 200,
+              30, page, "the policy deployed")
+    assert server.client.get("/v1/policy-deployments/active", headers=auth("operator")).json()["policy_id"] == policies[0]["id"]
+    page.get_by_role("button", name="Drive in the simulator").click()
+    page.get_by_text("Hausdorff from the route").wait_for(timeout=300_000)
+    assert page.scene.count("/teach/rollout") >= 1
+    screenshot(page, SHOTS / "teach-drive.png")

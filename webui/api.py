@@ -137,3 +137,57 @@ class ApiClient:
         name = f"&robot={robot}" if robot else ""
         return (f"{self._ws_base()}/v1/stream?profile={profile}&costmap={str(costmap).lower()}{name}"
                 f"&token={token or self.token}")
+
+    # -------------------------------------------------------------------------------------------- VOILA
+    def demonstrations(self) -> list[dict]:
+        return self._call("GET", "/v1/demonstrations").json()
+
+    def upload_demonstration(self, filename: str, data: bytes) -> dict:
+        """A video (or bag) as a multipart file; the same bytes again answer the stored demonstration."""
+        return self._call("POST", "/v1/demonstrations", files={"file": (filename, data)}).json()
+
+    def film_demonstration(self, world: str, agent: str) -> dict:
+        """{id, job_id}: the simulator films it; the demonstration is there once the job has succeeded."""
+        return self._call("POST", "/v1/demonstrations/film", json={"world": world, "agent": agent}).json()
+
+    def demonstration(self, demo_id: str) -> dict:
+        return self._call("GET", f"/v1/demonstrations/{demo_id}").json()
+
+    def demonstration_path(self, demo_id: str) -> list[list[float]] | None:
+        """A simulated demonstration's true path ([t, x, y, yaw] rows), None for a user's own video."""
+        try:
+            return self._call("GET", f"/v1/demonstrations/{demo_id}/path").json()
+        except ApiError as err:
+            if err.status == 404:
+                return None
+            raise
+
+    def png(self, url: str) -> bytes:
+        return self._call("GET", url).content
+
+    def create_policy(self, demo_id: str, world: str, method: str, config: dict) -> dict:
+        return self._call("POST", "/v1/policies", json={"demonstration_id": demo_id, "world": world, "method": method,
+                                                        "config": config}).json()
+
+    def policies(self) -> list[dict]:
+        return self._call("GET", "/v1/policies").json()
+
+    def policy(self, policy_id: str) -> dict:
+        return self._call("GET", f"/v1/policies/{policy_id}").json()
+
+    def episodes(self, policy_id: str) -> list[dict]:
+        return self._call("GET", f"/v1/policies/{policy_id}/episodes").json()
+
+    def deploy_policy(self, policy_id: str) -> dict:
+        return self._call("POST", "/v1/policy-deployments", json={"policy_id": policy_id}).json()
+
+    def rollback_policy(self) -> dict:
+        return self._call("POST", "/v1/policy-deployments/rollback").json()
+
+    def active_policy(self) -> dict | None:
+        try:
+            return self._call("GET", "/v1/policy-deployments/active").json()
+        except ApiError as err:
+            if err.status == 409:
+                return None
+            raise

@@ -1,9 +1,10 @@
 """The operator UI: rank a model's terrain clusters, see what the ranking costs, deploy it, review what
-PATERN inferred for new terrain, and watch every robot that streams to the server drive on its live costmap.
+PATERN inferred for new terrain, watch every robot that streams to the server drive on its live costmap, and
+teach a route with one video (VOILA).
 
 A viser app and a client of the alignav HTTP/WebSocket API only (``api.py``), so it runs on any machine that
 can reach the server; it imports neither the models nor the simulator's physics. One tab each, in its own
-module: ``rank_tab.RankTab``, ``robots_tab.RobotsTab``, ``review_tab.ReviewTab``. ``OperatorUI`` builds them
+module: ``rank_tab.RankTab``, ``robots_tab.RobotsTab``, ``review_tab.ReviewTab``, ``teach_tab.TeachTab``. ``OperatorUI`` builds them
 on one viser server with the control panel docked at the right, so the 3-D view beside it is never
 covered: the Rank tab's board of cluster patches and the Robots tab's grounds both live in it.
 """
@@ -21,6 +22,7 @@ from .rank_tab import RankTab
 from .review_tab import ReviewTab
 from .robots_tab import RobotsTab
 from .sim_robots import SimRobots
+from .teach_tab import TeachTab
 from .watch import RobotWatch
 
 log = logging.getLogger(__name__)
@@ -42,6 +44,8 @@ class OperatorUI:
             self.robots = RobotsTab(self.server, api, self.sim)
         with tabs.add_tab("Review", viser.Icon.CHECKLIST):
             self.review = ReviewTab(self.server, api)
+        with tabs.add_tab("Teach", viser.Icon.ROUTE):
+            self.teach = TeachTab(self.server, api, robot_token or api.token)
         self.server.scene.add_grid("/grid", width=60, height=60, cell_size=1.0, position=(20, 20, -0.02),
                                    plane="xy")  # 1 m cells: the scale of the grounds
         self.server.scene.on_click()(self.robots.on_scene_click)
@@ -51,6 +55,7 @@ class OperatorUI:
         self.watch.stop()
         self.rank.close()
         self.robots.close()
+        self.teach.close()
         self.server.stop()
 
 

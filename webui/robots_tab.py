@@ -204,11 +204,7 @@ class RobotsTab:
         self.goal_target.options = list(self.grounds) or ["(no robot yet)"]
 
     def look_at(self, x: float, y: float, span_m: float) -> None:
-        """Point every browser's camera (and new ones') at a ground seen from behind its start, above."""
-        position, target = (x - 0.2 * span_m, y - 1.0 * span_m, 0.8 * span_m), (x, y, 0.0)
-        self.server.initial_camera.position, self.server.initial_camera.look_at = position, target
-        for client in self.server.get_clients().values():
-            client.camera.position, client.camera.look_at = position, target
+        draw.look_at(self.server, x, y, span_m)
 
     def look_at_robots(self) -> None:
         if not self.grounds:
