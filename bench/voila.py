@@ -66,7 +66,7 @@ def method_config(method: str, config: VoilaConfig) -> VoilaConfig | GaifoConfig
     """The training settings of ``method``: VOILA's with its state, or GAIfO's with the same autoencoder."""
     if method.startswith("gaifo"):
         return GaifoConfig(steps=config.steps * GAIFO_STEP_FACTOR, random_frames=config.random_frames, seed=config.seed,
-                           rae=config.rae)
+                           start_along_route=config.start_along_route, rae=config.rae)
     return VoilaConfig(**{**config.to_dict(), "method": "voila_lidar" if method == "voila_lidar" else "voila",
                           "rae": config.rae})
 
@@ -180,13 +180,16 @@ def road(methods: list[str], config: VoilaConfig, count: int, cache: Path) -> di
     return {"tracks": tracks, "training_tracks": list(TRAINING_TRACKS)}
 
 
-def main(out: str, worlds: list[str], methods: list[str], steps: int, rollouts_per: int, cache: str, seed: int = 0) -> int:
+def main(out: str, worlds: list[str], methods: list[str], steps: int, rollouts_per: int, cache: str, seed: int = 0,
+         start_along_route: float = 0.0) -> int:
     unknown = set(methods) - set(METHODS)
     if unknown:
         raise ValueError(f"unknown methods {sorted(unknown)}; known: {', '.join(METHODS)}")
     cache_dir, out_path = Path(cache), Path(out)
-    config = VoilaConfig(steps=steps, seed=seed, learning_starts=min(1000, max(1, steps // 10)))
-    results: dict = {"steps": steps, "gaifo_steps": steps * GAIFO_STEP_FACTOR, "rollouts": rollouts_per, "methods": methods}
+    config = VoilaConfig(steps=steps, seed=seed, learning_starts=min(1000, max(1, steps // 10)),
+                         start_along_route=start_along_route)
+    results: dict = {"steps": steps, "start_along_route": start_along_route, "gaifo_steps": steps * GAIFO_STEP_FACTOR,
+                     "rollouts": rollouts_per, "methods": methods}
     if "hallway" in worlds:
         results["hallway"] = hallway(methods, config, rollouts_per, cache_dir, out_path)
     if "road" in worlds:

@@ -99,8 +99,8 @@ def main(out: str, world: str = "hallway_patrol", spots: int = 40, seed: int = 0
     best = max(results["detectors"], key=lambda n: (results["detectors"][n]["retrieval_within_1m"],
                                                     results["detectors"][n]["contrast_0_vs_5m"]))
     results["chosen"] = best
-    results["driver"] = {f"{agent}, margin {margin:g}": drive_route(spec, agent, margin, seed)
-                         for agent in ("walker", "robot") for margin in (1.0, 0.8)}
+    results["driver"] = {f"{agent}, {retrieval_name(margin, tie_sd)}": drive_route(spec, agent, margin, seed, tie_sd)
+                         for agent in ("walker", "robot") for margin, tie_sd in RETRIEVAL_RULES}
     plot_curves(results, Path(out).with_suffix(".png"))
     return save(out, results, markdown)
 
@@ -115,7 +115,14 @@ def through_video(frames: list[np.ndarray]) -> list[np.ndarray]:
         return read_demo_frames(write_demo_video(Path(tmp) / "demo.mp4", frames))
 
 
-def drive_route(spec, agent: str, margin: float, seed: int) -> dict:
+RETRIEVAL_RULES = ((1.0, 0.0), (0.8, 0.0), (1.0, 1.0), (1.0, 2.0))  # (margin, tie_sd): the argmax, 80 %, 1 and 2 Poisson sd
+
+
+def retrieval_name(margin: float, tie_sd: float) -> str:
+    return f"margin {margin:g}" + (f", ties within {tie_sd:g} sd" if tie_sd else "")
+
+
+def drive_route(spec, agent: str, margin: float, seed: int, tie_sd: float = 0.0) -> dict:
     """A driver steered along the route by its true pose through VOILA's environment, the reward's retrieval
     followed: the distance (m, along the route) between the retrieved demo frame's place and the driver's."""
     from alignav.models.voila import RewardSettings
@@ -127,7 +134,8 @@ def drive_route(spec, agent: str, margin: float, seed: int) -> dict:
     with Scene(spec, seed=seed, renderer="tiny") as scene:
         demo = through_video(list(render_demo(scene, agent, poses)))
     demo_arc = np.array([arc[np.argmin(np.linalg.norm(path - p[1:3], axis=1))] for p in poses])
-    env = VoilaEnv(spec, demo_features(demo), reward=RewardSettings(min_matches=0, advance_margin=margin), seed=seed)
+    env = VoilaEnv(spec, demo_features(demo), reward=RewardSettings(min_matches=0, advance_margin=margin,
+                                                                       advance_tie_sd=tie_sd), seed=seed)
     matches, lag = [], []
     try:
         _, info = env.reset(seed=seed)
@@ -136,7 +144,8 @@ def drive_route(spec, agent: str, margin: float, seed: int) -> dict:
             i = int(np.argmin(np.linalg.norm(path - [x, y], axis=1)))
             target = path[min(i + 40, len(path) - 1)]
             err = (np.arctan2(target[1] - y, target[0] - x) - yaw + np.pi) % (2 * np.pi) - np.pi
-            action = [np.clip((np.clip(err / 0.6, -1, 1) - env.steer) / 0.25, -1, 1), np.clip((0.75 - env.throttle) / 0.25, -1, 1)]
+            action = [np.clip((np.clip(err / 0.6, -1, 1) - env.control.steer) / 0.25, -1, 1),
+                      np.clip((0.75 - env.control.throttle) / 0.25, -1, 1)]
             _, _, done, truncated, info = env.step(action)
             matches.append(info["matches"])
             lag.append(float(demo_arc[info["frame"]] - arc[int(np.argmin(np.linalg.norm(path - info["pose"][:2], axis=1)))]))

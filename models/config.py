@@ -154,6 +154,7 @@ class VoilaConfig:
     checkpoint_every: int = 2000
     seed: int = 0
     camera: tuple[int, int] = (320, 240)  # the robot camera's width and height (pixels)
+    start_along_route: float = 0.0  # the share of training episodes started along the route (sim/voila_env.py)
     rae: RaeConfig = field(default_factory=RaeConfig)
 
     def __post_init__(self):

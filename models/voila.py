@@ -35,8 +35,8 @@ class RewardSettings:
     gamma: discount in the shaping term V; steer_penalty: lambda, per unit of |steering change|;
     done_reward: the reward of a done transition; min_matches: fewer matches with the retrieved demo
     frame than this for ``lost_after`` steps in a row ends the episode; window: how many frames past the
-    previous I_t the retrieval looks; advance_margin: the retrieval takes the earliest candidate with at
-    least this share of the best candidate's matches; ratio: Lowe's 2-NN ratio test threshold.
+    previous I_t the retrieval looks; advance_margin, advance_tie_sd: the retrieval takes the earliest
+    candidate with at least ``advance_margin * best - advance_tie_sd * sqrt(best)`` matches; ratio: Lowe's 2-NN ratio test threshold.
 
     Two choices differ from the thesis's words (``alignav bench voila-features``: a driver steered along
     the demonstrated hallway route by its true pose). The thesis's argmax retrieval can only move on, and
@@ -55,6 +55,7 @@ class RewardSettings:
     lost_after: int = 3
     window: int = 3
     advance_margin: float = 0.8
+    advance_tie_sd: float = 0.0
     ratio: float = 0.75
 
 
@@ -116,18 +117,19 @@ def match_density(o1: Features, o2: Features, ratio: float = 0.75) -> float:
 
 
 def retrieve(obs: Features, demo: list[Features], previous: int | None, window: int = 3, ratio: float = 0.75,
-             margin: float = 1.0) -> tuple[int, dict[int, int]]:
+             margin: float = 1.0, tie_sd: float = 0.0) -> tuple[int, dict[int, int]]:
     """The demo frame most like ``obs`` and the match counts of every candidate: a linear search over the whole
     demo when ``previous`` is None (an episode's first view), else among frames ``previous .. previous + window``.
-    The frame taken is the earliest candidate with at least ``margin`` times the best count (1: the best,
-    ties to the earlier frame)."""
+    The frame taken is the earliest candidate with at least ``margin * best - tie_sd * sqrt(best)`` matches
+    (margin 1, tie_sd 0: the best, ties to the earlier frame). ``tie_sd`` counts candidates within that many
+    of the best count's Poisson spreads as ties: a count of 9 is noisy by 3, one of 400 by 20."""
     if not demo:
         raise ValueError("the demonstration has no frames")
     last = len(demo) - 1
     candidates = range(len(demo)) if previous is None else range(previous, min(previous + window, last) + 1)
     counts = {i: count_matches(obs, demo[i], ratio) for i in candidates}
     best = max(counts.values())
-    return min(i for i in candidates if counts[i] >= margin * best), counts
+    return min(i for i in candidates if counts[i] >= margin * best - tie_sd * best ** 0.5), counts
 
 
 def voila_reward(f: float, v: float, steer_change: float, done: bool, settings: RewardSettings) -> float:
@@ -176,7 +178,8 @@ class DemoReward:
         if self._last is None:
             raise RuntimeError("reset() the reward on the episode's first view before step()")
         s, last = self.settings, len(self.demo) - 1
-        frame, counts = retrieve(obs_next, self.demo, self.frame, s.window, s.ratio, s.advance_margin)  # I_t+1
+        frame, counts = retrieve(obs_next, self.demo, self.frame, s.window, s.ratio, s.advance_margin,
+                                 s.advance_tie_sd)  # I_t+1
         j = min(self.frame + 1, last)  # J_t: the frame after I_t, always among the candidates
         if j not in self._last_counts:
             self._last_counts[j] = count_matches(self._last, self.demo[j], s.ratio)

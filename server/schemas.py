@@ -312,6 +312,8 @@ class VoilaConfigIn(BaseModel):
     checkpoint_every: int = Field(VOILA.checkpoint_every, ge=10, le=1_000_000)
     seed: int = Field(VOILA.seed, ge=0, le=2**31 - 1)
     camera: tuple[int, int] = Field(VOILA.camera, description="the robot camera's width and height, pixels")
+    start_along_route: float = Field(VOILA.start_along_route, ge=0, le=1,
+                                     description="the share of training episodes started along the world's route")
     rae_epochs: int = Field(VOILA.rae.epochs, ge=1, le=1000, description="the autoencoder's training epochs")
 
     def to_config(self) -> dict:

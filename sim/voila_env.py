@@ -31,7 +31,7 @@ from alignav.models.drive import SCAN_RANGE_M, Controls, ControlState, apply_act
 from alignav.models.geometry import pose2d_matrix, wrap_angle
 from alignav.models.voila import DemoReward, Features, RewardSettings, RewardStep, detect, make_detector
 
-from .demonstrate import voila_camera
+from .demonstrate import route_path, voila_camera
 from .scene import Scene, pybullet
 from .worlds import WorldSpec
 
@@ -44,12 +44,16 @@ SCAN_HEIGHT_M = 0.25
 class EnvSettings:
     """controls: how actions steer and throttle (models/drive.py); max_steps: episode length before
     truncation; start_jitter_m / start_jitter_deg: how far a start is drawn from the world's start pose;
-    width, height: the camera image; detector: the reward's local features."""
+    start_along_route: the share of episodes that start instead at a random place along the first 90 % of
+    the world's route, heading along it (with the same jitter), so that training meets every corner from
+    its first episodes instead of only after it has mastered the corridor before it (evaluation starts at
+    the world's start: 0); width, height: the camera image; detector: the reward's local features."""
 
     controls: Controls = field(default_factory=Controls)
     max_steps: int = 800
     start_jitter_m: float = 0.3
     start_jitter_deg: float = 10.0
+    start_along_route: float = 0.0
     width: int = 320  # at 160 x 120 ORB finds too few keypoints to match the phone's view (10 or fewer)
     height: int = 240
     detector: str = "orb"
@@ -118,6 +122,7 @@ class VoilaEnv(gym.Env):
             "scan": gym.spaces.Box(0.0, SCAN_RANGE_M, (SCAN_BEAMS,), np.float32),
             "action": gym.spaces.Box(np.array([-1.0, 0.0], np.float32), np.array([1.0, 1.0], np.float32))})
         self._rng = np.random.default_rng(seed)
+        self._route = route_path(spec) if spec.route and self.settings.start_along_route > 0 else None
         self.pose = np.zeros(3)
         self.control = ControlState.start(self.settings.controls)
         self.steps = 0
@@ -164,20 +169,30 @@ class VoilaEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        s, start = self.settings, self.spec.start
-        for _ in range(100):  # a start pose near the world's, clear of everything
+        s = self.settings
+        cx, cy, heading = self._start_place()
+        for _ in range(100):  # a start pose near that place, clear of everything
             r, a = s.start_jitter_m * np.sqrt(self._rng.random()), self._rng.uniform(0, 2 * np.pi)
-            x, y = start.center[0] + r * np.cos(a), start.center[1] + r * np.sin(a)
-            yaw = np.radians(start.yaw_deg + self._rng.uniform(-s.start_jitter_deg, s.start_jitter_deg))
+            x, y = cx + r * np.cos(a), cy + r * np.sin(a)
+            yaw = heading + np.radians(self._rng.uniform(-s.start_jitter_deg, s.start_jitter_deg))
             if not self.collides(x, y, yaw):
                 break
         else:
-            raise RuntimeError(f"no collision-free start within {s.start_jitter_m} m of the world's start")
+            raise RuntimeError(f"no collision-free start within {s.start_jitter_m} m of ({cx:.1f}, {cy:.1f})")
         self.pose = np.array([x, y, yaw])
         self.control, self.steps = ControlState.start(s.controls), 0
         obs, features = self._observe()
         frame = self.reward_fn.reset(features) if features is not None else 0
         return obs, {"pose": self.pose.copy(), "frame": frame}
+
+    def _start_place(self) -> tuple[float, float, float]:
+        """The world's start (x, y, heading), or for ``start_along_route`` of episodes a place along its route."""
+        start = self.spec.start
+        if self._route is None or self._rng.random() >= self.settings.start_along_route:
+            return start.center[0], start.center[1], float(np.radians(start.yaw_deg))
+        i = int(self._rng.integers(0, int(0.9 * (len(self._route) - 1))))
+        ahead = self._route[min(i + 10, len(self._route) - 1)] - self._route[i]
+        return float(self._route[i][0]), float(self._route[i][1]), float(np.arctan2(ahead[1], ahead[0]))
 
     def step(self, action):
         s = self.settings

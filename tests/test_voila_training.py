@@ -196,3 +196,18 @@ def test_the_driver_clips_actions_keeps_the_least_throttle_and_starts_afresh_on_
         PolicyDriver(lambda st: np.zeros(2), "latent").step(np.array([np.nan, 0.0]))
     with pytest.raises(ValueError, match="'latent' or 'scan'"):
         PolicyDriver(lambda st: np.zeros(2), "pixels")
+
+
+def test_training_starts_may_spread_along_the_route_while_evaluation_starts_at_the_worlds_start(corridor):
+    spec, _, _ = corridor
+    xs = {}
+    for share in (0.0, 1.0):
+        env = VoilaEnv(spec, [], EnvSettings(width=160, height=120, start_along_route=share), seed=0, score=False)
+        try:
+            poses = [env.reset(seed=k)[1]["pose"] for k in range(12)]
+        finally:
+            env.close()
+        xs[share] = np.array([p[0] for p in poses])
+        assert all(abs(p[1] - 2.0) <= 0.31 and abs(np.degrees(p[2])) <= 10.01 for p in poses), share  # heading along it
+    assert np.all(np.abs(xs[0.0] - 1.0) <= 0.31)  # the route runs from x = 1 to 6.5 m
+    assert xs[1.0].max() - xs[1.0].min() > 2.5 and xs[1.0].max() < 1.0 + 0.9 * 5.5 + 0.31

@@ -44,6 +44,7 @@ class GaifoConfig:
     disc_batch: int = 256
     seed: int = 0
     camera: tuple[int, int] = (320, 240)
+    start_along_route: float = 0.0  # as VOILA's (the same environment)
     rae: RaeConfig = field(default_factory=RaeConfig)
 
     def to_dict(self) -> dict:
@@ -96,7 +97,8 @@ def train_gaifo(tasks: list[tuple], out: str | Path, config: GaifoConfig, progre
     torch.manual_seed(config.seed)
     t0 = time.perf_counter()
     featured = [(spec, demo_features(frames)) for spec, frames in tasks]
-    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress, config.camera)
+    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress, config.camera,
+                          config.start_along_route)
     expert = np.concatenate([np.concatenate([z[:-1], z[1:]], axis=1) for z in
                              (encode_images(rae, np.stack(frames)) for _, frames in tasks)]).astype(np.float32)
     disc = TransitionDiscriminator(config.rae.latent_dim)
@@ -108,7 +110,7 @@ def train_gaifo(tasks: list[tuple], out: str | Path, config: GaifoConfig, progre
         disc.load_state_dict(saved["disc"])
         opt.load_state_dict(saved["opt"])
     from alignav.sim.voila_env import EnvSettings
-    settings = EnvSettings(width=config.camera[0], height=config.camera[1])
+    settings = EnvSettings(width=config.camera[0], height=config.camera[1], start_along_route=config.start_along_route)
     env = LearnedReward(make_state_env(featured, "voila", rae, config.seed, settings=settings, score=False), disc,
                         config.rae.latent_dim)
     try:

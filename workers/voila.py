@@ -125,7 +125,8 @@ def make_state_env(tasks: list[tuple], method: str, rae: RegularisedAutoencoder 
 
 
 def autoencoder_for(work: Path, featured: list[tuple], random_frames: int, cfg: RaeConfig, seed: int,
-                    progress: bool = True, camera: tuple[int, int] = (320, 240)) -> RegularisedAutoencoder:
+                    progress: bool = True, camera: tuple[int, int] = (320, 240),
+                    start_along_route: float = 0.0) -> RegularisedAutoencoder:
     """The run's autoencoder: ``work/rae.pt`` if a cut run made it already, else random rollouts shared out
     between the worlds and the autoencoder trained on them (saved whole, then renamed into place)."""
     rae_path = work / "rae.pt"
@@ -137,7 +138,8 @@ def autoencoder_for(work: Path, featured: list[tuple], random_frames: int, cfg: 
     from alignav.sim.voila_env import EnvSettings, VoilaEnv
     parts = []
     for k, (spec, demo) in enumerate(featured):
-        collector = VoilaEnv(spec, demo, EnvSettings(width=camera[0], height=camera[1]), seed=seed + k, score=False)
+        collector = VoilaEnv(spec, demo, EnvSettings(width=camera[0], height=camera[1], start_along_route=start_along_route),
+                             seed=seed + k, score=False)
         try:
             n = random_frames // len(featured) + (k < random_frames % len(featured))
             parts.append(random_rollout_images(collector, n, seed + k, progress))
@@ -215,11 +217,11 @@ def train_voila(tasks: list[tuple], out: str | Path, config: VoilaConfig, progre
     work = open_work(out, config.to_dict())
     t0 = time.perf_counter()
     featured = [(spec, demo_features(frames)) for spec, frames in tasks]
-    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress, config.camera) \
-        if config.method == "voila" else None
+    rae = autoencoder_for(work, featured, config.random_frames, config.rae, config.seed, progress, config.camera,
+                          config.start_along_route) if config.method == "voila" else None
     from alignav.sim.voila_env import EnvSettings
-    env = make_state_env(featured, config.method, rae, config.seed, settings=EnvSettings(width=config.camera[0],
-                                                                                       height=config.camera[1]))
+    env = make_state_env(featured, config.method, rae, config.seed, settings=EnvSettings(
+        width=config.camera[0], height=config.camera[1], start_along_route=config.start_along_route))
     try:
         episodes: list[dict] = json.loads((work / "episodes.json").read_text()) if (work / "episodes.json").exists() else []
         if (work / "checkpoint.zip").exists():

@@ -75,7 +75,7 @@ def voila_features(args: argparse.Namespace) -> int:
 def voila(args: argparse.Namespace) -> int:
     from alignav.bench.voila import main
     return main(args.out, worlds=args.world, methods=args.methods, steps=args.steps, rollouts_per=args.rollouts,
-                cache=args.cache, seed=args.seed)
+                cache=args.cache, seed=args.seed, start_along_route=args.start_along_route)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -214,5 +214,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     bvo.add_argument("--steps", type=int, default=30_000, help="SAC environment steps per policy (default %(default)s)")
     bvo.add_argument("--rollouts", type=int, default=5, help="rollouts per policy and world (default 5)")
     bvo.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    bvo.add_argument("--start-along-route", type=float, default=0.0, metavar="SHARE",
+                     help="the share of training episodes started along the route (default 0; see train voila --help)")
     bvo.add_argument("--cache", default="runs/bench-cache", help="demos and policies, reused and resumed")
     bvo.set_defaults(func=voila)

@@ -62,8 +62,11 @@ def train_voila(args: argparse.Namespace) -> int:
     from alignav.models.rae import RaeConfig
     from alignav.workers.voila import VoilaConfig
     from alignav.workers.voila import train_voila as run
+    if not 0.0 <= args.start_along_route <= 1.0:
+        raise AlignavError("--start-along-route is a share of episodes, 0 to 1")
     config = VoilaConfig(method=args.method, steps=args.steps, random_frames=args.random_frames, seed=args.seed,
-                         learning_starts=min(1000, max(1, args.steps // 10)), rae=RaeConfig(epochs=args.rae_epochs))
+                         learning_starts=min(1000, max(1, args.steps // 10)), start_along_route=args.start_along_route,
+                         rae=RaeConfig(epochs=args.rae_epochs))
     demos = [str(Path(d).resolve()) for d in args.demo]
     out = run(tasks, args.out, config, progress=not args.quiet,
               lineage={"demo": demos[0] if len(demos) == 1 else demos, "world_file": [w.source for w in worlds]})
@@ -115,6 +118,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     tv.add_argument("--steps", type=int, default=30_000, help="SAC environment steps (default %(default)s; thesis 100 k)")
     tv.add_argument("--random-frames", type=int, default=3000, help="random-rollout frames for the autoencoder")
     tv.add_argument("--rae-epochs", type=int, default=20, help="autoencoder epochs (default %(default)s)")
+    tv.add_argument("--start-along-route", type=float, default=0.0, metavar="SHARE",
+                    help="the share of training episodes that start at a random place along the world's route instead "
+                    "of its start (default 0, the thesis's)")
     tv.add_argument("--topic", help="the image topic, when the demo is a bag with several")
     tv.add_argument("--seed", type=int, default=0, help="fixes rollouts, starts, initialisation and sampling")
     tv.add_argument("--quiet", action="store_true", help="no progress bars")
