@@ -46,13 +46,18 @@ METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/errors.py")
 NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py",  # closed-loop driving records nothing
                 "sim/generate.py", "sim/demonstrate.py", "sim/roads.py",  # nor does writing world files or filming demos
-                "sim/voila_env.py")  # VOILA's RL environment
+                "sim/voila_env.py", "sim/policy_drive.py")  # VOILA's RL environment, its robot driving by the service
 TRAINING_SOURCES = ("store", "models", "workers")
 # Serving: arcs and commands, costmaps, how an encoder is served; no dataset or training code imports them.
 NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py", "models/serving.py",
                 "store/costcache.py", "store/machine.py", "store/service.py",
                 "models/voila.py", "models/rae.py", "store/demos.py",  # VOILA's reward, state encoder and demonstrations,
-                "workers/voila.py", "models/gaifo.py", "workers/gaifo.py")  # its jobs: nothing STERLING trains on
+                "workers/voila.py", "models/gaifo.py", "workers/gaifo.py",  # its jobs: nothing STERLING trains on
+                "models/voila_config.py", "models/actor.py", "models/drive.py", "store/policies.py",
+                "workers/policies.py", "workers/demonstrations.py",
+                # the service's ledger, metadata rows and artifact layout: training reads and writes plain folders
+                "store/artifacts.py", "store/db.py", "store/history.py", "store/jobs.py", "store/schema.py",
+                "workers/jobs.py")
 PROFILE = "husky-sim"  # the robot profile the benchmarks' datasets are cut with (its YAML is in their key)
 
 

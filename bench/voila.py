@@ -46,7 +46,8 @@ DEMONSTRATOR = {"voila": "walker", "voila_no_mismatch": "robot", "voila_lidar": 
 GAIFO_STEP_FACTOR = 3  # GAIfO gets this many times VOILA's environment steps (the thesis gave it 10)
 DEMO_SOURCES = ("workers/demonstrations.py", "sim/demonstrate.py", "sim/scene.py", "sim/ground.py", "sim/terrains.py", "sim/textures.py",
                 "sim/worlds.py", "store/demos.py")
-POLICY_SOURCES = ("workers/voila.py", "models/voila.py", "models/rae.py", "models/drive.py", "models/actor.py",
+POLICY_SOURCES = ("workers/voila.py", "models/voila.py", "models/voila_config.py", "models/rae.py", "models/drive.py",
+                  "models/actor.py",
                   "sim/voila_env.py", "workers/gaifo.py", "models/gaifo.py")
 
 

@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .config import RaeConfig
+from .voila_config import RaeConfig
 
 IMAGE_SIZE = (48, 64)  # height, width the encoder sees
 

@@ -6,7 +6,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from alignav.models.config import TRAINED_METHODS, TrainConfig, VoilaConfig
+from alignav.models.config import TRAINED_METHODS, TrainConfig
+from alignav.models.voila_config import VoilaConfig
 
 TRAIN = TrainConfig()
 

@@ -33,8 +33,9 @@ import numpy as np
 from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 
-from alignav.models.config import VOILA_METHODS, VoilaConfig
-from alignav.models.drive import PolicyDriver
+from alignav.models.drive import SCAN_RANGE_M, PolicyDriver
+from alignav.models.errors import ModelError
+from alignav.models.voila_config import VOILA_METHODS, VoilaConfig
 
 from . import history
 from .db import Demonstration, Job, Policy, PolicyDeployment, new_id
@@ -245,7 +246,6 @@ class PolicyStore:
         dep = self.active()
         with self._lock:
             if self._served is None or self._served[0] != dep.seq:
-                from .registry import load_served_policy  # torch only where a robot asks to drive
                 self._served = (dep.seq, load_served_policy(self.policy_dir(dep.policy_id), dep.policy_id))
                 log.info("robots drive with policy %s (deployment %d)", dep.policy_id, dep.seq)
             return dep, self._served[1]
@@ -297,6 +297,29 @@ class PolicyStore:
         policy = self.get_policy(dep.policy_id)
         return {"policy_id": policy.id, "policy_version": policy.version, "method": policy.method, "robot": robot,
                 **command, "latency_ms": (time.perf_counter() - t0) * 1000}
+
+
+def load_served_policy(artifact: str | Path, policy_id: str):
+    """A VOILA policy artifact as the service drives with it (``store.policies.ServedPolicy``): the actor from
+    ``actor.pt`` and, for the image state, the autoencoder from ``rae.pt``, both weights-only; never the
+    stable-baselines3 zip (it unpickles Python objects)."""
+    from alignav.models.actor import ActorNet
+    from alignav.models.rae import RegularisedAutoencoder
+
+    from .registry import load_checkpoint
+    artifact = Path(artifact)
+    if not (artifact / "actor.pt").exists():
+        raise ModelError(f"{artifact.name}: not a servable policy (no actor.pt)")
+    config = json.loads((artifact / "config.json").read_text())
+    actor = ActorNet.from_checkpoint(load_checkpoint(artifact / "actor.pt"))
+    rae = None
+    if config["method"] == "voila":
+        rae = RegularisedAutoencoder(config["rae"]["latent_dim"])
+        rae.load_state_dict(load_checkpoint(artifact / "rae.pt"))
+        rae.eval()
+    scan_beams = actor.state_dim - 4 if rae is None else 0  # the scan state: ranges, last action, steer, throttle
+    return ServedPolicy(policy_id, config["method"], actor, rae, tuple(config.get("camera", (320, 240))), scan_beams,
+                        SCAN_RANGE_M)
 
 
 def _video_suffix(filename: str) -> str:

@@ -87,27 +87,3 @@ def load_cost_model(model_dir: str | Path, utility_dir: str | Path, serving: str
     patches = Path(model_dir) / "calibration_views.npy"
     return TerrainCostModel(load_model(model_dir).visual, utility, tuple(rank_costs_of(cal)),
                             np.load(patches) if patches.exists() else None, serving, speeds)
-
-
-def load_served_policy(artifact: str | Path, policy_id: str):
-    """A VOILA policy artifact as the service drives with it (``store.policies.ServedPolicy``): the actor from
-    ``actor.pt`` and, for the image state, the autoencoder from ``rae.pt``, both weights-only; never the
-    stable-baselines3 zip (it unpickles Python objects)."""
-    from alignav.models.actor import ActorNet
-    from alignav.models.drive import SCAN_RANGE_M
-    from alignav.models.rae import RegularisedAutoencoder
-
-    from .policies import ServedPolicy
-    artifact = Path(artifact)
-    if not (artifact / "actor.pt").exists():
-        raise ModelError(f"{artifact.name}: not a servable policy (no actor.pt)")
-    config = json.loads((artifact / "config.json").read_text())
-    actor = ActorNet.from_checkpoint(load_checkpoint(artifact / "actor.pt"))
-    rae = None
-    if config["method"] == "voila":
-        rae = RegularisedAutoencoder(config["rae"]["latent_dim"])
-        rae.load_state_dict(load_checkpoint(artifact / "rae.pt"))
-        rae.eval()
-    scan_beams = actor.state_dim - 4 if rae is None else 0  # the scan state: ranges, last action, steer, throttle
-    return ServedPolicy(policy_id, config["method"], actor, rae, tuple(config.get("camera", (320, 240))), scan_beams,
-                        SCAN_RANGE_M)

@@ -10,7 +10,7 @@ import logging
 import shutil
 from collections.abc import Callable
 
-from alignav.models.config import VoilaConfig
+from alignav.models.voila_config import VoilaConfig
 from alignav.store.db import Job
 from alignav.store.demos import read_demo_frames
 from alignav.store.service import Service

@@ -30,10 +30,10 @@ import torch
 from tqdm import tqdm
 
 from alignav.models.actor import ActorNet
-from alignav.models.config import VoilaConfig
 from alignav.models.errors import ModelError
 from alignav.models.rae import RaeConfig, RegularisedAutoencoder, encode_images, make_optimiser, prepare_images, rae_loss, random_shift
 from alignav.models.voila import Features, RewardSettings, detect, make_detector
+from alignav.models.voila_config import VoilaConfig
 
 log = logging.getLogger(__name__)
 
