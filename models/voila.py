@@ -36,16 +36,18 @@ class RewardSettings:
     done_reward: the reward of a done transition; min_matches: fewer matches with the retrieved demo
     frame than this for ``lost_after`` steps in a row ends the episode; window: how many frames past the
     previous I_t the retrieval looks; advance_margin, advance_tie_sd: the retrieval takes the earliest
-    candidate with at least ``advance_margin * best - advance_tie_sd * sqrt(best)`` matches; ratio: Lowe's 2-NN ratio test threshold.
+    candidate with at least ``advance_margin * best - advance_tie_sd * sqrt(best)`` matches; ratio: Lowe's
+    2-NN ratio test threshold.
 
     Two choices differ from the thesis's words (``alignav bench voila-features``: a driver steered along
     the demonstrated hallway route by its true pose). The thesis's argmax retrieval can only move on, and
-    noisy counts ratchet it ahead of the robot (walker's demo: a median lead of 3.2 m); the earliest frame
-    within 80 % of the best halves that (1.3 m), though with the robot's own demo, whose frames are 6 cm
-    apart, it lags instead (7.5 m behind at the route's end, where the argmax tracks it exactly): which
-    margin suits which demo is open. And one weak step alone does not end an episode, three in a row do:
-    across the phone's viewpoint ORB finds fewer than 10 matches on about half the steps even on the
-    demonstrated path (with the robot's own demo and the argmax, on none).
+    noisy counts ratchet it ahead of the robot: with the walker's demo a median lead of 4.2 m, and 21 m by
+    the end, where it ends the episode early; the earliest frame within 80 % of the best lags instead with
+    the robot's own demo (5.4 m behind at the end). So candidates within one Poisson spread of the best
+    count (``best - sqrt(best)``) are ties, and the earliest is taken: with the walker's demo 0.7 m behind
+    (median and at the end), with the robot's exactly on (as the argmax). And one weak step alone does not
+    end an episode, three in a row do: across the phone's viewpoint ORB finds fewer than 10 matches on 15 %
+    of the steps even on the demonstrated path (with the robot's own demo, on none).
     """
 
     gamma: float = 0.99
@@ -54,8 +56,8 @@ class RewardSettings:
     min_matches: int = 10
     lost_after: int = 3
     window: int = 3
-    advance_margin: float = 0.8
-    advance_tie_sd: float = 0.0
+    advance_margin: float = 1.0
+    advance_tie_sd: float = 1.0
     ratio: float = 0.75
 
 

@@ -29,8 +29,10 @@ EXTERNAL = "ext-1"  # the robot the UI did not start
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory, deployed_data):
-    srv = serve_copy(deployed_data, tmp_path_factory.mktemp("ui") / "data", **SMALL_PATERN)
+def server(tmp_path_factory, adapted_data):
+    """A copy of the session's ``adapted_data``: a deployed model, and an adaptation of it (PATERN, new ground)
+    that waits for the operator, which the Review tab's test takes up."""
+    srv = serve_copy(adapted_data, tmp_path_factory.mktemp("ui") / "data", **SMALL_PATERN)
     yield srv
     srv.stop()
 
@@ -222,17 +224,9 @@ def test_a_robot_the_ui_did_not_start_appears_in_the_live_view_with_its_costmap(
     page.get_by_text(f"{EXTERNAL} · disconnected").wait_for(timeout=30_000)
 
 
-def test_the_review_tab_places_new_terrain_and_approves_the_adaptation(server, page, new_ground_bag):
-    base = server.pipeline["model"]["id"]
-    r = server.client.post("/v1/recordings?name=new-ground", content=new_ground_bag.read_bytes(),
-                           headers=auth("robot") | {"content-type": "application/octet-stream"})
-    assert r.status_code == 201, r.text
-    # An adaptation with a threshold nothing lies within: PATERN asks the operator about every feel cluster.
-    r = server.client.post(f"/v1/models/{base}/adaptations", json={"recording_ids": [r.json()["id"]], "threshold": 1e-6},
-                           headers=auth("operator"))
-    assert r.status_code == 202, r.text
-    adapted = r.json()["id"]
-    assert server.wait_job(r.json()["job_id"], timeout=600)["state"] == "succeeded"
+def test_the_review_tab_places_new_terrain_and_approves_the_adaptation(server, page):
+    # The fixture's adaptation, at a threshold nothing lies within: PATERN asks the operator about every feel cluster.
+    adapted = server.pipeline["adaptation"]["model_id"]
     report = server.client.get(f"/v1/models/{adapted}/adaptation", headers=auth("operator")).json()
     page.get_by_role("tab", name="Review").click()
     page.get_by_role("button", name="Reload adaptations").click()

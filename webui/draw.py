@@ -201,7 +201,11 @@ def draw_goal(server: viser.ViserServer, name: str, goal_xy: tuple[float, float]
 def look_at(server: viser.ViserServer, x: float, y: float, span_m: float) -> None:
     """Point every browser's camera (and new ones') at a ground of ``span_m`` centred at (x, y), seen from
     behind and above."""
-    position, target = (x - 0.2 * span_m, y - 1.0 * span_m, 0.8 * span_m), (x, y, 0.0)
+    set_camera(server, (x - 0.2 * span_m, y - 1.0 * span_m, 0.8 * span_m), (x, y, 0.0))
+
+
+def set_camera(server: viser.ViserServer, position: tuple[float, float, float], target: tuple[float, float, float]) -> None:
+    """Every browser's camera, and that of browsers that connect later."""
     server.initial_camera.position, server.initial_camera.look_at = position, target
     for client in server.get_clients().values():
         client.camera.position, client.camera.look_at = position, target

@@ -170,10 +170,7 @@ class RankTab:
     def look_at_board(self) -> None:
         if self._camera is None:
             return
-        position, target = self._camera
-        self.server.initial_camera.position, self.server.initial_camera.look_at = position, target
-        for client in self.server.get_clients().values():
-            client.camera.position, client.camera.look_at = position, target
+        draw.set_camera(self.server, *self._camera)
 
     # ------------------------------------------------------------------ models
     def reload_models(self) -> None:
@@ -182,7 +179,9 @@ class RankTab:
         except ApiError as err:
             self.say(f"**Cannot list models:** {err.detail}")
             return
-        models.sort(key=lambda m: m["version"], reverse=True)
+        # Trained models first, newest first: an adaptation (PATERN) is reviewed in the Review tab, and opens
+        # here only when chosen.
+        models.sort(key=lambda m: (m["method"] != "patern", m["version"]), reverse=True)
         options = [m["id"] for m in models] or ["(none)"]
         self.model_menu.options = options
         if self.model_menu.value not in options or self.snapshot is None:
