@@ -10,7 +10,6 @@ channel's spectrum fills the first ``bins(rate)`` entries and the rest stay zero
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import periodogram
 
 
 def window_samples(window_s: float, rate_hz: float) -> int:
@@ -55,6 +54,8 @@ def power_spectrum(signal: np.ndarray, rate_hz: float, detrend: bool = True) -> 
     """One-sided periodogram (power spectral density, units^2 / Hz) of a uniformly sampled signal.
 
     detrend removes the mean first (the default); without it bin 0 carries the signal's level."""
+    from scipy.signal import periodogram  # here, not at import: scipy.signal takes about 1 s to load, and every
+    # server, worker and CLI process imports this module (via the dataset reader) without computing a spectrum
     _, psd = periodogram(signal, fs=rate_hz, detrend="constant" if detrend else False, scaling="density")
     return psd.astype(np.float64)
 

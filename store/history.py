@@ -12,6 +12,8 @@ from sqlalchemy.orm import Session
 
 from .errors import Conflict
 
+DEPLOYMENT_POLL_S = 0.5  # how stale a serving process's view of the active deployment may be (another replica's switch)
+
 
 def newest(s: Session, table) -> Any | None:
     """The active row (highest ``seq``) of a deployment table, None if nothing was ever deployed."""

@@ -41,6 +41,7 @@ from . import history
 from .db import Demonstration, Job, Policy, PolicyDeployment, new_id
 from .demos import IMAGE_SUFFIXES, VIDEO_SUFFIXES, read_demo_frames
 from .errors import BadInput, Conflict, InvalidRequest, NotFound
+from .history import DEPLOYMENT_POLL_S
 from .images import decode_image
 
 if TYPE_CHECKING:
@@ -59,6 +60,7 @@ class ServedPolicy:
     """What the service loads of a policy artifact: the actor, the image encoder (None for the scan policy),
     the camera size it learned with (width, height), the scan length and range it reads."""
     policy_id: str
+    version: int
     method: str
     actor: Any  # models.actor.ActorNet
     rae: Any | None  # models.rae.RegularisedAutoencoder
@@ -73,6 +75,7 @@ class PolicyStore:
         self.sessions, self.artifacts = service.sessions, service.artifacts
         self._lock = threading.Lock()
         self._served: tuple[int, ServedPolicy] | None = None  # (policy deployment seq, its loaded policy)
+        self._active: tuple[float, PolicyDeployment] | None = None  # (monotonic time read, the active deployment)
         self._drivers: OrderedDict[str, tuple[int, PolicyDriver, threading.Lock]] = OrderedDict()
         self._keep_robots = keep_robots
 
@@ -220,6 +223,7 @@ class PolicyStore:
 
     # ------------------------------------------------------------------ deployments
     def deploy(self, policy_id: str) -> PolicyDeployment:
+        self._active = None  # this process's robots see the switch at once
         with self.sessions.begin() as s:
             policy = self.service._get(s, Policy, policy_id, "policy")
             if policy.state != "ready":
@@ -227,6 +231,7 @@ class PolicyStore:
             return history.append_deploy(s, PolicyDeployment, policy_id=policy_id)
 
     def rollback(self) -> PolicyDeployment:
+        self._active = None
         with self.sessions.begin() as s:
             return history.append_rollback(s, PolicyDeployment, ("policy_id",))
 
@@ -243,10 +248,18 @@ class PolicyStore:
 
     # ------------------------------------------------------------------ driving
     def _deployed(self) -> tuple[PolicyDeployment, ServedPolicy]:
-        dep = self.active()
+        """The active deployment, read at most every ``DEPLOYMENT_POLL_S`` as the cost queries do (a switch made
+        through this process is seen at once, one made through another replica within that time)."""
+        now = time.monotonic()
+        cached = self._active
+        if cached is not None and now - cached[0] < DEPLOYMENT_POLL_S:
+            dep = cached[1]
+        else:
+            dep = self.active()
+            self._active = (now, dep)
         with self._lock:
             if self._served is None or self._served[0] != dep.seq:
-                self._served = (dep.seq, load_served_policy(self.policy_dir(dep.policy_id), dep.policy_id))
+                self._served = (dep.seq, load_served_policy(self.policy_dir(dep.policy_id), self.get_policy(dep.policy_id)))
                 log.info("robots drive with policy %s (deployment %d)", dep.policy_id, dep.seq)
             return dep, self._served[1]
 
@@ -294,12 +307,11 @@ class PolicyStore:
         driver, lock = self._driver(robot, dep, served, reset)
         with lock:
             command = driver.step(observation)
-        policy = self.get_policy(dep.policy_id)
-        return {"policy_id": policy.id, "policy_version": policy.version, "method": policy.method, "robot": robot,
+        return {"policy_id": served.policy_id, "policy_version": served.version, "method": served.method, "robot": robot,
                 **command, "latency_ms": (time.perf_counter() - t0) * 1000}
 
 
-def load_served_policy(artifact: str | Path, policy_id: str):
+def load_served_policy(artifact: str | Path, policy: Policy) -> ServedPolicy:
     """A VOILA policy artifact as the service drives with it (``store.policies.ServedPolicy``): the actor from
     ``actor.pt`` and, for the image state, the autoencoder from ``rae.pt``, both weights-only; never the
     stable-baselines3 zip (it unpickles Python objects)."""
@@ -318,8 +330,9 @@ def load_served_policy(artifact: str | Path, policy_id: str):
         rae.load_state_dict(load_checkpoint(artifact / "rae.pt"))
         rae.eval()
     scan_beams = actor.state_dim - 4 if rae is None else 0  # the scan state: ranges, last action, steer, throttle
-    return ServedPolicy(policy_id, config["method"], actor, rae, tuple(config.get("camera", (320, 240))), scan_beams,
-                        SCAN_RANGE_M)
+    camera = config.get("camera", (320, 240))
+    return ServedPolicy(policy.id, policy.version, config["method"], actor, rae, (int(camera[0]), int(camera[1])),
+                        scan_beams, SCAN_RANGE_M)
 
 
 def _video_suffix(filename: str) -> str:

@@ -40,6 +40,7 @@ from .bags import topic_summary
 from .costcache import CostCache
 from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_sessions, new_id
 from .errors import BadInput, Conflict, InvalidRequest, NotFound, PreconditionFailed, PreconditionRequired
+from .history import DEPLOYMENT_POLL_S
 from .images import decode_image
 from .jobs import JobLedger
 from .machine import describe_machine, machine_fingerprint
@@ -52,7 +53,6 @@ log = logging.getLogger(__name__)
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 RECORDING_FILES = {"ros1": "recording.bag", "mcap": "recording.mcap"}
-DEPLOYMENT_POLL_S = 0.5  # how stale the cost queries' view of the active deployment may be (another replica's switch)
 
 
 @dataclass(frozen=True)

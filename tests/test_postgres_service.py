@@ -89,11 +89,11 @@ def test_a_server_killed_mid_training_on_postgresql_resumes_the_job_after_a_rest
     srv, env = served
     c, h = srv.client, auth("admin")
     active = c.get("/v1/deployments/active", headers=h).json()
-    r = c.post("/v1/models", json={"dataset_id": srv.pipeline["dataset"]["id"], "config": {"epochs": 6, "checkpoint_every": 2}},
+    r = c.post("/v1/models", json={"dataset_id": srv.pipeline["dataset"]["id"], "config": {"epochs": 4, "checkpoint_every": 1}},
                headers=h)
     job_id = r.json()["job_id"]
     deadline = time.monotonic() + 120
-    while c.get(f"/v1/jobs/{job_id}", headers=h).json()["progress"] < 0.9 * 2 / 6:  # past its first checkpoint, 4 epochs to go
+    while c.get(f"/v1/jobs/{job_id}", headers=h).json()["progress"] < 0.9 * 1 / 4:  # past its first checkpoint, 3 epochs to go
         assert time.monotonic() < deadline
         time.sleep(0.3)
     srv.kill(signal.SIGKILL)

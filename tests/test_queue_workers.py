@@ -80,10 +80,10 @@ def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_change
 
     store = ArtifactStore(server.data_dir / "artifacts")
     before = store.listing()
-    r = c.post("/v1/models", json={"dataset_id": ds, "config": {"epochs": 8, "checkpoint_every": 2}}, headers=h)
+    r = c.post("/v1/models", json={"dataset_id": ds, "config": {"epochs": 5, "checkpoint_every": 1}}, headers=h)
     job_id, long_model = r.json()["job_id"], r.json()["id"]
     deadline = time.monotonic() + 120
-    while c.get(f"/v1/jobs/{job_id}", headers=h).json()["progress"] < 0.9 * 2 / 8:  # past a checkpoint, 6 epochs to go
+    while c.get(f"/v1/jobs/{job_id}", headers=h).json()["progress"] < 0.9 * 1 / 5:  # past a checkpoint, 4 epochs to go
         assert time.monotonic() < deadline, "training never got going"
         time.sleep(0.3)
     built["worker"].kill(signal.SIGKILL)

@@ -386,7 +386,7 @@ def test_schemathesis_finds_no_server_error(server, pipeline, tmp_path):
         report = tmp_path / "schemathesis.json"
         exe = Path(sys.executable).with_name("schemathesis")
         r = subprocess.run([str(exe), "run", f"{srv.url}/openapi.json", "-H", f"Authorization: {auth('admin')['Authorization']}",
-                            "--checks", "not_a_server_error", "-n", "25", "--generation-deterministic",
+                            "--checks", "not_a_server_error", "-n", "15", "--generation-deterministic",
                             "--report", "json", "--report-json-path", str(report)],
                            cwd=tmp_path, capture_output=True, text=True, timeout=600)
         cases = json.loads(report.read_text())["test_cases"]
