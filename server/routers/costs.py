@@ -18,6 +18,7 @@ from alignav.store.errors import InvalidRequest
 from ..auth import websocket_role
 from ..deps import ReaderRole, RobotRole, ServiceDep, read_body_limited, run_inference
 from ..errors import status_of
+from ..newest import NewestInput
 from ..robots import BAD_NAME_REASON, NAME_RE, REPLACED_REASON, check_name, parse_info, parse_pose, strict
 from ..schemas import CostmapOut, PlanOut
 
@@ -134,11 +135,10 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
     except ValueError:
         await ws.close(code=1008, reason=BAD_NAME_REASON)
         return
-    latest: dict = {"frame": None, "seq": 0, "dropped": 0, "control": None, "frame_control": None}
+    latest: dict = {"control": None}  # the newest control message; each frame is planned with the one before it
+    frames = NewestInput()  # (frame, its control): the newest frame wins
     cells = StreamCellCosts()  # the cells this robot's frames have costed: with a pose, only new ones are encoded
-    ready = asyncio.Event()
-    closed = asyncio.Event()
-    session, _ = registry.connect(name, ready)  # a connection it replaced is woken and closes itself
+    session, _ = registry.connect(name, frames.ready)  # a connection it replaced is woken and closes itself
 
     async def error(status: int, detail: str, **extra) -> None:
         registry.failed(session, status, detail, extra.pop("dropped", 0))
@@ -165,34 +165,30 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
                     if len(data) > service.limits.max_frame_bytes:
                         await error(413, "frame over 8 MiB")
                         continue
-                    if latest["frame"] is not None:
-                        latest["dropped"] += 1  # the newest frame wins
-                    latest["frame"], latest["seq"], latest["frame_control"] = data, latest["seq"] + 1, latest["control"]
-                    ready.set()
+                    frames.put((data, latest["control"]))
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
-            closed.set()
-            ready.set()
+            frames.close()
 
     receiver = asyncio.create_task(receive())
     try:
         while True:
-            await ready.wait()
-            ready.clear()
+            await frames.ready.wait()
+            frames.ready.clear()
             if session.replaced:
                 await ws.close(code=1008, reason=REPLACED_REASON)
                 break
-            if closed.is_set():
+            if frames.closed.is_set():
                 break
             goal = session.take_goal()
             if goal is not None:
                 await ws.send_json({"type": "goal", "x": goal[0], "y": goal[1]})
                 sent.labels("goal").inc()
-            frame, seq, dropped, control = latest["frame"], latest["seq"], latest["dropped"], latest["frame_control"]
-            latest["frame"], latest["dropped"] = None, 0
-            if frame is None:
+            item, seq, dropped = frames.take()
+            if item is None:
                 continue
+            frame, control = item
             if control is None:
                 await error(422, "send {goal_x, goal_y, stamp} before the first frame", seq=seq, dropped=dropped)
                 continue

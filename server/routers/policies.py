@@ -18,6 +18,7 @@ from alignav.store.errors import BadInput
 from ..auth import websocket_role
 from ..deps import OperatorRole, ReaderRole, RobotRole, ServiceDep, read_body_limited, run_inference
 from ..errors import status_of
+from ..newest import NewestInput
 from ..robots import BAD_NAME_REASON, NAME_RE, check_name, strict
 from ..schemas import Accepted, ActOut, EpisodeOut, PolicyDeploymentIn, PolicyDeploymentOut, PolicyIn, PolicyOut, ScanIn
 
@@ -137,8 +138,8 @@ async def act_stream(ws: WebSocket, robot: str) -> None:
         return
     service = ws.app.state.service
     await ws.accept()
-    latest: dict = {"input": None, "seq": 0, "dropped": 0, "reset": False}
-    ready, closed = asyncio.Event(), asyncio.Event()
+    inputs = NewestInput()  # ("frame" | "scan", value): the newest wins
+    reset = {"asked": False}  # a reset asked for applies to the next input driven
 
     async def receive() -> None:
         try:
@@ -152,7 +153,7 @@ async def act_stream(ws: WebSocket, robot: str) -> None:
                         if not isinstance(parsed, dict):
                             raise ValueError("a text message is a JSON object")
                         if parsed.get("reset"):
-                            latest["reset"] = True
+                            reset["asked"] = True
                         if "scan" not in parsed:
                             continue
                         item = ("scan", ScanIn.model_validate(parsed).scan)
@@ -166,31 +167,27 @@ async def act_stream(ws: WebSocket, robot: str) -> None:
                     item = ("frame", msg["bytes"])
                 else:
                     continue
-                if latest["input"] is not None:
-                    latest["dropped"] += 1  # the newest wins
-                latest["input"], latest["seq"] = item, latest["seq"] + 1
-                ready.set()
+                inputs.put(item)
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
-            closed.set()
-            ready.set()
+            inputs.close()
 
     receiver = asyncio.create_task(receive())
     try:
         while True:
-            await ready.wait()
-            ready.clear()
-            if closed.is_set():
+            await inputs.ready.wait()
+            inputs.ready.clear()
+            if inputs.closed.is_set():
                 break
-            item, seq, dropped, reset = latest["input"], latest["seq"], latest["dropped"], latest["reset"]
-            latest["input"], latest["dropped"], latest["reset"] = None, 0, False
+            item, seq, dropped = inputs.take()
             if item is None:
                 continue
             kind, value = item
+            start_afresh, reset["asked"] = reset["asked"], False
             try:
                 result = await run_inference(ws.app, service.policies.act_for, robot, value if kind == "frame" else None,
-                                             value if kind == "scan" else None, reset, sheddable=False)
+                                             value if kind == "scan" else None, start_afresh, sheddable=False)
             except AlignavError as err:
                 await ws.send_json({"type": "error", "status": status_of(err), "seq": seq, "dropped": dropped,
                                     "detail": str(err)})
