@@ -31,13 +31,14 @@ import numpy as np
 
 from alignav.bench.report import save
 from alignav.bench.representation import source_digest
+from alignav.models.drive import hausdorff_m
 from alignav.sim.demonstrate import route_path
 from alignav.sim.roads import HELD_OUT_TRACKS, TRAINING_TRACKS
 from alignav.sim.worlds import WorldSpec, load_world
 from alignav.store.demos import path_file, read_demo_frames, read_demo_path
 from alignav.workers.demonstrations import film_demonstration
 from alignav.workers.gaifo import GaifoConfig, train_gaifo
-from alignav.workers.voila import VoilaConfig, hausdorff_m, rollouts, train_voila
+from alignav.workers.voila import VoilaConfig, rollouts, train_voila
 
 log = logging.getLogger(__name__)
 METHODS = ("voila", "voila_no_mismatch", "voila_lidar", "gaifo", "gaifo_no_mismatch", "suboptimal", "random")

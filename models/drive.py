@@ -65,6 +65,13 @@ def velocity_command(state: ControlState, c: Controls) -> tuple[float, float]:
     return state.throttle * c.max_speed_mps, state.steer * c.max_turn_rad_s
 
 
+def hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
+    """Symmetric Hausdorff distance (m) between two paths ``[N, 2]``: how VOILA scores a drive against the
+    demonstrated path (the benchmark, and a simulated robot's drive-policy summary)."""
+    from scipy.spatial.distance import directed_hausdorff
+    return float(max(directed_hausdorff(a, b)[0], directed_hausdorff(b, a)[0]))
+
+
 def latent_state(latents: list[np.ndarray], last_action: np.ndarray, control: ControlState) -> np.ndarray:
     """The image policy's state: the stacked latents (oldest first), the last action, the steering and throttle."""
     return np.concatenate([*latents, last_action, control.as_array()]).astype(np.float32)

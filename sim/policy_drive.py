@@ -21,6 +21,7 @@ import cv2
 import httpx
 import numpy as np
 
+from alignav.models.drive import hausdorff_m
 from alignav.models.errors import AlignavError
 
 from .demonstrate import route_path
@@ -78,9 +79,7 @@ def drive_policy(cfg: PolicyDriveConfig, on_step: Callable[[dict], None] | None 
     out = {"world": spec.name, "robot": cfg.robot, "policy_id": policy, "steps": steps, "collided": collided,
            "reached_end": reached, "path": np.round(np.array(path), 3).tolist()}
     if route is not None:
-        from scipy.spatial.distance import directed_hausdorff
-        xy = np.array(path)
-        out["hausdorff_m"] = float(max(directed_hausdorff(xy, route)[0], directed_hausdorff(route, xy)[0]))
+        out["hausdorff_m"] = hausdorff_m(np.array(path), route)
     return out
 
 

@@ -81,7 +81,7 @@ def test_bad_demonstrations_are_refused_in_one_line_and_store_nothing(server, fi
         "a truncated video": (video[:len(video) // 3], "cut.mp4", 400, "cut.mp4"),
         "an empty body": (b"", "empty.mp4", 400, "empty.mp4"),
         "one photo": (_jpeg(64, 48), "me.jpg", 400, "one image is no demonstration"),
-        "over the upload limit": (b"\0" * (3 << 20 + 1), "big.mp4", 413, "over the limit"),
+        "over the upload limit": (b"\0" * ((3 << 20) + 1), "big.mp4", 413, "over the limit"),
     }
     for what, (body, name, status, says) in cases.items():
         r = server.client.post(f"/v1/demonstrations?filename={name}", content=body, headers=upload)

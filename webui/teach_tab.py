@@ -16,6 +16,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -49,6 +50,7 @@ class TeachTab:
         self._lock = threading.Lock()
         self._drive: subprocess.Popen | None = None
         self._drawn_world: str | None = None
+        self._world_nodes: list = []  # the drawn world's scene nodes, removed when another world is drawn
         self._training: str | None = None  # the policy being trained, whose curve the plot follows
         self.worlds = route_worlds()
         self.draw_controls()
@@ -173,7 +175,7 @@ class TeachTab:
         self.show_demonstration()
 
     def _wait(self, job_id: str, say, progress: viser.GuiProgressBarHandle | None = None,
-              every=None) -> dict | None:
+              every: Callable[[dict], None] | None = None) -> dict | None:
         """Follow a job to its end; the job, or None (and why said) if it did not succeed."""
         while True:
             try:
@@ -276,7 +278,8 @@ class TeachTab:
         if active is None:
             self._say(self.policy_md, "**Nothing deployed:** deploy a policy first.")
             return
-        world = self.api.policy(active["policy_id"])["world"]
+        policy = self.api.policy(active["policy_id"])
+        world = policy["world"]
         with self._lock:
             if self._drive is not None and self._drive.poll() is None:
                 self._drive.terminate()
@@ -285,8 +288,7 @@ class TeachTab:
                  self.robot_token, "--world", world, "--robot", ROBOT_NAME, "--steps", str(steps), "--json-lines"],
                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
         self.draw_world(world)
-        demo = next((d for d in getattr(self, "_labels", {}).values() if d["id"] == self.api.policy(active["policy_id"])
-                     ["demonstration_id"]), None)
+        demo = next((d for d in getattr(self, "_labels", {}).values() if d["id"] == policy["demonstration_id"]), None)
         if demo is not None:
             self.draw_demo_path(demo)
         self._say(self.policy_md, f"VOILA's robot drives in {world} with **{active['policy_id']}** ...")
@@ -324,22 +326,25 @@ class TeachTab:
         self._drawn_world = world
         from alignav.sim.ground import draw_ground_texture
         spec = load_world(world)
-        self.server.scene.add_frame("/teach", show_axes=False)  # a new world replaces the old one's nodes
-        draw.draw_ground(self.server, "/teach/ground", draw_ground_texture(spec, np.random.default_rng(0), px_per_m=24),
-                         spec.size_m, TEACH_ORIGIN)
+        for node in self._world_nodes:
+            node.remove()
+        scene = self.server.scene
+        nodes = [draw.draw_ground(self.server, "/teach/ground", draw_ground_texture(spec, np.random.default_rng(0), px_per_m=24),
+                                  spec.size_m, TEACH_ORIGIN)]
         ox, oy = TEACH_ORIGIN
         for k, w in enumerate(spec.walls):
             (x0, y0), (x1, y1) = w.start, w.end
             yaw = float(np.arctan2(y1 - y0, x1 - x0))
-            self.server.scene.add_box(f"/teach/walls/{k}", WALL_RGB, (w.length(), w.thickness_m, w.height_m),
-                                      position=(ox + (x0 + x1) / 2, oy + (y0 + y1) / 2, w.height_m / 2),
-                                      wxyz=draw.yaw_wxyz(yaw), opacity=0.6)
+            nodes.append(scene.add_box(f"/teach/walls/{k}", WALL_RGB, (w.length(), w.thickness_m, w.height_m),
+                                       position=(ox + (x0 + x1) / 2, oy + (y0 + y1) / 2, w.height_m / 2),
+                                       wxyz=draw.yaw_wxyz(yaw), opacity=0.6))
         for k, o in enumerate(spec.obstacles):
             size = o.size if o.kind == "box" else (2 * o.radius, 2 * o.radius, o.height)
-            self.server.scene.add_box(f"/teach/obstacles/{k}", (110, 90, 70), size,
-                                      position=(ox + o.center[0], oy + o.center[1], o.elevation_m + size[2] / 2),
-                                      wxyz=draw.yaw_wxyz(np.radians(o.yaw_deg)))
-        self.server.scene.add_label("/teach/label", f"Teach: {world}", position=(ox, oy - 0.5, 0.1))
+            nodes.append(scene.add_box(f"/teach/obstacles/{k}", (110, 90, 70), size,
+                                       position=(ox + o.center[0], oy + o.center[1], o.elevation_m + size[2] / 2),
+                                       wxyz=draw.yaw_wxyz(np.radians(o.yaw_deg))))
+        nodes.append(scene.add_label("/teach/label", f"Teach: {world}", position=(ox, oy - 0.5, 0.1)))
+        self._world_nodes = nodes
         draw.look_at(self.server, ox + spec.size_m[0] / 2, oy + spec.size_m[1] / 2, max(spec.size_m))
 
     def draw_demo_path(self, demo: dict) -> None:

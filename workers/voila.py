@@ -30,6 +30,7 @@ import torch
 from tqdm import tqdm
 
 from alignav.models.actor import ActorNet
+from alignav.models.drive import hausdorff_m
 from alignav.models.errors import ModelError
 from alignav.models.rae import RaeConfig, RegularisedAutoencoder, encode_images, make_optimiser, prepare_images, rae_loss, random_shift
 from alignav.models.voila import Features, RewardSettings, detect, make_detector
@@ -305,12 +306,6 @@ def load_policy(artifact: str | Path):
         from stable_baselines3 import PPO
         return PPO.load(str(artifact / "policy.zip"), device="cpu"), "voila", rae, camera
     return SAC.load(str(artifact / "policy.zip"), device="cpu"), raw["method"], rae, camera
-
-
-def hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
-    """Symmetric Hausdorff distance (m) between two paths ``[N, 2]``."""
-    from scipy.spatial.distance import directed_hausdorff
-    return float(max(directed_hausdorff(a, b)[0], directed_hausdorff(b, a)[0]))
 
 
 def rollouts(artifact: str | Path, spec, true_path: np.ndarray, count: int = 5, seed: int = 100, max_steps: int = 1500,

@@ -61,53 +61,63 @@ def demonstrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def drive(args: argparse.Namespace) -> int:
+def _robot_token(args: argparse.Namespace) -> str:
+    """--token, else ALIGNAV_ROBOT_TOKEN (which keeps it out of ps); one line if neither is given."""
     import os
-    import re
-    import signal
-    import threading
 
     from alignav.models.errors import AlignavError
-    from alignav.sim.live import DriveConfig
-    from alignav.sim.live import drive as drive_robot
     token = args.token or os.environ.get("ALIGNAV_ROBOT_TOKEN", "")
     if not token:
         raise AlignavError("a robot token is needed: --token T or ALIGNAV_ROBOT_TOKEN")
-    if args.name is not None and re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", args.name) is None:
-        raise AlignavError(f"--name {args.name!r}: use 1 to 64 characters of A-Z, a-z, 0-9, '_', '.', '-'")
+    return token
+
+
+def _check_robot_name(flag: str, name: str | None) -> None:
+    """The server's rule for robot names (server.robots.NAME_RE), checked before anything starts."""
+    import re
+
+    from alignav.models.errors import AlignavError
+    if name is not None and re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", name) is None:
+        raise AlignavError(f"{flag} {name!r}: use 1 to 64 characters of A-Z, a-z, 0-9, '_', '.', '-'")
+
+
+def _stop_on_signals():
+    """An event set by SIGTERM or SIGINT (the drive loops check it and stop cleanly)."""
+    import signal
+    import threading
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop
+
+
+def drive(args: argparse.Namespace) -> int:
+    from alignav.models.errors import AlignavError
+    from alignav.sim.live import DriveConfig
+    from alignav.sim.live import drive as drive_robot
+    token = _robot_token(args)
+    _check_robot_name("--name", args.name)
     if args.duration is not None and args.duration <= 0:
         raise AlignavError("--duration must be positive")
     cfg = DriveConfig(server=args.server, token=token, world=args.world, name=args.name, seed=args.seed,
                       goal_xy=tuple(args.goal) if args.goal else None, physics_hz=args.physics_hz, renderer=args.renderer,
                       duration_s=args.duration, patrol=not args.no_patrol, stop_with_parent=args.stop_with_parent)
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
-    return drive_robot(cfg, stop)
+    return drive_robot(cfg, _stop_on_signals())
 
 
 def drive_policy(args: argparse.Namespace) -> int:
-    import os
-    import re
-    import signal
     import sys
-    import threading
 
     from alignav.models.errors import AlignavError
-    token = args.token or os.environ.get("ALIGNAV_ROBOT_TOKEN", "")
-    if not token:
-        raise AlignavError("a robot token is needed: --token T or ALIGNAV_ROBOT_TOKEN")
-    if re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", args.robot) is None:
-        raise AlignavError(f"--robot {args.robot!r}: use 1 to 64 characters of A-Z, a-z, 0-9, '_', '.', '-'")
+    token = _robot_token(args)
+    _check_robot_name("--robot", args.robot)
     if args.steps < 1:
         raise AlignavError("--steps must be at least 1")
     from alignav.sim.worlds import load_world
     load_world(args.world)  # a bad file is refused before the simulator loads
     from alignav.sim.policy_drive import PolicyDriveConfig
     from alignav.sim.policy_drive import drive_policy as drive
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = _stop_on_signals()
 
     def step_line(step: dict) -> None:
         if args.json_lines:
