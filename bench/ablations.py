@@ -21,6 +21,7 @@ import logging
 from pathlib import Path
 
 import numpy as np
+import torch
 from sklearn.linear_model import LogisticRegression
 
 from alignav.bench.report import save
@@ -72,17 +73,31 @@ def confusion(labels: np.ndarray, tags: np.ndarray) -> dict:
             "confused": [{"terrain": a, "taken_for": b, "samples": n} for (a, b), n in worst]}
 
 
+def projected(model, z: np.ndarray) -> np.ndarray | None:
+    """The representations through the VICReg projector (where L_VI and L_MM pull views together),
+    L2-normalised; None for a method without one (the autoencoder)."""
+    if getattr(model, "projector", None) is None:
+        return None
+    with torch.no_grad():
+        p = model.projector(torch.as_tensor(z)).numpy()
+    return p / np.maximum(np.linalg.norm(p, axis=1, keepdims=True), 1e-12)
+
+
 def score(model_dir: Path, train_ds, val_ds, seed: int) -> dict:
-    visual = load_model(model_dir).visual
-    z_val = encode_patches(visual, representative_views(val_ds))
-    z_train = encode_patches(visual, representative_views(train_ds))
+    model = load_model(model_dir)
+    z_val = encode_patches(model.visual, representative_views(val_ds))
+    z_train = encode_patches(model.visual, representative_views(train_ds))
     tags_val, tags_train = np.array(val_ds.tags), np.array(train_ds.tags)
-    labels = kmeans(z_val, len(np.unique(tags_val)), seed).labels_
+    k = len(np.unique(tags_val))
+    labels = kmeans(z_val, k, seed).labels_
     probe = LogisticRegression(max_iter=3000).fit(z_train, tags_train).score(z_val, tags_val)
     metrics = json.loads((model_dir / "metrics.json").read_text())
     c = confusion(labels, tags_val)
+    p_val = projected(model, z_val)
+    extra = {} if p_val is None else {
+        "projected_kmeans_accuracy": confusion(kmeans(p_val, k, seed).labels_, tags_val)["accuracy"]}
     return {"kmeans_accuracy": c.pop("accuracy"), "probe_accuracy": float(probe),
-            "train_seconds": metrics["train_seconds"]} | c
+            "train_seconds": metrics["train_seconds"]} | extra | c
 
 
 def main(out: str, variants: list[str], seeds: list[int], epochs: int, cache: str, world: str = "collection",
@@ -113,6 +128,10 @@ def main(out: str, variants: list[str], seeds: list[int], epochs: int, cache: st
         results["variants"][variant] = {"config": config.to_dict(), "kmeans_accuracy": float(acc.mean()),
                                         "kmeans_accuracy_std": float(acc.std()), "probe_accuracy": float(probe.mean()),
                                         "per_seed": per_seed}
+        proj = [s["projected_kmeans_accuracy"] for s in per_seed.values() if "projected_kmeans_accuracy" in s]
+        if len(proj) == len(per_seed):
+            results["variants"][variant] |= {"projected_kmeans_accuracy": float(np.mean(proj)),
+                                             "projected_kmeans_accuracy_std": float(np.std(proj))}
     return save(out, results, markdown)
 
 
@@ -124,12 +143,15 @@ def markdown(r: dict) -> str:
     lines = [f"STERLING ablations: trained on {r['world']} runs {r['train_runs']} ({r['train_samples']} samples), "
              f"scored on validation run(s) {r['validation_runs']} ({r['validation_samples']} samples); the held-out "
              f"runs are not used. {r['epochs']} epochs unless the variant says otherwise; seeds {r['seeds']}.", "",
-             "| variant | k-means accuracy | per seed | linear probe | most confused (first seed) |",
-             "| --- | --- | --- | --- | --- |"]
+             "| variant | k-means accuracy | per seed | k-means on the projector's output | linear probe | "
+             "most confused (first seed) |",
+             "| --- | --- | --- | --- | --- | --- |"]
     for name, v in r["variants"].items():
         first = v["per_seed"][str(r["seeds"][0])]
         confused = "; ".join(f"{p['terrain']} as {p['taken_for']} ({p['samples']})" for p in first["confused"][:3])
         seeds = " / ".join(f"{s['kmeans_accuracy']:.3f}" for s in v["per_seed"].values())
-        lines.append(f"| {name} | {v['kmeans_accuracy']:.3f} +- {v['kmeans_accuracy_std']:.3f} | {seeds} | "
+        proj = (f"{v['projected_kmeans_accuracy']:.3f} +- {v['projected_kmeans_accuracy_std']:.3f}"
+                if "projected_kmeans_accuracy" in v else "-")
+        lines.append(f"| {name} | {v['kmeans_accuracy']:.3f} +- {v['kmeans_accuracy_std']:.3f} | {seeds} | {proj} | "
                      f"{v['probe_accuracy']:.3f} | {confused} |")
     return "\n".join(lines) + "\n"

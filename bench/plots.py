@@ -74,3 +74,59 @@ def draw_view_grid(dataset, out: str | Path, rows: int = 10, views_per_row: int 
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)
+
+
+def draw_alpha_curves(curves: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]], out: str | Path) -> None:
+    """alpha(epsilon), the share of demonstration states a planner is within epsilon of, per (split, method)."""
+    splits = sorted({split for split, _ in curves})
+    fig, axes = plt.subplots(1, len(splits), figsize=(5 * len(splits), 4), squeeze=False)
+    for ax, split in zip(axes[0], splits):
+        for (sp, method), (eps, a) in sorted(curves.items()):
+            if sp == split:
+                ax.plot(eps, a, lw=2, label=method)
+        ax.axvline(1.0, color="gray", ls=":", lw=1)
+        ax.set_xlabel("epsilon (m)")
+        ax.set_ylabel("alpha: share of states within epsilon")
+        ax.set_ylim(0, 1.01)
+        ax.set_title(split.replace("_", " "), fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def draw_social_runs(spec: WorldSpec, runs: dict[str, dict], out: str | Path) -> None:
+    """Top-down: the scenario's walls, each method's robot path and the people's paths of the same trial
+    (dashed, one colour per method; a dot where each person started)."""
+    sx, sy = spec.size_m
+    fig, ax = plt.subplots(figsize=(min(16, 2 + sx * 0.6), min(12, 1.5 + sy * 0.6)))
+    for w in spec.walls:
+        ax.plot([w.start[0], w.end[0]], [w.start[1], w.end[1]], color="dimgray", lw=max(1.5, w.thickness_m * 20))
+    for o in spec.obstacles:
+        ax.add_patch(Circle(o.center, o.footprint_radius(), color="saddlebrown"))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (method, run) in enumerate(runs.items()):
+        c = colours[k % len(colours)]
+        robot = np.asarray(run["robot_path"])
+        ax.plot(robot[:, 0], robot[:, 1], color=c, lw=2.5, label=f"robot, {method}")
+        people = np.asarray(run["people_paths"], dtype=float)
+        people = np.where(people == -1.0, np.nan, people)
+        for j in range(people.shape[1] if people.ndim == 3 else 0):
+            ax.plot(people[:, j, 0], people[:, j, 1], color=c, lw=1, ls="--", alpha=0.8)
+            first = np.flatnonzero(np.isfinite(people[:, j, 0]))
+            if len(first):
+                ax.plot(*people[first[0], j], "o", color=c, ms=4)
+    ax.add_patch(Circle(spec.start.center, 0.3, fill=False, color="cyan", lw=2))
+    if spec.goal is not None:
+        ax.add_patch(Circle(spec.goal.center, spec.goal.radius_m, fill=False, color="magenta", lw=2))
+    ax.set_xlim(0, sx)
+    ax.set_ylim(0, sy)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{spec.name}: robot (solid) and people (dashed), trial 0", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

@@ -46,7 +46,8 @@ METHOD_ORDER = ("sterling", "vi_only", "mm_only", "autoencoder", "pixels")
 RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/errors.py")
 NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py",  # closed-loop driving records nothing
                 "sim/generate.py", "sim/demonstrate.py", "sim/roads.py",  # nor does writing world files or filming demos
-                "sim/voila_env.py", "sim/policy_drive.py")  # VOILA's RL environment, its robot driving by the service
+                "sim/voila_env.py", "sim/policy_drive.py",  # VOILA's RL environment, its robot driving by the service
+                "sim/people.py", "sim/social_drive.py")  # people, and the classical planner driving among them
 TRAINING_SOURCES = ("store", "models", "workers")
 # Serving: arcs and commands, costmaps, how an encoder is served; no dataset or training code imports them.
 NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py", "models/serving.py",
@@ -55,6 +56,7 @@ NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py",
                 "workers/voila.py", "models/gaifo.py", "workers/gaifo.py",  # its jobs: nothing STERLING trains on
                 "models/voila_config.py", "models/actor.py", "models/drive.py", "store/policies.py",
                 "workers/policies.py", "workers/demonstrations.py",
+                "models/social.py", "models/social_force.py", "models/classical.py", "store/pedestrians.py",  # people
                 # the service's ledger, metadata rows and artifact layout: training reads and writes plain folders
                 "store/artifacts.py", "store/db.py", "store/history.py", "store/jobs.py", "store/schema.py",
                 "workers/jobs.py")

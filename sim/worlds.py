@@ -26,12 +26,23 @@ A world file is YAML (or JSON, which YAML reads too)::
     terrains:                         # this world's own terrains (a user's photos of their own site)
       lawn: {photos: ["file:photos/lawn.jpg"], photo_span_m: 1.0, feels_like: grass}
       grass: {photos: ["file:photos/our_grass.jpg"]}   # a library name: other photos, the rest inherited
+    people:                           # people who walk (social force: goals, each other, walls, the robot)
+      - {start: [2, 1], goal: [2, 7], speed_mps: 1.2, group: 1, start_s: 0, loop: false, jitter_m: 0.3}
+    replay:                           # a recorded crowd (ETH/UCY file), each person real until the robot nears
+      {scene: biwi_hotel, origin: [6, 4], rotate_deg: 0, t0_s: 0, switch_m: 3.0}
 
 Obstacles may carry a ``texture`` (a poster, a door, a parked car's side) and an ``elevation_m`` (a
 poster hangs above the floor). A texture or photo is ``etr:NAME``, ``skimage:NAME`` or ``file:PATH``
 (relative to the world file's folder); a file must exist and be an image. A new terrain needs
 ``photos`` and a ``feel`` ({friction, drag_n_per_mps, roughness_m, wavelength_m}) or ``feels_like``
 (a library terrain); a library name redefined keeps every field it does not give.
+
+A person walks from ``start`` to ``goal`` at ``speed_mps`` once the world's clock passes ``start_s``
+(``loop``: back and forth), each trial's start and goal moved up to ``jitter_m`` at random; people who
+share a ``group`` walk together. ``replay.scene`` is a scene of ``ALIGNAV_PEDESTRIANS`` (default
+``../shared/data/pedestrians``) or ``file:PATH``; its frame is turned by ``rotate_deg`` and put at ``origin``,
+``t0_s`` into the recording; a replayed person switches to the social force when the robot comes within
+``switch_m``.
 
 Built-in worlds live beside this module (``sim/worlds/*.yaml``); a path to a file anywhere works
 wherever a built-in name does.
@@ -55,7 +66,7 @@ from .terrains import LIBRARY, Appearance, Feel, Terrain
 BUILTIN_DIR = Path(__file__).parent / "worlds"
 LIGHTING = ("day", "night")
 _TOP_KEYS = {"name", "description", "size_m", "ground", "lighting", "regions", "obstacles", "start", "goal", "route", "fence",
-             "preference", "shadows", "brightness", "walls", "terrains"}
+             "preference", "shadows", "brightness", "walls", "terrains", "people", "replay"}
 TEXTURE_KINDS = ("etr", "skimage", "file")
 
 
@@ -111,6 +122,27 @@ class Area:
 
 
 @dataclass(frozen=True)
+class Person:
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    speed_mps: float = 1.2
+    group: int = -1  # -1: walks alone
+    start_s: float = 0.0
+    loop: bool = False
+    jitter_m: float = 0.3
+    radius_m: float = 0.25
+
+
+@dataclass(frozen=True)
+class Replay:
+    scene: str  # a scene name of the pedestrian data folder, or file:PATH (absolute once parsed)
+    origin: tuple[float, float] = (0.0, 0.0)
+    rotate_deg: float = 0.0
+    t0_s: float = 0.0
+    switch_m: float = 3.0
+
+
+@dataclass(frozen=True)
 class WorldSpec:
     name: str
     description: str
@@ -129,6 +161,9 @@ class WorldSpec:
     brightness: float = 1.0
     walls: tuple[Wall, ...] = ()
     own_terrains: tuple[Terrain, ...] = ()  # the world file's terrains, new or redefining library ones
+    # Out of repr: the fingerprint adds them only when a world has them, so worlds without people keep theirs.
+    people: tuple[Person, ...] = field(default=(), repr=False)
+    replay: Replay | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def library(self) -> dict[str, Terrain]:
@@ -179,7 +214,8 @@ class WorldSpec:
         files = sorted({src for t in self.own_terrains for src in t.appearance.photos if src.startswith("file:")}
                        | {x.texture for x in (*self.obstacles, *self.walls) if x.texture.startswith("file:")})
         digests = [hashlib.sha1(Path(f[5:]).read_bytes()).hexdigest() for f in files]
-        return hashlib.sha1(f"{layout}\n{terrains}\n{digests}".encode()).hexdigest()[:12]
+        people = f"\n{self.people!r}\n{self.replay!r}" if self.people or self.replay else ""
+        return hashlib.sha1(f"{layout}\n{terrains}\n{digests}{people}".encode()).hexdigest()[:12]
 
     def preference_rank(self) -> dict[str, int]:
         """Terrain -> rank (0 best) from the evaluation-only preference order."""
@@ -325,9 +361,63 @@ def parse_world(data, default_name: str = "world", source: str = "") -> WorldSpe
         walls.append(wall)
     spec = WorldSpec(str(data.get("name", default_name)), str(data.get("description", "")), (sx, sy), ground, lighting,
                      tuple(regions), tuple(obstacles), start, goal, route, preference, source, fence, tuple(shadows),
-                     brightness, tuple(walls), tuple(own))
+                     brightness, tuple(walls), tuple(own), _people(data.get("people"), where, sx, sy),
+                     _replay(data.get("replay"), where, folder))
     _check_overlaps(spec, where)
     return spec
+
+
+def _people(data, where: str, sx: float, sy: float) -> tuple[Person, ...]:
+    if data is None:
+        return ()
+    if not isinstance(data, list):
+        raise WorldSpecError(f"{where}: people must be a list of {{start, goal, ...}}")
+    out = []
+    for i, d in enumerate(data):
+        what = f"{where}: person {i}"
+        if not isinstance(d, dict) or "start" not in d or "goal" not in d:
+            raise WorldSpecError(f"{what} must be a mapping with 'start' and 'goal'")
+        unknown = set(d) - {"start", "goal", "speed_mps", "group", "start_s", "loop", "jitter_m", "radius_m"}
+        if unknown:
+            raise WorldSpecError(f"{what} has unknown keys {sorted(unknown)}")
+        start, goal = _pair(d["start"], f"{what} start"), _pair(d["goal"], f"{what} goal")
+        for xy, which in ((start, "start"), (goal, "goal")):
+            if not (0 <= xy[0] <= sx and 0 <= xy[1] <= sy):
+                raise WorldSpecError(f"{what} {which} {list(xy)} lies outside the world [0, {sx}] x [0, {sy}]")
+        loop = d.get("loop", False)
+        if not isinstance(loop, bool):
+            raise WorldSpecError(f"{what}: loop is true or false, got {loop!r}")
+        group = d.get("group", -1)
+        if not isinstance(group, int) or isinstance(group, bool) or group < -1:
+            raise WorldSpecError(f"{what}: group must be a whole number (-1: alone), got {group!r}")
+        out.append(Person(start, goal, _number(d.get("speed_mps", 1.2), f"{what} speed_mps", 0.1, 3.0), group,
+                          _number(d.get("start_s", 0.0), f"{what} start_s", 0.0, 3600.0), loop,
+                          _number(d.get("jitter_m", 0.3), f"{what} jitter_m", 0.0, 5.0),
+                          _number(d.get("radius_m", 0.25), f"{what} radius_m", 0.1, 0.6)))
+    return tuple(out)
+
+
+def _replay(data, where: str, folder: Path) -> Replay | None:
+    if data is None:
+        return None
+    what = f"{where}: replay"
+    if not isinstance(data, dict) or "scene" not in data:
+        raise WorldSpecError(f"{what} must be a mapping with a 'scene'")
+    unknown = set(data) - {"scene", "origin", "rotate_deg", "t0_s", "switch_m"}
+    if unknown:
+        raise WorldSpecError(f"{what} has unknown keys {sorted(unknown)}")
+    scene = str(data["scene"])
+    if scene.startswith("file:"):
+        path = (folder / scene[5:]).resolve()
+        if not path.is_file():
+            raise WorldSpecError(f"{what}: no trajectory file {str(path)!r}")
+        scene = f"file:{path}"
+    elif not scene or "/" in scene or "\\" in scene:
+        raise WorldSpecError(f"{what}: scene must be a scene name or file:PATH, got {scene!r}")
+    return Replay(scene, _pair(data.get("origin", (0.0, 0.0)), f"{what} origin"),
+                  _number(data.get("rotate_deg", 0.0), f"{what} rotate_deg", -360.0, 360.0),
+                  _number(data.get("t0_s", 0.0), f"{what} t0_s", 0.0, 1e5),
+                  _number(data.get("switch_m", 3.0), f"{what} switch_m", 0.0, 50.0))
 
 
 def _number(value, what: str, lo: float, hi: float) -> float:

@@ -78,6 +78,12 @@ def voila(args: argparse.Namespace) -> int:
                 cache=args.cache, seed=args.seed, start_along_route=args.start_along_route)
 
 
+def social(args: argparse.Namespace) -> int:
+    from alignav.bench.social import main
+    return main(args.out, data=args.data, test_data=args.test_data, methods=args.methods, scenarios=args.scenarios,
+                trials=args.trials, stride=args.stride, cache=args.cache, parts=tuple(args.parts))
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks (print and save JSON + Markdown)").add_subparsers(
         dest="bench_command", required=True)
@@ -218,3 +224,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="the share of training episodes started along the route (default 0; see train voila --help)")
     bvo.add_argument("--cache", default="runs/bench-cache", help="demos and policies, reused and resumed")
     bvo.set_defaults(func=voila)
+    bso = bench.add_parser("social", help="social navigation: the classical planner in real walkers' places (ETH/UCY, "
+                           "alpha(epsilon)) and among simulated people (frontal approach, intersection, doorway)")
+    bso.add_argument("--out", default="bench/results/social.json", help=OUT_HELP)
+    bso.add_argument("--data", default="../shared/data/pedestrians", help="folder of ETH/UCY scene files (*.txt)")
+    bso.add_argument("--test-data", default=None, help="another folder of scenes: the out-of-distribution split "
+                     "(default: the scenes of --data not trained on)")
+    bso.add_argument("--methods", nargs="+", choices=("classical", "classical_social"),
+                     default=["classical", "classical_social"], help="planners (default both)")
+    bso.add_argument("--scenarios", nargs="+", default=None,
+                     help="closed-loop worlds (default social_frontal social_intersection social_doorway)")
+    bso.add_argument("--trials", type=int, default=10, help="closed-loop trials per scenario and method (default 10)")
+    bso.add_argument("--stride", type=int, default=5, help="take every stride-th state of each track (default 5: 2 s)")
+    bso.add_argument("--parts", nargs="+", choices=("offline", "closed_loop", "crowd"),
+                     default=["offline", "closed_loop", "crowd"], help="which parts to run (default all)")
+    bso.add_argument("--cache", default="runs/bench-cache", help="per-state scores and trials, reused and resumed")
+    bso.set_defaults(func=social)

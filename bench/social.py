@@ -1,0 +1,264 @@
+"""Social navigation's benchmark (dissertation chapter 5): the classical planner against real human walkers.
+
+    alignav bench social --out bench/results/social.json [--data DIR] [--test-data DIR]
+
+- ``offline``: every walking person of the ETH/UCY scenes is a demonstrator. At each of their states (every
+  ``stride``-th observation, 0.4 s apart) the planner is put in their place, with what a robot there would
+  sense (a 2-D scan of the other people) and their own goal 8 to 10 m ahead; d = the Hausdorff distance
+  between its global plan and the path the person walked to that goal, alpha(epsilon) = the share of states
+  with d <= epsilon, and the L2 distance between its command and the person's next 2 s of (v, omega).
+  Splits: ``in_distribution`` = tracks of the training scenes that start in their last fifth (held out by
+  time), ``out_of_distribution`` = scenes held out whole (``--test-data`` names another folder instead);
+  ``per_scene`` = every scene whole. The planner in a person's place has a person's size and speed.
+- ``closed_loop``: the simulated Husky drives each scenario (``social_frontal``, ``social_intersection``,
+  ``social_doorway``) ``--trials`` times per method with the people walking; each trial's measures are
+  cached, so a cut run resumes.
+- ``crowd``: how many times a second 20 social-force people step beside the robot's simulation.
+
+Plots: the alpha(epsilon) CDF per split (``*_alpha.png``) and a top-down picture of each scenario's first
+trial per method (``*_SCENARIO.png``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from alignav.bench.report import save
+from alignav.models.classical import ClassicalSettings, classical_step
+from alignav.models.drive import hausdorff_m
+from alignav.models.planner import scan_to_points
+from alignav.models.social import SCAN_RANGE_M, SocialDemos, alpha, alpha_curve, beam_angles, demonstrations_from_tracks, densify
+from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
+
+log = logging.getLogger(__name__)
+
+METHODS = ("classical", "classical_social")
+SCENARIOS = ("social_frontal", "social_intersection", "social_doorway")
+TRAIN_SCENES = ("biwi_hotel", "crowds_zara01", "crowds_zara02", "students001")  # the rest are held out whole
+HELD_OUT_SHARE = 0.2  # of a training scene's time: its last fifth is the in-distribution test split
+# A planner in a walking person's place: a person's size (a body 0.25 m round) and a walker's top speed.
+PERSON_PLANNING = ClassicalSettings(robot_radius_m=0.25, inflation_m=0.55, max_speed_mps=1.6)
+COMMAND_HORIZON = 5  # the person's next 2 s of (v, omega), 0.4 s apart
+
+
+def scene_demos(path: Path, stride: int) -> SocialDemos:
+    scene = read_scene(path)
+    return demonstrations_from_tracks(scene.name, [(t.person, t.t_s, t.xy) for t in scene.tracks], OBSERVATION_DT_S,
+                                      stride=stride)
+
+
+def evaluate_state(demos: SocialDemos, i: int, method: str, settings: ClassicalSettings = PERSON_PLANNING) -> tuple[float, float]:
+    """(d, command L2) of one demonstration state: the Hausdorff distance (m) between the planner's global plan
+    and the demonstrated path to the goal, and the mean L2 between its command held and the person's next 2 s
+    of (v, omega)."""
+    points = scan_to_points(demos.scan[i], beam_angles(demos.scan.shape[1]), SCAN_RANGE_M)
+    people = demos.people_of(i) if method == "classical_social" else None
+    plan, command, _ = classical_step(points, demos.goal[i], tuple(np.clip(demos.velocity[i], [0.0, -1.5], [1.6, 1.5])),
+                                      settings, people)
+    d = hausdorff_m(densify(plan), densify(demos.path_of(i))) if len(plan) else float("inf")
+    future = demos.commands[i, :COMMAND_HORIZON]
+    future = future[np.isfinite(future[:, 0])]
+    l2 = float(np.linalg.norm(future - command[None], axis=1).mean()) if len(future) else float("nan")
+    return d, l2
+
+
+def offline_scores(demos: SocialDemos, method: str, cache: Path, key: str) -> dict:
+    """d and L2 of every state (cached per scene, split and method), and their summary."""
+    path = cache / "social" / f"offline-{key}-{method}.json"
+    if path.exists():
+        rows = json.loads(path.read_text())
+    else:
+        rows = [evaluate_state(demos, i, method) for i in tqdm(range(len(demos)), desc=f"{key} {method}", unit="state",
+                                                               leave=False)]
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(rows))
+    d = np.array([r[0] for r in rows])
+    l2 = np.array([r[1] for r in rows])
+    return {"n": len(rows), "alpha": alpha(d), "median_hausdorff_m": float(np.median(d)) if len(d) else float("nan"),
+            "median_command_l2": float(np.nanmedian(l2)) if np.isfinite(l2).any() else float("nan"), "_d": d.tolist()}
+
+
+def _split(demos: SocialDemos, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of people whose track starts before / in the scene's last HELD_OUT_SHARE of time."""
+    first = {}
+    for p, t in zip(demos.person, demos.t_s):
+        first[p] = min(first.get(p, np.inf), t)
+    late = np.array([first[p] >= (1 - HELD_OUT_SHARE) * duration_s for p in demos.person], bool)
+    return np.flatnonzero(~late), np.flatnonzero(late)
+
+
+def offline(data: Path, test_data: Path | None, methods: list[str], stride: int, cache: Path) -> tuple[dict, dict, dict]:
+    files = scene_files(data)
+    digest = hashlib.sha1(b"".join(p.read_bytes() for p in files.values())).hexdigest()[:8]
+    per_scene, splits, curves = {}, {"in_distribution": [], "out_of_distribution": []}, {}
+    for name, path in files.items():
+        demos = scene_demos(path, stride)
+        duration = read_scene(path).duration_s
+        key = f"{name}-{digest}-s{stride}"
+        per_scene[name] = {m: offline_scores(demos, m, cache, key) for m in methods}
+        if name in TRAIN_SCENES:
+            _, late = _split(demos, duration)
+            splits["in_distribution"].append((name, late))
+        elif test_data is None:
+            splits["out_of_distribution"].append((name, None))
+    if test_data is not None:
+        t_files = scene_files(test_data)
+        t_digest = hashlib.sha1(b"".join(p.read_bytes() for p in t_files.values())).hexdigest()[:8]
+        for name, path in t_files.items():
+            demos = scene_demos(path, stride)
+            per_test = {m: offline_scores(demos, m, cache, f"test-{name}-{t_digest}-s{stride}") for m in methods}
+            splits["out_of_distribution"].append((name, per_test))
+    out: dict = {}
+    for split, members in splits.items():
+        out[split] = {}
+        for m in methods:
+            d = []
+            for name, rows in members:
+                scores = rows[m] if isinstance(rows, dict) else per_scene[name][m]
+                all_d = np.array(scores["_d"])
+                d.append(all_d if rows is None or isinstance(rows, dict) else all_d[rows])
+            d_all = np.concatenate(d) if d else np.zeros(0)
+            out[split][m] = {"n": int(len(d_all)), "alpha": alpha(d_all),
+                             "median_hausdorff_m": float(np.median(d_all)) if len(d_all) else float("nan"),
+                             "scenes": [name for name, _ in members]}
+            curves[(split, m)] = alpha_curve(d_all)
+    for scores in per_scene.values():
+        for s in scores.values():
+            s.pop("_d")
+    return out, per_scene, curves
+
+
+def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeout_s: float) -> dict:
+    """One trial's measures (cached by scenario, method, trial and the world file's fingerprint)."""
+    from alignav.sim.people import Crowd
+    from alignav.sim.robot import HuskyRobot
+    from alignav.sim.scene import Scene
+    from alignav.sim.social_drive import drive_among_people
+    from alignav.sim.worlds import load_world
+    spec = load_world(scenario)
+    path = cache / "social" / f"trial-{scenario}-{spec.fingerprint()}-{method}-{trial}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    rng = np.random.default_rng(trial)
+    with Scene(spec, seed=trial, renderer="tiny", photos=False) as scene:
+        start = np.asarray(spec.start.center) + rng.uniform(-spec.start.radius_m, spec.start.radius_m, 2)
+        robot = HuskyRobot(scene, tuple(start), np.radians(spec.start.yaw_deg), rng)
+        crowd = Crowd(scene, rng)
+        run = drive_among_people(scene, robot, crowd, spec.goal.center, spec.goal.radius_m, method, timeout_s=timeout_s)
+    result = run.measures() | {"robot_path": run.path[:, :2].round(3).tolist(),
+                               "people_paths": np.where(np.isfinite(run.people), run.people, -1.0).round(3).tolist(),
+                               "wall_seconds": run.wall_seconds, "plan_ms_median": float(np.median(run.plan_ms))}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result))
+    return result
+
+
+def summarise(trials: list[dict]) -> dict:
+    def mean(key):
+        v = np.array([t[key] for t in trials], dtype=float)
+        return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
+    return {"trials": len(trials), "successes": sum(bool(t["reached"]) and t["collisions"] == 0 for t in trials),
+            "collisions": sum(int(t["collisions"]) for t in trials),
+            "min_person_distance_m": float(min(t["min_person_distance_m"] for t in trials)),
+            "personal_space_s": mean("personal_space_s"), "person_delay_s": mean("person_delay_s"),
+            "person_extra_m": mean("person_extra_m"), "time_to_goal_s": mean("time_to_goal_s")}
+
+
+def crowd_rate(people: int = 20, sim_s: float = 10.0, seed: int = 0) -> dict:
+    """Crowd steps per wall second with ``people`` social-force walkers crossing an open 20 x 20 m square around
+    the simulated robot (its physics running between the steps), and the whole loop's real-time factor."""
+    from alignav.sim.base_control import BaseController
+    from alignav.sim.people import PEOPLE_HZ, Crowd
+    from alignav.sim.robot import HuskyRobot
+    from alignav.sim.scene import Scene
+    from alignav.sim.worlds import parse_world
+    rng = np.random.default_rng(seed)
+    ends = rng.uniform(1.0, 19.0, (people, 2, 2))
+    spec = parse_world({"size_m": [20, 20], "ground": "cement", "fence": True, "start": {"center": [10, 10]},
+                        "people": [{"start": a.tolist(), "goal": b.tolist(), "loop": True} for a, b in ends]}, "crowd")
+    with Scene(spec, seed=seed, renderer="tiny", photos=False) as scene:
+        robot = HuskyRobot(scene, (10.0, 10.0), 0.0, rng)
+        crowd = Crowd(scene, rng)
+        base = BaseController(robot)
+        base.set(0.5, 0.3)
+        every = int(round(1.0 / (PEOPLE_HZ * robot.dt)))
+        crowd_s, wall0, steps = 0.0, time.perf_counter(), 0
+        for k in range(int(sim_s / robot.dt)):
+            if k % every == 0:
+                t0 = time.perf_counter()
+                crowd.step(every * robot.dt, np.array(robot.true_pose()[:2]))
+                crowd_s += time.perf_counter() - t0
+                steps += 1
+            base.step()
+        wall = time.perf_counter() - wall0
+    return {"people": people, "people_hz": PEOPLE_HZ, "steps": steps, "steps_per_s": steps / crowd_s,
+            "real_time_factor": sim_s / wall}
+
+
+def main(out: str, data: str, test_data: str | None = None, methods: list[str] | None = None,
+         scenarios: list[str] | None = None, trials: int = 10, stride: int = 5, cache: str = "runs/bench-cache",
+         timeout_s: float = 60.0, parts: tuple[str, ...] = ("offline", "closed_loop", "crowd")) -> int:
+    methods = list(methods or METHODS)
+    scenarios = list(scenarios or SCENARIOS)
+    cache_dir = Path(cache)
+    results: dict = {"methods": methods, "stride": stride, "settings": {"person_planning": PERSON_PLANNING.__dict__}}
+    if "offline" in parts:
+        results["offline"], results["per_scene"], curves = offline(Path(data), Path(test_data) if test_data else None,
+                                                                   methods, stride, cache_dir)
+        results["train_scenes"] = list(TRAIN_SCENES)
+        from alignav.bench.plots import draw_alpha_curves
+        draw_alpha_curves(curves, Path(out).with_name(Path(out).stem + "_alpha.png"))
+    if "closed_loop" in parts:
+        from alignav.bench.plots import draw_social_runs
+        from alignav.sim.worlds import load_world
+        results["closed_loop"] = {}
+        for scenario in scenarios:
+            results["closed_loop"][scenario] = {}
+            firsts = {}
+            for m in methods:
+                runs = [closed_loop_trial(scenario, m, t, cache_dir, timeout_s)
+                        for t in tqdm(range(trials), desc=f"{scenario} {m}", unit="trial")]
+                results["closed_loop"][scenario][m] = summarise(runs)
+                firsts[m] = runs[0]
+            draw_social_runs(load_world(scenario), firsts, Path(out).with_name(f"{Path(out).stem}_{scenario}.png"))
+    if "crowd" in parts:
+        results["crowd"] = crowd_rate()
+    return save(out, results, markdown)
+
+
+def markdown(r: dict) -> str:
+    lines = []
+    if "offline" in r:
+        lines += ["Social compliance on real walkers (ETH/UCY): the planner in each person's place, d = Hausdorff "
+                  "distance of its plan from the path they walked, alpha(eps) = share of states with d <= eps.", "",
+                  "| split / scene | method | states | alpha(0.5) | alpha(1.0) | alpha(2.0) | alpha(3.0) | median d (m) |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        rows = [(k, v) for k, v in r["offline"].items()] + [(f"scene {k}", v) for k, v in r["per_scene"].items()]
+        for name, by_method in rows:
+            for m, s in by_method.items():
+                a = s["alpha"]
+                lines.append(f"| {name} | {m} | {s['n']} | {a['0.5']:.2f} | {a['1.0']:.2f} | {a['2.0']:.2f} | "
+                             f"{a['3.0']:.2f} | {s['median_hausdorff_m']:.2f} |")
+        lines.append("")
+    if "closed_loop" in r:
+        lines += ["Closed loop in the simulator (Husky, people by social force).", "",
+                  "| scenario | method | successes | collisions | min distance (m) | personal space (s) | "
+                  "person delay (s) | time to goal (s) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for sc, by_method in r["closed_loop"].items():
+            for m, s in by_method.items():
+                lines.append(f"| {sc} | {m} | {s['successes']}/{s['trials']} | {s['collisions']} | "
+                             f"{s['min_person_distance_m']:.2f} | {s['personal_space_s']:.2f} | {s['person_delay_s']:.2f} | "
+                             f"{s['time_to_goal_s']:.1f} |")
+        lines.append("")
+    if "crowd" in r:
+        c = r["crowd"]
+        lines.append(f"Crowd: {c['people']} social-force people step {c['steps_per_s']:.0f} times per wall second beside "
+                     f"the robot's physics (the whole loop {c['real_time_factor']:.2f} x real time).")
+    return "\n".join(lines) + "\n"
