@@ -10,9 +10,10 @@
   Splits: ``in_distribution`` = tracks of the training scenes that start in their last fifth (held out by
   time), ``out_of_distribution`` = scenes held out whole (``--test-data`` names another folder instead);
   ``per_scene`` = every scene whole. The planner in a person's place has a person's size and speed.
-- ``closed_loop``: the simulated Husky drives each scenario (``social_frontal``, ``social_intersection``,
-  ``social_doorway``) ``--trials`` times per method with the people walking; each trial's measures are
-  cached, so a cut run resumes.
+- ``closed_loop``: the simulated Husky drives each scenario (``SCENARIOS``: SCAND's frontal approach,
+  intersection, narrow doorway, overtaking, with and against traffic, a conversational group, a queue, a
+  blind corner, and a replayed real crowd) ``--trials`` times per method with the people walking; each
+  trial's measures are cached (keyed by the world file and the code), so a cut run resumes.
 - ``crowd``: how many times a second 20 social-force people step beside the robot's simulation.
 
 Plots: the alpha(epsilon) CDF per split (``*_alpha.png``) and a top-down picture of each scenario's first
@@ -40,7 +41,8 @@ from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 log = logging.getLogger(__name__)
 
 METHODS = ("classical", "classical_social")
-SCENARIOS = ("social_frontal", "social_intersection", "social_doorway")
+SCENARIOS = ("social_frontal", "social_intersection", "social_doorway", "social_overtaking", "social_with_traffic",
+             "social_against_traffic", "social_group", "social_queue", "social_blind_corner", "social_replay_zara")
 TRAIN_SCENES = ("biwi_hotel", "crowds_zara01", "crowds_zara02", "students001")  # the rest are held out whole
 HELD_OUT_SHARE = 0.2  # of a training scene's time: its last fifth is the in-distribution test split
 # A planner in a walking person's place: a person's size (a body 0.25 m round) and a walker's top speed.
@@ -94,9 +96,15 @@ def _split(demos: SocialDemos, duration_s: float) -> tuple[np.ndarray, np.ndarra
     return np.flatnonzero(~late), np.flatnonzero(late)
 
 
+# The code a cached per-state score or trial depends on: another planner or measure is not served old figures.
+OFFLINE_SOURCES = ("models/classical.py", "models/social.py", "models/drive.py", "models/planner.py", "store/pedestrians.py")
+TRIAL_SOURCES = (*OFFLINE_SOURCES, "models/social_force.py", "sim")
+
+
 def offline(data: Path, test_data: Path | None, methods: list[str], stride: int, cache: Path) -> tuple[dict, dict, dict]:
+    from alignav.bench.representation import source_digest
     files = scene_files(data)
-    digest = hashlib.sha1(b"".join(p.read_bytes() for p in files.values())).hexdigest()[:8]
+    digest = hashlib.sha1(b"".join(p.read_bytes() for p in files.values())).hexdigest()[:8] + source_digest(*OFFLINE_SOURCES)
     per_scene, splits, curves = {}, {"in_distribution": [], "out_of_distribution": []}, {}
     for name, path in files.items():
         demos = scene_demos(path, stride)
@@ -110,7 +118,7 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
             splits["out_of_distribution"].append((name, None))
     if test_data is not None:
         t_files = scene_files(test_data)
-        t_digest = hashlib.sha1(b"".join(p.read_bytes() for p in t_files.values())).hexdigest()[:8]
+        t_digest = hashlib.sha1(b"".join(p.read_bytes() for p in t_files.values())).hexdigest()[:8] + digest[8:]
         for name, path in t_files.items():
             demos = scene_demos(path, stride)
             per_test = {m: offline_scores(demos, m, cache, f"test-{name}-{t_digest}-s{stride}") for m in methods}
@@ -142,8 +150,10 @@ def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeo
     from alignav.sim.scene import Scene
     from alignav.sim.social_drive import drive_among_people
     from alignav.sim.worlds import load_world
+    from alignav.bench.representation import source_digest
     spec = load_world(scenario)
-    path = cache / "social" / f"trial-{scenario}-{spec.fingerprint()}-{method}-{trial}.json"
+    code = source_digest(*TRIAL_SOURCES)
+    path = cache / "social" / f"trial-{scenario}-{spec.fingerprint()}-{code}-{method}-{trial}.json"
     if path.exists():
         return json.loads(path.read_text())
     rng = np.random.default_rng(trial)

@@ -111,6 +111,7 @@ class Crowd:
         self.replayed = np.arange(n) >= self.n_walkers
         self.switched = np.zeros(n, bool)
         self.present = np.zeros(n, bool)
+        self.appeared = np.zeros(n, bool)  # someone due who would appear inside the robot waits until it has passed
         self.gone = np.zeros(n, bool)  # replayed people whose track ended, or who walked out after switching
         state = CrowdState(self.start_xy.copy(), np.zeros((n, 2)), self.end_xy.copy(), np.array(speeds), np.array(radii),
                            np.array(groups))
@@ -153,22 +154,38 @@ class Crowd:
         """Advance ``dt_s``: people whose time has come appear, replayed ones follow their tracks (or, near the
         robot, switch to the social force for good), the rest move by the social force."""
         self.time_s = t = self.time_s + dt_s
-        self.gone |= self.replayed & ~self.switched & (t > self.end_s)
-        self.present = (self.begin_s <= t) & ~self.gone
+        ended = self.replayed & (t > self.end_s)
+        # A replayed person's walk without the robot is their recording: it ends where and when their track does.
+        self.arrived_alone_s[ended & np.isnan(self.arrived_alone_s)] = self.end_s[ended & np.isnan(self.arrived_alone_s)]
+        finished = ended & ~self.switched & np.isnan(self.arrived_s)
+        self.arrived_s[finished] = self.end_s[finished]
+        self.gone |= ended & ~self.switched
+        pos, vel = _interpolate(self.grid_t, self.grid_xy, t) if len(self.grid_t) else (np.zeros((0, 2)), np.zeros((0, 2)))
+        due = (self.begin_s <= t) & ~self.gone & ~self.appeared
+        if due.any():
+            where = self.state.position.copy()
+            where[self.n_walkers:] = np.where(np.isfinite(pos), pos, where[self.n_walkers:])
+            clear = np.ones(len(due), bool) if robot_xy is None else (
+                np.linalg.norm(where - np.asarray(robot_xy), axis=1) > self.robot_radius_m + self.state.radius_m + 0.2)
+            self.appeared |= due & clear
+        self.present = self.appeared & ~self.gone
         replaying = self.replayed & ~self.switched & self.present
         if robot_xy is not None and self.switch_m > 0:
             near = np.linalg.norm(self.state.position - np.asarray(robot_xy), axis=1) < self.switch_m
             self.switched |= replaying & near
             replaying &= ~self.switched
         if len(self.grid_t):
-            pos, vel = _interpolate(self.grid_t, self.grid_xy, t)
             live = self.replayed & self.present
             rows = np.flatnonzero(live)
             ok = np.isfinite(pos[rows - self.n_walkers, 0])
             rows = rows[ok]
-            self.alone.position[rows], self.alone.velocity[rows] = pos[rows - self.n_walkers], vel[rows - self.n_walkers]
+            new = pos[rows - self.n_walkers]
+            self.walked_alone_m[rows] += np.linalg.norm(new - self.alone.position[rows], axis=1) * self._shown[rows]
+            self.alone.position[rows], self.alone.velocity[rows] = new, vel[rows - self.n_walkers]
             mine = rows[replaying[rows]]
-            self.state.position[mine], self.state.velocity[mine] = pos[mine - self.n_walkers], vel[mine - self.n_walkers]
+            new = pos[mine - self.n_walkers]
+            self.walked_m[mine] += np.linalg.norm(new - self.state.position[mine], axis=1) * self._shown[mine]
+            self.state.position[mine], self.state.velocity[mine] = new, vel[mine - self.n_walkers]
         moving = self.present & ~replaying
         self.state, arrived = self._advance(self.state, dt_s, robot_xy, moving, self.walked_m, self.arrived_s)
         self.gone |= arrived & self.replayed  # a replayed person moved aside walks out where their track left
@@ -205,8 +222,9 @@ class Crowd:
 
     def delays(self) -> tuple[float, float]:
         """Mean delay (s) and mean extra walking (m) the robot caused, over people who arrived in both crowds
-        (NaN, NaN if nobody did)."""
-        both = np.isfinite(self.arrived_s) & np.isfinite(self.arrived_alone_s)
+        (NaN, NaN if nobody did): the world file's people, and the replayed people it came near (the rest
+        walked exactly their recording)."""
+        both = np.isfinite(self.arrived_s) & np.isfinite(self.arrived_alone_s) & (~self.replayed | self.switched)
         if not both.any():
             return float("nan"), float("nan")
         return (float(np.mean(self.arrived_s[both] - self.arrived_alone_s[both])),

@@ -154,12 +154,12 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
                 on_step({"pose": pose, "plan": plan, "command": command, "time_s": robot.time_s})
         base.step()
     robot.command(0.0, 0.0)
-    # The people walk on (the robot standing where it stopped) so that the delay counts whole walks.
-    x, y, _ = robot.true_pose()
+    # The people walk on so that the delay counts whole walks; the robot is taken as gone on its way (left
+    # standing at its goal it would block whoever walks past it).
     for _ in range(int(settle_s * PEOPLE_HZ)):
         if crowd.all_arrived():
             break
-        crowd.step(dt_people, np.array([x, y]))
+        crowd.step(dt_people, None)
     delay, extra = crowd.delays()
     return SocialRun(np.asarray(path), np.asarray(people).reshape(len(people), len(crowd), 2), reached, collisions,
                      float(min_gap), close_s, delay, extra, reached_at, plan_ms, time.perf_counter() - wall0)

@@ -233,7 +233,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     bso.add_argument("--methods", nargs="+", choices=("classical", "classical_social"),
                      default=["classical", "classical_social"], help="planners (default both)")
     bso.add_argument("--scenarios", nargs="+", default=None,
-                     help="closed-loop worlds (default social_frontal social_intersection social_doorway)")
+                     help="closed-loop worlds (default the ten social_* scenarios)")
     bso.add_argument("--trials", type=int, default=10, help="closed-loop trials per scenario and method (default 10)")
     bso.add_argument("--stride", type=int, default=5, help="take every stride-th state of each track (default 5: 2 s)")
     bso.add_argument("--parts", nargs="+", choices=("offline", "closed_loop", "crowd"),
