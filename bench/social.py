@@ -145,12 +145,12 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
 
 def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeout_s: float) -> dict:
     """One trial's measures (cached by scenario, method, trial and the world file's fingerprint)."""
+    from alignav.bench.representation import source_digest
     from alignav.sim.people import Crowd
     from alignav.sim.robot import HuskyRobot
     from alignav.sim.scene import Scene
     from alignav.sim.social_drive import drive_among_people
     from alignav.sim.worlds import load_world
-    from alignav.bench.representation import source_digest
     spec = load_world(scenario)
     code = source_digest(*TRIAL_SOURCES)
     path = cache / "social" / f"trial-{scenario}-{spec.fingerprint()}-{code}-{method}-{trial}.json"

@@ -172,6 +172,90 @@ def demonstrations_from_tracks(scene: str, tracks: list[tuple[int, np.ndarray, n
                        np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people))
 
 
+def scan_from_points(points_xyz: np.ndarray, z_range_m: tuple[float, float] = (-0.3, 1.5), beams: int = SCAN_BEAMS,
+                     range_m: float = SCAN_RANGE_M) -> np.ndarray:
+    """A 3-D cloud (sensor frame, m) flattened to a 2-D scan: per beam the nearest point whose height lies in
+    ``z_range_m`` (the ground and what is overhead left out); inf where none is within ``range_m``."""
+    p = np.asarray(points_xyz, dtype=np.float64).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1) & (p[:, 2] >= z_range_m[0]) & (p[:, 2] <= z_range_m[1])]
+    r = np.hypot(p[:, 0], p[:, 1])
+    keep = (r > 0.05) & (r <= range_m)
+    p, r = p[keep], r[keep]
+    out = np.full(beams, np.inf)
+    beam = np.round((np.arctan2(p[:, 1], p[:, 0]) + np.pi) / (2 * np.pi) * beams).astype(np.int64) % beams
+    np.minimum.at(out, beam, r)
+    return out
+
+
+def demonstrations_from_odometry(scene: str, t_s: np.ndarray, pose: np.ndarray, twist: np.ndarray, scan_t_s: np.ndarray,
+                                 scans: np.ndarray, every_s: float = 0.5, goal_beyond_m: float = 10.0,
+                                 dt_s: float = 0.4) -> SocialDemos:
+    """States of a driven robot (SCAND, or a teleoperated run): every ``every_s`` a scan ``[beams]`` (the nearest
+    one in time), the odometry pose ``[T, 3]`` and twist ``[T, 2]`` (v, omega) interpolated at its time; the goal
+    is the first later pose more than ``goal_beyond_m`` away, the path the poses up to it, the future the next
+    FUTURE_S of poses and commands sampled ``dt_s`` apart. States with no such goal (the run's last metres) are
+    left out. No people are tracked in such a run: ``people`` is empty."""
+    horizon = int(round(FUTURE_S / dt_s))
+    t_s, pose, twist = np.asarray(t_s, float), np.asarray(pose, float), np.asarray(twist, float)
+    yaw = np.unwrap(pose[:, 2])
+    rows: dict[str, list] = {k: [] for k in ("t", "scan", "vel", "goal", "future", "cmd")}
+    paths = []
+    if len(t_s) < 2 or len(scan_t_s) == 0:
+        return _empty_demos(scene, scans.shape[1] if scans.ndim == 2 else SCAN_BEAMS, horizon)
+
+    def at(times):
+        times = np.asarray(times, float)
+        xy = np.column_stack([np.interp(times, t_s, pose[:, 0]), np.interp(times, t_s, pose[:, 1])])
+        return xy, np.interp(times, t_s, yaw), np.column_stack([np.interp(times, t_s, twist[:, 0]),
+                                                               np.interp(times, t_s, twist[:, 1])])
+    for now in np.arange(max(t_s[0], scan_t_s[0]), t_s[-1], every_s):
+        xy, heading, vel = at([now])
+        later = np.flatnonzero(t_s > now)
+        far = later[np.linalg.norm(pose[later, :2] - xy[0], axis=1) > goal_beyond_m]
+        if len(far) == 0:
+            continue
+        g = int(far[0])
+        k = int(np.argmin(np.abs(scan_t_s - now)))
+        ahead = now + dt_s * np.arange(1, horizon + 1)
+        fxy, _, fcmd = at(ahead)
+        past_end = ahead > t_s[-1]
+        fut = to_frame(fxy, xy[0], heading[0])
+        fut[past_end], fcmd[past_end] = np.nan, np.nan
+        rows["t"].append(now)
+        rows["scan"].append(scans[k])
+        rows["vel"].append(vel[0])
+        rows["goal"].append(to_frame(pose[g, :2], xy[0], heading[0]))
+        rows["future"].append(fut)
+        rows["cmd"].append(fcmd)
+        inside = later[later <= g]
+        paths.append(to_frame(np.vstack([xy, pose[inside, :2]]), xy[0], heading[0]))
+    n = len(rows["t"])
+    if n == 0:
+        return _empty_demos(scene, scans.shape[1], horizon)
+    return SocialDemos(np.array([scene] * n), np.zeros(n, np.int64), np.array(rows["t"]), np.array(rows["scan"]),
+                       np.array(rows["vel"]), np.array(rows["goal"]), np.array(rows["future"]), np.array(rows["cmd"]),
+                       np.concatenate(paths), _offsets(paths), np.zeros((0, 4)), np.zeros(n + 1, np.int64))
+
+
+def _empty_demos(scene: str, beams: int, horizon: int) -> SocialDemos:
+    return SocialDemos(np.array([], dtype=str), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, beams)), np.zeros((0, 2)),
+                       np.zeros((0, 2)), np.zeros((0, horizon, 2)), np.zeros((0, horizon, 2)), np.zeros((0, 2)),
+                       np.zeros(1, np.int64), np.zeros((0, 4)), np.zeros(1, np.int64))
+
+
+def concatenate_demos(parts: list[SocialDemos]) -> SocialDemos:
+    """One set of demonstrations from several (their flat paths and people re-offset)."""
+    parts = [p for p in parts if len(p)]
+    if not parts:
+        return _empty_demos("", SCAN_BEAMS, int(round(FUTURE_S / 0.4)))
+    paths = [p.path_of(i) for p in parts for i in range(len(p))]
+    people = [p.people_of(i) for p in parts for i in range(len(p))]
+    cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
+    return SocialDemos(cat("scene"), cat("person"), cat("t_s"), cat("scan"), cat("velocity"), cat("goal"), cat("future"),
+                       cat("commands"), np.concatenate(paths), _offsets(paths),
+                       np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people))
+
+
 def _others_at(tracks, me: int, t_s: float, dt_s: float) -> np.ndarray:
     """The other people present at ``t_s``: ``[M, 4]`` world (x, y, vx, vy)."""
     out = []

@@ -25,9 +25,9 @@ import sys
 from alignav import __version__
 from alignav.models.errors import AlignavError
 
-from . import bench, data, demo, service, sim, training, ui
+from . import bench, data, demo, service, sim, social, training, ui
 
-GROUPS = (sim, data, training, bench, service, ui, demo)
+GROUPS = (sim, data, training, bench, service, ui, demo, social)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,124 @@
+"""Social demonstrations in one format: from real ETH/UCY walkers, from SCAND bags (Jackal and Spot topics,
+written here with SCAND's topic names and message types, as SCAND's own bags are not reachable from this
+machine) and from teleoperated simulator runs; the file round trip and the refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from alignav.models.errors import BagError, DatasetError
+from alignav.models.social import beam_angles, scan_from_points
+from alignav.sim.scand_bag import ScandBagWriter
+from alignav.store.social_demos import from_bag, load_demos, save_demos
+
+from .conftest import SHARED, run_cli
+
+
+def _person_cloud(rel_xy: np.ndarray, z0: float = -0.45) -> np.ndarray:
+    """A person 0.25 m round standing at ``rel_xy`` (sensor frame) and the ground below the sensor."""
+    a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    rings = [np.column_stack([rel_xy[0] + 0.25 * np.cos(a), rel_xy[1] + 0.25 * np.sin(a), np.full_like(a, z)])
+             for z in (-0.2, 0.3, 0.8)]
+    g = np.mgrid[-3:3:0.5, -3:3:0.5].reshape(2, -1).T
+    ground = np.column_stack([g, np.full(len(g), z0)])
+    return np.vstack(rings + [ground])
+
+
+def _write_drive(path, robot: str, nan_at: int | None = None, length_m: float = 15.0, extra: bool = False) -> None:
+    """A 1 m/s straight drive along +x past a person standing at (8, 1), as SCAND's robots record it."""
+    with ScandBagWriter(path, robot=robot, extra=extra) as w:
+        for k in range(int(length_m * 10)):
+            t_ns = 1_000_000_000 + k * 100_000_000
+            x = 0.1 * k
+            w.odometry(t_ns, float("nan") if k == nan_at else x, 0.0, 0.0, 1.0, 0.0)
+            if k % 2 == 0:
+                w.cloud(t_ns, _person_cloud(np.array([8.0 - x, 1.0])))
+            w.joy(t_ns, [0.0, 1.0, 0.0, 0.0], [0, 0, 0, 0])
+            if extra and k % 50 == 0:
+                w.tag(t_ns, "frontal_approach")
+
+
+@pytest.mark.parametrize("robot", ["jackal", "spot"])
+def test_a_scand_bag_becomes_demonstrations(tmp_path, robot):
+    bag = tmp_path / f"{robot}.bag"
+    _write_drive(bag, robot, nan_at=37)
+    demos, info = from_bag(bag)
+    assert info["odometry_topic"] == ("/jackal_velocity_controller/odom" if robot == "jackal" else "/odom")
+    assert info["odometry_dropped_nan"] == 1 and info["joystick_messages"] == 150
+    # Every 0.5 s from 1 s on while a pose more than 10 m ahead remains (the last at x 14.9 m): t = 1.0 .. 5.5 s.
+    assert len(demos) == info["states"] == 10
+    np.testing.assert_allclose(demos.velocity, np.tile([1.0, 0.0], (10, 1)), atol=1e-9)
+    assert np.all(demos.goal[:, 0] > 10.0) and np.all(np.abs(demos.goal[:, 1]) < 1e-9)
+    np.testing.assert_allclose(demos.future[0, :5, 0], 0.4 * np.arange(1, 6), atol=1e-9)  # 0.4 s apart at 1 m/s
+    # The person, 8 m ahead and 1 m left at the first state, in the scan where a laser would see them.
+    beam = int(np.argmin(np.abs(beam_angles() - np.arctan2(1.0, 8.0))))
+    assert demos.scan[0, beam] == pytest.approx(np.hypot(8.0, 1.0) - 0.25, abs=0.1)
+    assert np.isinf(demos.scan[0, 0])  # behind: nothing (the ground is not an obstacle)
+
+
+def test_the_cli_imports_a_teleoperated_run_with_its_tags_and_round_trips(tmp_path):
+    bag = tmp_path / "teleop.bag"
+    _write_drive(bag, "spot", extra=True)
+    out = tmp_path / "demos.npz"
+    r = run_cli("social", "import", str(bag), "--out", str(out), "--tag", "sidewalk")
+    assert r.returncode == 0, r.stderr
+    assert "10 states" in r.stdout and "tags: frontal_approach" in r.stdout
+    demos, meta = load_demos(out)
+    assert len(demos) == 10 and meta["tags"] == ["frontal_approach", "sidewalk"]
+    again = tmp_path / "again.npz"
+    save_demos(again, demos, meta["tags"])
+    d2, _ = load_demos(again)
+    np.testing.assert_array_equal(d2.scan, demos.scan)
+    np.testing.assert_array_equal(d2.path, demos.path)
+
+
+def test_bad_bags_and_files_are_refused_with_what_is_missing(tmp_path):
+    short = tmp_path / "short.bag"
+    _write_drive(short, "jackal", length_m=6.0)
+    with pytest.raises(DatasetError, match="no state has a pose more than 10 m ahead"):
+        from_bag(short)
+    data = short.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(BagError):
+        from_bag(cut)
+    silent = tmp_path / "silent.bag"
+    with ScandBagWriter(silent, robot="spot", extra=False) as w:
+        w.joy(1_000_000_000, [0.0], [0])
+    with pytest.raises(DatasetError, match="fewer than 2 usable odometry messages on /odom"):
+        from_bag(silent)
+    from rosbags.rosbag1 import Writer
+
+    from alignav.sim.scand_bag import TYPESTORE
+    only_joy = tmp_path / "joy.bag"
+    with Writer(only_joy) as w:
+        conn = w.add_connection("/joystick", "sensor_msgs/msg/Joy", typestore=TYPESTORE)
+        joy = TYPESTORE.types["sensor_msgs/msg/Joy"](header=TYPESTORE.types["std_msgs/msg/Header"](
+            seq=0, stamp=TYPESTORE.types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id=""),
+            axes=np.zeros(2, np.float32), buttons=np.zeros(2, np.int32))
+        w.write(conn, 1_000_000_000, TYPESTORE.serialize_ros1(joy, "sensor_msgs/msg/Joy"))
+    with pytest.raises(DatasetError, match="no odometry topic"):
+        from_bag(only_joy)
+    not_npz = tmp_path / "x.npz"
+    not_npz.write_bytes(b"nope")
+    with pytest.raises(DatasetError, match="not a readable"):
+        load_demos(not_npz)
+    r = run_cli("social", "import", str(cut), "--out", str(tmp_path / "o.npz"))
+    assert r.returncode != 0 and "cut.bag" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o.npz").exists()
+
+
+def test_real_walkers_become_demonstrations_through_the_cli(tmp_path):
+    out = tmp_path / "eth.npz"
+    r = run_cli("social", "demos", "--data", str(SHARED / "data" / "pedestrians"), "--out", str(out), "--stride", "10")
+    assert r.returncode == 0, r.stderr
+    demos, meta = load_demos(out)
+    assert set(demos.scene) == {"biwi_eth", "biwi_hotel", "crowds_zara01", "crowds_zara02", "students001", "uni_examples"}
+    assert len(demos) > 1000 and demos.people_start[-1] == len(demos.people) > 0
+    assert np.all(np.linalg.norm(demos.goal, axis=1) >= 8.0)
+
+
+def test_a_cloud_is_flattened_to_a_scan_without_the_ground():
+    scan = scan_from_points(np.array([[2.0, 0.0, 0.2], [3.0, 0.0, -0.45], [5.0, 0.0, 2.5], [np.nan, 0, 0]]), (-0.3, 1.5))
+    assert scan[180] == pytest.approx(2.0) and np.isinf(scan).sum() == 359
