@@ -3,8 +3,8 @@
 SCAND's Jackal bags carry ``/velodyne_points`` (sensor_msgs/PointCloud2), ``/jackal_velocity_controller/odom``
 (nav_msgs/Odometry) and ``/bluetooth_teleop/joy`` (sensor_msgs/Joy); its Spot bags ``/velodyne_points``,
 ``/odom`` and ``/joystick``. A teleoperated simulator run is written the Spot way plus ``/scan``
-(sensor_msgs/LaserScan), ``/cmd_vel`` (geometry_msgs/Twist) and the operator's tags on ``/tags``
-(std_msgs/String), so ``alignav social import`` reads SCAND's bags and ours alike. The bag is written under
+(sensor_msgs/LaserScan), ``/cmd_vel`` (geometry_msgs/Twist), the camera (``/camera/image/compressed``)
+and the operator's tags on ``/tags`` (std_msgs/String), so ``alignav social import`` reads SCAND's bags and ours alike. The bag is written under
 a scratch name and renamed into place when complete.
 """
 
@@ -24,9 +24,10 @@ SCAND_TOPICS = {
     "jackal": {"cloud": "/velodyne_points", "odom": "/jackal_velocity_controller/odom", "joy": "/bluetooth_teleop/joy"},
     "spot": {"cloud": "/velodyne_points", "odom": "/odom", "joy": "/joystick"},
 }
-EXTRA_TOPICS = {"scan": "/scan", "cmd_vel": "/cmd_vel", "tags": "/tags"}
+EXTRA_TOPICS = {"scan": "/scan", "cmd_vel": "/cmd_vel", "tags": "/tags", "image": "/camera/image/compressed"}
 TYPES = {"cloud": "sensor_msgs/msg/PointCloud2", "odom": "nav_msgs/msg/Odometry", "joy": "sensor_msgs/msg/Joy",
-         "scan": "sensor_msgs/msg/LaserScan", "cmd_vel": "geometry_msgs/msg/Twist", "tags": "std_msgs/msg/String"}
+         "scan": "sensor_msgs/msg/LaserScan", "cmd_vel": "geometry_msgs/msg/Twist", "tags": "std_msgs/msg/String",
+         "image": "sensor_msgs/msg/CompressedImage"}
 
 
 def _header(stamp_ns: int, frame: str, seq: int = 0):
@@ -109,3 +110,8 @@ class ScandBagWriter:
 
     def tag(self, stamp_ns: int, text: str) -> None:
         self._write("tags", stamp_ns, T["std_msgs/msg/String"](data=str(text)))
+
+    def image(self, stamp_ns: int, jpeg: bytes) -> None:
+        msg = T["sensor_msgs/msg/CompressedImage"](header=_header(stamp_ns, "camera"), format="jpeg",
+                                                   data=np.frombuffer(jpeg, dtype=np.uint8))
+        self._write("image", stamp_ns, msg)

@@ -99,13 +99,15 @@ def _cloud_points(msg) -> np.ndarray:
     return np.column_stack([pts["x"], pts["y"], pts["z"]]).astype(np.float64)
 
 
-def from_bag(path: str | Path, scene: str | None = None) -> tuple[SocialDemos, dict]:
+def from_bag(path: str | Path, scene: str | None = None, goal_beyond_m: float = 10.0) -> tuple[SocialDemos, dict]:
     """The demonstration states of one SCAND bag or teleoperated run, and what was read (topics, counts, tags).
-    Odometry with a NaN is dropped and counted; a bag without odometry, or without a cloud or scan, is refused."""
+    Odometry with a NaN is dropped and counted; a bag without odometry, or without a cloud or scan, is refused.
+    ``goal_beyond_m``: each state's goal is the first pose more than this far ahead (SCAND's 10 m)."""
     path = Path(path)
     name = scene or path.stem
     with open_bag(path) as reader:
-        topics = {c.topic for c in reader.connections}
+        # Topics with messages: a writer may declare a topic it never wrote (a run without a point cloud).
+        topics = {c.topic for c in reader.connections if c.msgcount > 0}
         odom_topic = next((t for t in ODOM_TOPICS if t in topics), None)
         if odom_topic is None:
             raise DatasetError(f"{path}: no odometry topic ({' or '.join(ODOM_TOPICS)}); it has {sorted(topics)}")
@@ -147,9 +149,10 @@ def from_bag(path: str | Path, scene: str | None = None) -> tuple[SocialDemos, d
         raise DatasetError(f"{path}: fewer than 2 usable odometry messages on {odom_topic} ({dropped} with NaN dropped)")
     order = np.argsort(t)
     demos = demonstrations_from_odometry(name, np.array(t)[order], np.array(pose)[order], np.array(twist)[order],
-                                         np.array(scan_t), np.array(scans).reshape(len(scans), len(angles)))
+                                         np.array(scan_t), np.array(scans).reshape(len(scans), len(angles)),
+                                         goal_beyond_m=goal_beyond_m)
     if len(demos) == 0:
-        raise DatasetError(f"{path}: no state has a pose more than 10 m ahead (the run covers "
+        raise DatasetError(f"{path}: no state has a pose more than {goal_beyond_m:g} m ahead (the run covers "
                            f"{np.linalg.norm(np.ptp(np.array(pose)[:, :2], axis=0)):.1f} m): nothing to learn from")
     info = {"odometry_topic": odom_topic, "sensor_topic": sensor, "odometry": len(t), "odometry_dropped_nan": dropped,
             "sensor_messages": len(scans), "joystick_messages": joy, "states": len(demos), "tags": tags}

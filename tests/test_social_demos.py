@@ -83,23 +83,17 @@ def test_bad_bags_and_files_are_refused_with_what_is_missing(tmp_path):
     cut.write_bytes(data[: len(data) // 2])
     with pytest.raises(BagError):
         from_bag(cut)
-    silent = tmp_path / "silent.bag"
+    silent = tmp_path / "silent.bag"  # the topics declared, only the joystick written
     with ScandBagWriter(silent, robot="spot", extra=False) as w:
         w.joy(1_000_000_000, [0.0], [0])
-    with pytest.raises(DatasetError, match="fewer than 2 usable odometry messages on /odom"):
-        from_bag(silent)
-    from rosbags.rosbag1 import Writer
-
-    from alignav.sim.scand_bag import TYPESTORE
-    only_joy = tmp_path / "joy.bag"
-    with Writer(only_joy) as w:
-        conn = w.add_connection("/joystick", "sensor_msgs/msg/Joy", typestore=TYPESTORE)
-        joy = TYPESTORE.types["sensor_msgs/msg/Joy"](header=TYPESTORE.types["std_msgs/msg/Header"](
-            seq=0, stamp=TYPESTORE.types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id=""),
-            axes=np.zeros(2, np.float32), buttons=np.zeros(2, np.int32))
-        w.write(conn, 1_000_000_000, TYPESTORE.serialize_ros1(joy, "sensor_msgs/msg/Joy"))
     with pytest.raises(DatasetError, match="no odometry topic"):
-        from_bag(only_joy)
+        from_bag(silent)
+    nan_only = tmp_path / "nan.bag"
+    with ScandBagWriter(nan_only, robot="jackal", extra=False) as w:
+        w.odometry(1_000_000_000, float("nan"), 0.0, 0.0, 0.0, 0.0)
+        w.cloud(1_000_000_000, np.zeros((1, 3)))
+    with pytest.raises(DatasetError, match=r"fewer than 2 usable odometry messages.*\(1 with NaN dropped\)"):
+        from_bag(nan_only)
     not_npz = tmp_path / "x.npz"
     not_npz.write_bytes(b"nope")
     with pytest.raises(DatasetError, match="not a readable"):

@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from playwright.sync_api import expect
 
@@ -39,7 +40,9 @@ def server(tmp_path_factory, adapted_data):
 
 @pytest.fixture(scope="module")
 def ui(server, tmp_path_factory):
-    proc = UI(server, tmp_path_factory.mktemp("ui-log") / "ui.log")
+    social = tmp_path_factory.mktemp("social")
+    proc = UI(server, tmp_path_factory.mktemp("ui-log") / "ui.log", extra_args=("--social-dir", str(social)))
+    proc.social_dir = social
     yield proc
     proc.kill()
 
@@ -50,7 +53,8 @@ def page(server, ui):
              f"/costmaps/{EXTERNAL}": "SetPositionMessage"}
     watch |= {f"/rank/c{c['id']}/grid": "ImageMessage" for c in server.pipeline["clusters"]}
     watch |= {"/teach/demo_path": "LineSegmentsMessage", "/teach/rollout": "LineSegmentsMessage",
-              "/teach/ground": "ImageMessage"}
+              "/teach/ground": "ImageMessage", "/demonstrate/people/0": "SetPositionMessage",
+              "/demonstrate/robot": "SetPositionMessage"}
     with browser_page() as page:
         page.scene = SceneMessages(page, watch)
 
@@ -311,3 +315,34 @@ def test_the_teach_tab_films_uploads_trains_deploys_and_drives_a_voila_policy(se
     page.get_by_text("Hausdorff from the route").wait_for(timeout=300_000)
     assert page.scene.count("/teach/rollout") >= 1
     screenshot(page, SHOTS / "teach-drive.png")
+
+
+def test_a_run_driven_by_hand_among_people_is_a_bag_the_importer_reads(ui, page):
+    """The Demonstrate tab: a scenario started, the robot steered with the speed slider past the person coming
+    the other way, a tag ticked, stopped and saved; the bag has SCAND's topics and becomes a demonstration."""
+    from alignav.store.social_demos import from_bag, load_demos
+    page.get_by_role("tab", name="Demonstrate").click()
+    page.get_by_role("combobox", name="Scenario").first.click()
+    page.get_by_role("option", name="social_frontal", exact=True).click()
+    page.get_by_role("button", name="Start driving").click()
+    page.get_by_text("Driving in").wait_for(timeout=60_000)
+    _wait_for(lambda: page.scene.count("/demonstrate/people/0") and page.scene.count("/demonstrate/robot"), 60, page,
+              "the robot and the person walking in the 3-D view")
+    row = page.locator("div.mantine-Flex-root").filter(has=page.get_by_text("Speed", exact=True)).last
+    speed = row.locator("input[inputmode=decimal]")  # the number beside the slider
+    speed.fill("1")
+    speed.press("Enter")
+    page.get_by_text("Tags", exact=True).first.click()  # the folder opens
+    page.get_by_text("against traffic", exact=True).first.click()
+    moved = page.scene.count("/demonstrate/robot")
+    _wait_for(lambda: page.scene.count("/demonstrate/robot") > moved + 35, 60, page, "7 s of driving")
+    screenshot(page, SHOTS / "demonstrate.png")
+    page.get_by_role("button", name="Stop and save").click()
+    page.get_by_text("Demonstration teleop-social_frontal").wait_for(timeout=120_000)
+    bag = next(ui.social_dir.glob("teleop-social_frontal-*.bag"))
+    demos, info = from_bag(bag, goal_beyond_m=5.0)
+    assert info["sensor_topic"] == "/scan" and info["odometry_topic"] == "/odom" and info["joystick_messages"] > 100
+    assert info["tags"] == ["against_traffic"] and len(demos) >= 2
+    assert demos.velocity[:, 0].max() > 0.9  # it stood until the slider moved, then drove at its 1 m/s
+    saved, meta = load_demos(bag.with_suffix(".npz"))
+    assert len(saved) == len(demos) and meta["tags"] == ["against_traffic"]

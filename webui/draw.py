@@ -118,6 +118,30 @@ def draw_ground(server: viser.ViserServer, name: str, texture: np.ndarray, size_
                                   cast_shadow=False)
 
 
+def draw_world_layout(server: viser.ViserServer, prefix: str, spec, offset: tuple[float, float], label: str,
+                      wall_rgb: tuple[int, int, int] = (150, 150, 160)) -> list:
+    """A world's ground (its terrains' texture), walls and obstacles at ``offset``; the scene nodes, so that the
+    caller can remove them when another world is drawn."""
+    from alignav.sim.ground import draw_ground_texture
+    scene = server.scene
+    nodes = [draw_ground(server, f"{prefix}/ground", draw_ground_texture(spec, np.random.default_rng(0), px_per_m=24),
+                         spec.size_m, offset)]
+    ox, oy = offset
+    for k, w in enumerate(spec.walls):
+        (x0, y0), (x1, y1) = w.start, w.end
+        yaw = float(np.arctan2(y1 - y0, x1 - x0))
+        nodes.append(scene.add_box(f"{prefix}/walls/{k}", wall_rgb, (w.length(), w.thickness_m, w.height_m),
+                                   position=(ox + (x0 + x1) / 2, oy + (y0 + y1) / 2, w.height_m / 2),
+                                   wxyz=yaw_wxyz(yaw), opacity=0.6))
+    for k, o in enumerate(spec.obstacles):
+        size = o.size if o.kind == "box" else (2 * o.radius, 2 * o.radius, o.height)
+        nodes.append(scene.add_box(f"{prefix}/obstacles/{k}", (110, 90, 70), size,
+                                   position=(ox + o.center[0], oy + o.center[1], o.elevation_m + size[2] / 2),
+                                   wxyz=yaw_wxyz(np.radians(o.yaw_deg))))
+    nodes.append(scene.add_label(f"{prefix}/label", label, position=(ox, oy - 0.5, 0.1)))
+    return nodes
+
+
 def draw_robot(server: viser.ViserServer, name: str, colour: tuple[int, int, int]) -> viser.FrameHandle:
     """The robot: a frame at base_footprint (moved with ``place``) holding its chassis and a label."""
     frame = server.scene.add_frame(name, show_axes=True, axes_length=0.6, axes_radius=0.02)

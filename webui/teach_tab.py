@@ -324,26 +324,11 @@ class TeachTab:
         if self._drawn_world == world:
             return
         self._drawn_world = world
-        from alignav.sim.ground import draw_ground_texture
         spec = load_world(world)
         for node in self._world_nodes:
             node.remove()
-        scene = self.server.scene
-        nodes = [draw.draw_ground(self.server, "/teach/ground", draw_ground_texture(spec, np.random.default_rng(0), px_per_m=24),
-                                  spec.size_m, TEACH_ORIGIN)]
         ox, oy = TEACH_ORIGIN
-        for k, w in enumerate(spec.walls):
-            (x0, y0), (x1, y1) = w.start, w.end
-            yaw = float(np.arctan2(y1 - y0, x1 - x0))
-            nodes.append(scene.add_box(f"/teach/walls/{k}", WALL_RGB, (w.length(), w.thickness_m, w.height_m),
-                                       position=(ox + (x0 + x1) / 2, oy + (y0 + y1) / 2, w.height_m / 2),
-                                       wxyz=draw.yaw_wxyz(yaw), opacity=0.6))
-        for k, o in enumerate(spec.obstacles):
-            size = o.size if o.kind == "box" else (2 * o.radius, 2 * o.radius, o.height)
-            nodes.append(scene.add_box(f"/teach/obstacles/{k}", (110, 90, 70), size,
-                                       position=(ox + o.center[0], oy + o.center[1], o.elevation_m + size[2] / 2),
-                                       wxyz=draw.yaw_wxyz(np.radians(o.yaw_deg))))
-        nodes.append(scene.add_label("/teach/label", f"Teach: {world}", position=(ox, oy - 0.5, 0.1)))
+        nodes = draw.draw_world_layout(self.server, "/teach", spec, TEACH_ORIGIN, f"Teach: {world}", WALL_RGB)
         self._world_nodes = nodes
         draw.look_at(self.server, ox + spec.size_m[0] / 2, oy + spec.size_m[1] / 2, max(spec.size_m))
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import json
 
 
@@ -129,6 +130,30 @@ def drive_policy(args: argparse.Namespace) -> int:
     return 0
 
 
+def teleop(args: argparse.Namespace) -> int:
+    import queue
+    import sys
+    import threading
+
+    from alignav.models.errors import AlignavError
+    from alignav.sim.worlds import load_world
+    load_world(args.world)  # a bad file is refused before the simulator loads
+    if args.max_seconds <= 0:
+        raise AlignavError("--max-seconds must be positive")
+    if Path(args.out).exists():
+        raise AlignavError(f"{args.out} exists already; not overwriting")
+    from alignav.sim.teleop import read_commands
+    from alignav.sim.teleop import teleop as run
+    commands: queue.Queue = queue.Queue()
+    threading.Thread(target=read_commands, args=(sys.stdin, commands), daemon=True).start()
+
+    def emit(state: dict) -> None:
+        sys.stdout.write(json.dumps(state) + "\n")
+        sys.stdout.flush()
+    run(args.world, args.out, commands, emit, seed=args.seed, max_s=args.max_seconds)
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     sim = sub.add_parser("sim", help="the pybullet simulator").add_subparsers(dest="sim_command", required=True)
     w = sim.add_parser("worlds", help="list the built-in worlds")
@@ -206,3 +231,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     dp.add_argument("--steps", type=int, default=1500, help="most control steps, 10 a second (default 1500)")
     dp.add_argument("--json-lines", action="store_true", help="print each step as a JSON line, then {\"summary\": ...}")
     dp.set_defaults(func=drive_policy)
+    tp = sim.add_parser("teleop", help="drive the simulated robot among people by hand, recorded as a social "
+                        "demonstration (a ROS 1 bag with SCAND's topics)",
+                        description="Reads JSON lines on stdin: {\"v\": m/s, \"omega\": rad/s} drives (held until the next), "
+                        "{\"tag\": \"narrow_doorway\"} tags the scene, {\"stop\": true} or the end of stdin ends it. The "
+                        "world runs in real time; stdout gets the robot's pose and the people's positions as JSON "
+                        "lines, then {\"summary\": ...}. The bag (/odom, /scan, /joystick, /cmd_vel, the camera, /tags) "
+                        "is what `alignav social import` reads.")
+    tp.add_argument("--world", default="social_doorway", help="built-in name or a world file with people")
+    tp.add_argument("--out", required=True, help="the bag to write (.bag, ROS 1)")
+    tp.add_argument("--seed", type=int, default=0, help="people's starts and the sensors' noise (default 0)")
+    tp.add_argument("--max-seconds", type=float, default=600.0, help="end after this much sim time (default 600)")
+    tp.set_defaults(func=teleop)

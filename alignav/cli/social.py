@@ -20,7 +20,7 @@ def import_bags(args: argparse.Namespace) -> int:
     from alignav.store.social_demos import from_bag, save_demos
     parts, tags = [], set(args.tag or [])
     for bag in args.bags:
-        d, info = from_bag(bag)
+        d, info = from_bag(bag, goal_beyond_m=args.goal_beyond)
         parts.append(d)
         tags |= set(info["tags"])
         print(f"{bag}: {info['states']} states from {info['odometry']} odometry ({info['odometry_topic']}, "
@@ -68,6 +68,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     i.add_argument("--out", required=True, help="demonstration file to write (.npz)")
     i.add_argument("--tag", action="append", help="a scene tag for every state (SCAND's: with_traffic, "
                    "narrow_doorway, ...); repeat")
+    i.add_argument("--goal-beyond", type=float, default=10.0, metavar="M",
+                   help="each state's goal: the first pose more than M metres ahead (default 10, as SCAND)")
     i.set_defaults(func=import_bags)
     r = social.add_parser("drive", help="the classical planner drives the simulated Husky through a scenario with "
                           "people; prints each trial's measures")

@@ -8,14 +8,15 @@ import argparse
 def ui(args: argparse.Namespace) -> int:
     from alignav.webui.app import run
     return run(args.server, args.token, args.robot_token, args.host, args.port, args.robot, args.renderer,
-               args.physics_hz)
+               args.physics_hz, args.social_dir)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("ui", help="the operator UI (viser, in a browser): rank clusters, deploy, watch robots drive",
                        description="The operator UI, a client of an alignav server's HTTP/WebSocket API: rank a "
                        "model's terrain clusters (one click per cluster), follow the utility fit, preview costmaps, "
-                       "deploy, review PATERN's adaptations, and watch every robot that streams to the server "
+                       "deploy, review PATERN's adaptations, teach a route with a video (VOILA), drive the simulated robot among "
+                       "people by hand to record a social demonstration, and watch every robot that streams to the server "
                        "(WS /v1/robots/watch) on its live costmap. It may start simulated robots ('alignav sim drive' "
                        "processes, stopped with the UI); they stream like any robot.")
     p.add_argument("--server", required=True, help="the alignav API, e.g. http://127.0.0.1:8000")
@@ -29,4 +30,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"), help="the simulated robots' renderer")
     p.add_argument("--physics-hz", type=float, default=200.0,
                    help="simulated robots' physics rate (default 200; the benchmarks' 400 doubles its CPU time)")
+    p.add_argument("--social-dir", default="runs/social-demos",
+                   help="where the Demonstrate tab's teleoperated runs (bags) and their demonstration files go")
     p.set_defaults(func=ui)
