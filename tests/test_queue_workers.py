@@ -1,8 +1,8 @@
-"""Jobs across processes: the API on a real redis-server queue, workers in other processes, one killed mid-training.
-
-The API runs no consumers here (``--workers 0``); every job is run by an ``alignav worker`` process that
-shares the data directory (metadata DB and artifact store) and the Redis queue, as a second machine would.
-Last, a server's own consumer meets a job it cannot run, and /metrics counts the error.
+"""The multi-machine set-up: metadata on a real PostgreSQL server (conftest's ``postgres_url``), jobs on a real
+redis-server queue, the API with no consumers (``--workers 0``) and every job run by an ``alignav worker``
+process that shares the artifact store, as a second machine would. The whole flow on it, two operators
+ranking at once, a worker killed mid-training. Last, a server's own consumer meets a job it cannot run, and
+/metrics counts the error.
 """
 
 from __future__ import annotations
@@ -10,22 +10,41 @@ from __future__ import annotations
 import re
 import signal
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
+from sqlalchemy import text
+from sqlalchemy.engine import make_url
 
 from alignav.bench.live import Redis, Server, Worker, auth
 from alignav.store.artifacts import ArtifactStore
+from alignav.store.db import make_engine
 from alignav.store.service import Service
 from alignav.workers.queue import JobQueue
 
+JPEG = {"content-type": "image/jpeg"}
+
 
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
+def db_url(postgres_url):
+    name = "alignav_cluster_test"
+    admin = make_engine(postgres_url).execution_options(isolation_level="AUTOCOMMIT")
+    with admin.connect() as c:
+        c.execute(text(f"DROP DATABASE IF EXISTS {name} WITH (FORCE)"))
+        c.execute(text(f"CREATE DATABASE {name}"))
+    yield make_url(postgres_url).set(database=name).render_as_string(hide_password=False)
+    with admin.connect() as c:
+        c.execute(text(f"DROP DATABASE {name} WITH (FORCE)"))
+    admin.dispose()
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory, db_url):
     root = tmp_path_factory.mktemp("queue")
     redis = Redis(root)
     # Heartbeats come every 3 s: 8 s without one is a dead worker, with room for a live one starved of CPU
     # (at 4 s, on a machine loaded by other test runs, the resumed run once ended failed, most likely reaped).
-    env = {"ALIGNAV_QUEUE_URL": redis.url, "ALIGNAV_STALE_JOB_S": 8}
+    env = {"ALIGNAV_QUEUE_URL": redis.url, "ALIGNAV_STALE_JOB_S": 8, "ALIGNAV_DB_URL": db_url}
     server = Server(root / "data", workers=0, **env)
     workers = []
 
@@ -63,20 +82,47 @@ def test_a_worker_in_another_process_runs_jobs_from_redis(built):
     assert built["job"]["worker"].endswith(f":{built['worker'].proc.pid}")  # run by the other process
 
 
-@pytest.mark.slow  # two trainings and a killed worker: about 35 s
-def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_changed(cluster, built):
-    server, start_worker = cluster
+@pytest.fixture(scope="module")
+def deployed(cluster, built) -> dict:
+    """A 2-epoch model of ``built``'s dataset, trained, clustered, ranked and deployed, all by the worker."""
+    server, _ = cluster
     c, h = server.client, auth("admin")
-    ds = built["dataset_id"]
-    # A deployed model first, so there is a deployment that must survive the kill.
-    r = c.post("/v1/models", json={"dataset_id": ds, "config": {"epochs": 2}}, headers=h)
-    assert server.wait_job(r.json()["job_id"])["state"] == "succeeded"
+    r = c.post("/v1/models", json={"dataset_id": built["dataset_id"], "config": {"epochs": 2}}, headers=h)
+    model_job = server.wait_job(r.json()["job_id"])
     model_id = r.json()["id"]
     etag = c.get(f"/v1/models/{model_id}", headers=h).headers["etag"]
     ids = [cl["id"] for cl in c.get(f"/v1/models/{model_id}/clusters", headers=h).json()]
     r = c.put(f"/v1/models/{model_id}/ranking", json={"ranking": [ids]}, headers=h | {"If-Match": etag})
-    assert server.wait_job(r.json()["job_id"])["state"] == "succeeded"
-    deployed = c.post("/v1/deployments", json={"model_id": model_id}, headers=h).json()
+    utility_job = server.wait_job(r.json()["job_id"])
+    deployment = c.post("/v1/deployments", json={"model_id": model_id}, headers=h).json()
+    return {"model_id": model_id, "jobs": [built["job"], model_job, utility_job], "deployment": deployment}
+
+
+@pytest.mark.slow  # PostgreSQL, redis, a worker process, a training
+def test_the_whole_flow_runs_on_postgresql_with_the_jobs_on_another_process(cluster, built, deployed, db_url):
+    server, _ = cluster
+    assert [j["state"] for j in deployed["jobs"]] == ["succeeded"] * 3, deployed["jobs"]
+    assert all(j["worker"].endswith(f":{built['worker'].proc.pid}") for j in deployed["jobs"])
+    active = server.client.get("/v1/deployments/active", headers=auth("robot")).json()
+    assert active["model_id"] == deployed["model_id"]
+    from alignav.bench.planning import sample_frames
+    r = server.client.post("/v1/plan?goal_x=4&goal_y=0", content=sample_frames(1)[0][0], headers=auth("robot") | JPEG)
+    assert r.status_code == 200 and r.json()["model_id"] == deployed["model_id"]
+    # It is PostgreSQL that holds the rows, not a SQLite file in the data directory.
+    engine = make_engine(db_url)
+    with engine.connect() as conn:
+        assert conn.execute(text("SELECT count(*) FROM models")).scalar() >= 1
+    engine.dispose()
+    assert not (server.data_dir / "alignav.db").exists()
+
+
+@pytest.mark.slow  # a training and a killed worker: about 30 s
+def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_changed(cluster, built, deployed):
+    server, start_worker = cluster
+    c, h = server.client, auth("admin")
+    ds = built["dataset_id"]
+    deployed_now = c.get("/v1/deployments/active", headers=h).json()
+    assert deployed_now == deployed["deployment"]  # the deployment that must survive the kill
 
     store = ArtifactStore(server.data_dir / "artifacts")
     before = store.listing()
@@ -92,7 +138,7 @@ def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_change
         assert time.monotonic() - killed_at < 60, f"job still running 60 s after its worker was killed: {job}"
         time.sleep(0.5)
     assert job["state"] in ("queued", "failed") and "lost" in job["message"], job
-    assert c.get("/v1/deployments/active", headers=h).json() == deployed
+    assert c.get("/v1/deployments/active", headers=h).json() == deployed_now
     assert store.listing() == before  # no half-written model, no changed artifact
     assert c.get(f"/v1/models/{long_model}", headers=h).json()["state"] == "pending"
 
@@ -101,7 +147,29 @@ def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_change
     job = server.wait_job(job_id, timeout=300)
     assert job["state"] == "succeeded" and job["attempts"] == 2, (job["state"], job["attempts"], job["message"])
     assert c.get(f"/v1/models/{long_model}", headers=h).json()["state"] == "ready"
-    assert c.get("/v1/deployments/active", headers=h).json() == deployed
+    assert c.get("/v1/deployments/active", headers=h).json() == deployed_now
+
+
+@pytest.mark.slow  # PostgreSQL, redis, a worker process
+def test_two_operators_ranking_at_once_on_postgresql_store_one_ranking(cluster, deployed):
+    """After the kill: the utility fits these rankings queue are left to the worker (not waited for)."""
+    server, _ = cluster
+    c, h = server.client, auth("operator")
+    model_id = deployed["model_id"]
+    for _ in range(5):
+        current = c.get(f"/v1/models/{model_id}", headers=h)
+        ranking, etag = current.json()["ranking"], current.headers["etag"]
+        with ThreadPoolExecutor(2) as pool:
+            answers = list(pool.map(lambda order, etag=etag: c.put(f"/v1/models/{model_id}/ranking",
+                                                                   json={"ranking": order}, headers=h | {"If-Match": etag}),
+                                    [ranking, ranking[::-1]]))
+        assert sorted(a.status_code for a in answers) == [202, 412]
+        stored = next(a for a in answers if a.status_code == 202)
+        revision = int(etag.strip('"')[1:]) + 1
+        assert stored.headers["etag"] == f'"r{revision}"'
+        after = c.get(f"/v1/models/{model_id}", headers=h).json()
+        assert after["revision"] == revision
+        assert after["ranking"] == (ranking if answers[0].status_code == 202 else ranking[::-1])
 
 
 def background_errors(server: Server) -> dict[str, float]:
