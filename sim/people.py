@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
+from alignav.models.errors import WorldSpecError
 from alignav.models.social_force import CrowdState, SocialForceParams, box_segments, social_force_step
 from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene
 
@@ -37,14 +38,21 @@ PALETTE = np.array([[0.80, 0.20, 0.20], [0.20, 0.40, 0.80], [0.20, 0.60, 0.30], 
 
 
 def pedestrian_data_dir() -> Path:
-    """The folder replayed scenes are read from: ``ALIGNAV_PEDESTRIANS``, else ../shared/data/pedestrians."""
-    return Path(os.environ.get("ALIGNAV_PEDESTRIANS", DEFAULT_PEDESTRIANS))
+    """The folder replayed scenes are read from: ``ALIGNAV_PEDESTRIANS``, else ``../shared/data/pedestrians``
+    beside the source checkout, else beside the working directory."""
+    if os.environ.get("ALIGNAV_PEDESTRIANS"):
+        return Path(os.environ["ALIGNAV_PEDESTRIANS"])
+    beside_cwd = Path.cwd().parent / "shared" / "data" / "pedestrians"
+    return DEFAULT_PEDESTRIANS if DEFAULT_PEDESTRIANS.is_dir() or not beside_cwd.is_dir() else beside_cwd
 
 
 def replay_tracks(replay: Replay) -> list[tuple[np.ndarray, np.ndarray]]:
     """The replayed scene's tracks in the world: ``(t [T] s of world time, xy [T, 2] m)``, turned and moved as
     the world file says; tracks wholly before ``t0_s`` are left out."""
     path = Path(replay.scene[5:]) if replay.scene.startswith("file:") else pedestrian_data_dir() / f"{replay.scene}.txt"
+    if not path.is_file():
+        raise WorldSpecError(f"replay: no scene file {str(path)!r} (a scene name is looked up in ALIGNAV_PEDESTRIANS, "
+                             f"default ../shared/data/pedestrians; or give file:PATH)")
     scene = read_scene(path)
     a = np.radians(replay.rotate_deg)
     rot = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])

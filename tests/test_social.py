@@ -238,6 +238,10 @@ def test_replays_and_fingerprints(tmp_path):
         parse_world({"size_m": [10, 10], "replay": {"scene": "file:missing.txt"}}, "w", source=str(tmp_path / "w.yaml"))
     with pytest.raises(WorldSpecError, match="unknown keys"):
         parse_world({"size_m": [10, 10], "replay": {"scene": "biwi_eth", "speed": 2}}, "w")
+    from alignav.sim.people import replay_tracks
+    unknown = parse_world({"size_m": [10, 10], "replay": {"scene": "atlantis"}}, "w")
+    with pytest.raises(WorldSpecError, match="no scene file .*atlantis.txt.*ALIGNAV_PEDESTRIANS"):
+        replay_tracks(unknown.replay)
     plain = parse_world({"size_m": [10, 10]}, "w")
     walked = parse_world({"size_m": [10, 10], "people": [{"start": [1, 1], "goal": [2, 2]}]}, "w")
     assert plain.fingerprint() != walked.fingerprint()
