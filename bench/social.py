@@ -84,7 +84,8 @@ def offline_scores(demos: SocialDemos, method: str, cache: Path, key: str) -> di
     d = np.array([r[0] for r in rows])
     l2 = np.array([r[1] for r in rows])
     return {"n": len(rows), "alpha": alpha(d), "median_hausdorff_m": float(np.median(d)) if len(d) else float("nan"),
-            "median_command_l2": float(np.nanmedian(l2)) if np.isfinite(l2).any() else float("nan"), "_d": d.tolist()}
+            "median_command_l2": float(np.nanmedian(l2)) if np.isfinite(l2).any() else float("nan"), "_d": d.tolist(),
+            "_l2": l2.tolist()}
 
 
 def _split(demos: SocialDemos, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -127,19 +128,23 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
     for split, members in splits.items():
         out[split] = {}
         for m in methods:
-            d = []
+            d, l2 = [], []
             for name, rows in members:
                 scores = rows[m] if isinstance(rows, dict) else per_scene[name][m]
-                all_d = np.array(scores["_d"])
-                d.append(all_d if rows is None or isinstance(rows, dict) else all_d[rows])
+                whole = rows is None or isinstance(rows, dict)
+                d.append(np.array(scores["_d"]) if whole else np.array(scores["_d"])[rows])
+                l2.append(np.array(scores["_l2"]) if whole else np.array(scores["_l2"])[rows])
             d_all = np.concatenate(d) if d else np.zeros(0)
+            l2_all = np.concatenate(l2) if l2 else np.zeros(0)
             out[split][m] = {"n": int(len(d_all)), "alpha": alpha(d_all),
                              "median_hausdorff_m": float(np.median(d_all)) if len(d_all) else float("nan"),
+                             "median_command_l2": float(np.nanmedian(l2_all)) if np.isfinite(l2_all).any() else float("nan"),
                              "scenes": [name for name, _ in members]}
             curves[(split, m)] = alpha_curve(d_all)
     for scores in per_scene.values():
         for s in scores.values():
             s.pop("_d")
+            s.pop("_l2")
     return out, per_scene, curves
 
 
@@ -248,14 +253,14 @@ def markdown(r: dict) -> str:
     if "offline" in r:
         lines += ["Social compliance on real walkers (ETH/UCY): the planner in each person's place, d = Hausdorff "
                   "distance of its plan from the path they walked, alpha(eps) = share of states with d <= eps.", "",
-                  "| split / scene | method | states | alpha(0.5) | alpha(1.0) | alpha(2.0) | alpha(3.0) | median d (m) |",
-                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+                  "| split / scene | method | states | alpha(0.5) | alpha(1.0) | alpha(2.0) | alpha(3.0) | median d (m) | "
+                  "median (v, omega) L2 |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         rows = [(k, v) for k, v in r["offline"].items()] + [(f"scene {k}", v) for k, v in r["per_scene"].items()]
         for name, by_method in rows:
             for m, s in by_method.items():
                 a = s["alpha"]
                 lines.append(f"| {name} | {m} | {s['n']} | {a['0.5']:.2f} | {a['1.0']:.2f} | {a['2.0']:.2f} | "
-                             f"{a['3.0']:.2f} | {s['median_hausdorff_m']:.2f} |")
+                             f"{a['3.0']:.2f} | {s['median_hausdorff_m']:.2f} | {s.get('median_command_l2', float('nan')):.2f} |")
         lines.append("")
     if "closed_loop" in r:
         lines += ["Closed loop in the simulator (Husky, people by social force).", "",

@@ -22,6 +22,8 @@ PERSON_RADIUS_M = 0.25  # a person's body as the laser sees it
 GOAL_AHEAD_M = (8.0, 10.0)  # the relative goal: the first point of one's own future track this far away
 FUTURE_S = 8.0  # the behaviour: the next 8 s
 PERSONAL_SPACE_M = 0.5
+BEV_RES_M, BEV_HALF_M = 0.05, 10.0  # bird's-eye rasters: 0.05 m cells over +-10 m round the robot (SCAND's)
+BEV_CELLS = int(round(2 * BEV_HALF_M / BEV_RES_M))
 ALPHA_EPSILONS_M = (0.5, 1.0, 2.0, 3.0)
 
 
@@ -55,6 +57,36 @@ def circle_scan(origin: np.ndarray, heading_rad: float, centres: np.ndarray, rad
         t = np.where((np.abs(denom) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1), t, np.inf)
         ranges = np.minimum(ranges, t.min(1))
     return np.where(ranges <= range_m, ranges, np.inf)
+
+
+def bev_raster(points_xy: np.ndarray) -> np.ndarray:
+    """bool ``[BEV_CELLS, BEV_CELLS]`` bird's-eye raster of obstacle points (ego frame, m): row along y (row 0 at
+    -BEV_HALF_M), column along x; points outside the square are left out."""
+    p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+    rc = np.floor((p[:, ::-1] + BEV_HALF_M) / BEV_RES_M).astype(np.int64)
+    ok = np.all((rc >= 0) & (rc < BEV_CELLS), axis=1) & np.all(np.isfinite(p), axis=1)
+    out = np.zeros((BEV_CELLS, BEV_CELLS), bool)
+    out[rc[ok, 0], rc[ok, 1]] = True
+    return out
+
+
+def pack_bev(raster: np.ndarray) -> np.ndarray:
+    """A raster as ``BEV_CELLS**2 / 8`` bytes (stored so; ``unpack_bev`` inverts)."""
+    return np.packbits(np.asarray(raster, bool).ravel())
+
+
+def unpack_bev(bits: np.ndarray) -> np.ndarray:
+    """``[..., bytes]`` packed rasters back to bool ``[..., BEV_CELLS, BEV_CELLS]``."""
+    bits = np.asarray(bits, np.uint8)
+    flat = np.unpackbits(bits, axis=-1)[..., :BEV_CELLS * BEV_CELLS]
+    return flat.reshape(*bits.shape[:-1], BEV_CELLS, BEV_CELLS).astype(bool)
+
+
+def scan_points(scan: np.ndarray) -> np.ndarray:
+    """A scan's hits ``[M, 2]`` (ego frame, m)."""
+    a = beam_angles(len(scan))
+    ok = np.isfinite(scan)
+    return np.column_stack([scan[ok] * np.cos(a[ok]), scan[ok] * np.sin(a[ok])])
 
 
 def to_frame(points_world: np.ndarray, origin: np.ndarray, heading_rad: float) -> np.ndarray:
@@ -94,6 +126,7 @@ class SocialDemos:
     path_start: np.ndarray  # [N + 1]
     people: np.ndarray  # [Q, 4] flat: the others' positions and velocities (x, y, vx, vy) in the ego frame
     people_start: np.ndarray  # [N + 1]
+    bev: np.ndarray  # [N, BEV_CELLS**2 / 8] packed bird's-eye rasters (``unpack_bev``): the laser's hits, or a cloud's
 
     def __len__(self) -> int:
         return len(self.person)
@@ -111,7 +144,7 @@ class SocialDemos:
         return SocialDemos(self.scene[rows], self.person[rows], self.t_s[rows], self.scan[rows], self.velocity[rows],
                            self.goal[rows], self.future[rows], self.commands[rows],
                            np.concatenate(paths) if paths else np.zeros((0, 2)), _offsets(paths),
-                           np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people))
+                           np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people), self.bev[rows])
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -169,15 +202,26 @@ def demonstrations_from_tracks(scene: str, tracks: list[tuple[int, np.ndarray, n
                        np.array(rows["goal"]).reshape(n, 2), np.array(rows["future"]).reshape(n, horizon, 2),
                        np.array(rows["cmd"]).reshape(n, horizon, 2),
                        np.concatenate(paths) if paths else np.zeros((0, 2)), _offsets(paths),
-                       np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people))
+                       np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people),
+                       np.array([pack_bev(bev_raster(scan_points(sc))) for sc in rows["scan"]],
+                                np.uint8).reshape(n, BEV_CELLS * BEV_CELLS // 8))
 
 
-def scan_from_points(points_xyz: np.ndarray, z_range_m: tuple[float, float] = (-0.3, 1.5), beams: int = SCAN_BEAMS,
-                     range_m: float = SCAN_RANGE_M) -> np.ndarray:
-    """A 3-D cloud (sensor frame, m) flattened to a 2-D scan: per beam the nearest point whose height lies in
-    ``z_range_m`` (the ground and what is overhead left out); inf where none is within ``range_m``."""
+CLOUD_Z_RANGE_M = (-0.3, 1.5)  # of a cloud, the points between these heights about the sensor are obstacles
+
+
+def obstacle_points(points_xyz: np.ndarray, z_range_m: tuple[float, float] = CLOUD_Z_RANGE_M) -> np.ndarray:
+    """A 3-D cloud's finite points ``[M, 3]`` whose height lies in ``z_range_m`` (the ground and what is
+    overhead left out)."""
     p = np.asarray(points_xyz, dtype=np.float64).reshape(-1, 3)
-    p = p[np.all(np.isfinite(p), axis=1) & (p[:, 2] >= z_range_m[0]) & (p[:, 2] <= z_range_m[1])]
+    return p[np.all(np.isfinite(p), axis=1) & (p[:, 2] >= z_range_m[0]) & (p[:, 2] <= z_range_m[1])]
+
+
+def scan_from_points(points_xyz: np.ndarray, z_range_m: tuple[float, float] = CLOUD_Z_RANGE_M, beams: int = SCAN_BEAMS,
+                     range_m: float = SCAN_RANGE_M) -> np.ndarray:
+    """A 3-D cloud (sensor frame, m) flattened to a 2-D scan: per beam the nearest of its ``obstacle_points``;
+    inf where none is within ``range_m``."""
+    p = obstacle_points(points_xyz, z_range_m)
     r = np.hypot(p[:, 0], p[:, 1])
     keep = (r > 0.05) & (r <= range_m)
     p, r = p[keep], r[keep]
@@ -189,16 +233,17 @@ def scan_from_points(points_xyz: np.ndarray, z_range_m: tuple[float, float] = (-
 
 def demonstrations_from_odometry(scene: str, t_s: np.ndarray, pose: np.ndarray, twist: np.ndarray, scan_t_s: np.ndarray,
                                  scans: np.ndarray, every_s: float = 0.5, goal_beyond_m: float = 10.0,
-                                 dt_s: float = 0.4) -> SocialDemos:
+                                 dt_s: float = 0.4, bevs: np.ndarray | None = None) -> SocialDemos:
     """States of a driven robot (SCAND, or a teleoperated run): every ``every_s`` a scan ``[beams]`` (the nearest
     one in time), the odometry pose ``[T, 3]`` and twist ``[T, 2]`` (v, omega) interpolated at its time; the goal
     is the first later pose more than ``goal_beyond_m`` away, the path the poses up to it, the future the next
     FUTURE_S of poses and commands sampled ``dt_s`` apart. States with no such goal (the run's last metres) are
-    left out. No people are tracked in such a run: ``people`` is empty."""
+    left out. No people are tracked in such a run: ``people`` is empty. ``bevs`` (packed rasters, one per scan;
+    a point cloud's) replace the rasters of the scans' hits."""
     horizon = int(round(FUTURE_S / dt_s))
     t_s, pose, twist = np.asarray(t_s, float), np.asarray(pose, float), np.asarray(twist, float)
     yaw = np.unwrap(pose[:, 2])
-    rows: dict[str, list] = {k: [] for k in ("t", "scan", "vel", "goal", "future", "cmd")}
+    rows: dict[str, list] = {k: [] for k in ("t", "scan", "vel", "goal", "future", "cmd", "bev")}
     paths = []
     if len(t_s) < 2 or len(scan_t_s) == 0:
         return _empty_demos(scene, scans.shape[1] if scans.ndim == 2 else SCAN_BEAMS, horizon)
@@ -223,6 +268,7 @@ def demonstrations_from_odometry(scene: str, t_s: np.ndarray, pose: np.ndarray, 
         fut[past_end], fcmd[past_end] = np.nan, np.nan
         rows["t"].append(now)
         rows["scan"].append(scans[k])
+        rows["bev"].append(bevs[k] if bevs is not None else pack_bev(bev_raster(scan_points(scans[k]))))
         rows["vel"].append(vel[0])
         rows["goal"].append(to_frame(pose[g, :2], xy[0], heading[0]))
         rows["future"].append(fut)
@@ -234,13 +280,15 @@ def demonstrations_from_odometry(scene: str, t_s: np.ndarray, pose: np.ndarray, 
         return _empty_demos(scene, scans.shape[1], horizon)
     return SocialDemos(np.array([scene] * n), np.zeros(n, np.int64), np.array(rows["t"]), np.array(rows["scan"]),
                        np.array(rows["vel"]), np.array(rows["goal"]), np.array(rows["future"]), np.array(rows["cmd"]),
-                       np.concatenate(paths), _offsets(paths), np.zeros((0, 4)), np.zeros(n + 1, np.int64))
+                       np.concatenate(paths), _offsets(paths), np.zeros((0, 4)), np.zeros(n + 1, np.int64),
+                       np.array(rows["bev"], np.uint8))
 
 
 def _empty_demos(scene: str, beams: int, horizon: int) -> SocialDemos:
     return SocialDemos(np.array([], dtype=str), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, beams)), np.zeros((0, 2)),
                        np.zeros((0, 2)), np.zeros((0, horizon, 2)), np.zeros((0, horizon, 2)), np.zeros((0, 2)),
-                       np.zeros(1, np.int64), np.zeros((0, 4)), np.zeros(1, np.int64))
+                       np.zeros(1, np.int64), np.zeros((0, 4)), np.zeros(1, np.int64),
+                       np.zeros((0, BEV_CELLS * BEV_CELLS // 8), np.uint8))
 
 
 def concatenate_demos(parts: list[SocialDemos]) -> SocialDemos:
@@ -253,7 +301,7 @@ def concatenate_demos(parts: list[SocialDemos]) -> SocialDemos:
     cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
     return SocialDemos(cat("scene"), cat("person"), cat("t_s"), cat("scan"), cat("velocity"), cat("goal"), cat("future"),
                        cat("commands"), np.concatenate(paths), _offsets(paths),
-                       np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people))
+                       np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people), cat("bev"))
 
 
 def _others_at(tracks, me: int, t_s: float, dt_s: float) -> np.ndarray:

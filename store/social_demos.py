@@ -7,8 +7,9 @@ A demonstration file is one ``.npz`` of ``models.social.SocialDemos``' arrays pl
 - ``from_bag``: a SCAND bag (Jackal: ``/velodyne_points``, ``/jackal_velocity_controller/odom``,
   ``/bluetooth_teleop/joy``; Spot: ``/velodyne_points``, ``/odom``, ``/joystick``) or a teleoperated
   simulator run written by ``sim.scand_bag`` (Spot's names, ``/scan`` beside or instead of the cloud,
-  ``/cmd_vel``, ``/tags``). The cloud is flattened to the same 2-D scan a simulated laser gives; the goal
-  is the first pose more than 10 m ahead.
+  ``/cmd_vel``, ``/tags``). The cloud is flattened to the same 2-D scan a simulated laser gives and kept
+  as a bird's-eye raster (0.05 m over +-10 m: every obstacle point, not only each beam's nearest); the
+  goal is the first pose more than 10 m ahead.
 
 Every refusal is a DatasetError (a BagError for an unreadable bag) that names the file and what is missing.
 """
@@ -26,9 +27,12 @@ from alignav.models.social import (
     SCAN_RANGE_M,
     SocialDemos,
     beam_angles,
+    bev_raster,
     concatenate_demos,
     demonstrations_from_odometry,
     demonstrations_from_tracks,
+    obstacle_points,
+    pack_bev,
     scan_from_points,
 )
 
@@ -124,12 +128,14 @@ def from_bag(path: str | Path, scene: str | None = None, goal_beyond_m: float = 
             t.append(stamp_ns(msg, bag_t) / 1e9)
             pose.append(row[:3])
             twist.append(row[3:])
-        scan_t, scans = [], []
+        scan_t, scans, bevs = [], [], []
         angles = beam_angles(SCAN_BEAMS)
         for _, bag_t, msg in _messages(reader, _connections(reader, sensor), path):
             try:
                 if sensor == CLOUD_TOPIC:
-                    scan = scan_from_points(_cloud_points(msg))
+                    cloud = _cloud_points(msg)
+                    scan = scan_from_points(cloud)
+                    bevs.append(pack_bev(bev_raster(obstacle_points(cloud)[:, :2])))  # what the cloud has beyond a scan
                 else:
                     r = np.asarray(msg.ranges, dtype=np.float64)
                     a = msg.angle_min + msg.angle_increment * np.arange(len(r))
@@ -150,7 +156,7 @@ def from_bag(path: str | Path, scene: str | None = None, goal_beyond_m: float = 
     order = np.argsort(t)
     demos = demonstrations_from_odometry(name, np.array(t)[order], np.array(pose)[order], np.array(twist)[order],
                                          np.array(scan_t), np.array(scans).reshape(len(scans), len(angles)),
-                                         goal_beyond_m=goal_beyond_m)
+                                         goal_beyond_m=goal_beyond_m, bevs=np.array(bevs) if bevs else None)
     if len(demos) == 0:
         raise DatasetError(f"{path}: no state has a pose more than {goal_beyond_m:g} m ahead (the run covers "
                            f"{np.linalg.norm(np.ptp(np.array(pose)[:, :2], axis=0)):.1f} m): nothing to learn from")

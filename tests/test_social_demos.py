@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from alignav.models.errors import BagError, DatasetError
-from alignav.models.social import beam_angles, scan_from_points
+from alignav.models.social import beam_angles, scan_from_points, unpack_bev
 from alignav.sim.scand_bag import ScandBagWriter
 from alignav.store.social_demos import from_bag, load_demos, save_demos
 
@@ -55,6 +55,11 @@ def test_a_scand_bag_becomes_demonstrations(tmp_path, robot):
     beam = int(np.argmin(np.abs(beam_angles() - np.arctan2(1.0, 8.0))))
     assert demos.scan[0, beam] == pytest.approx(np.hypot(8.0, 1.0) - 0.25, abs=0.1)
     assert np.isinf(demos.scan[0, 0])  # behind: nothing (the ground is not an obstacle)
+    # The bird's-eye raster keeps the cloud's points round the person (ego frame: row y, column x, 0.05 m).
+    raster = unpack_bev(demos.bev[0])
+    rows, cols = np.nonzero(raster)
+    xy = np.column_stack([(cols + 0.5) * 0.05 - 10.0, (rows + 0.5) * 0.05 - 10.0])
+    assert len(xy) > 20 and np.all(np.abs(np.linalg.norm(xy - [8.0, 1.0], axis=1) - 0.25) < 0.1)
 
 
 def test_the_cli_imports_a_teleoperated_run_with_its_tags_and_round_trips(tmp_path):
@@ -71,6 +76,8 @@ def test_the_cli_imports_a_teleoperated_run_with_its_tags_and_round_trips(tmp_pa
     d2, _ = load_demos(again)
     np.testing.assert_array_equal(d2.scan, demos.scan)
     np.testing.assert_array_equal(d2.path, demos.path)
+    np.testing.assert_array_equal(d2.bev, demos.bev)
+    assert unpack_bev(demos.bev).shape == (10, 400, 400) and unpack_bev(demos.bev).any()  # the scan's hits, rastered
 
 
 def test_bad_bags_and_files_are_refused_with_what_is_missing(tmp_path):
@@ -116,3 +123,30 @@ def test_real_walkers_become_demonstrations_through_the_cli(tmp_path):
 def test_a_cloud_is_flattened_to_a_scan_without_the_ground():
     scan = scan_from_points(np.array([[2.0, 0.0, 0.2], [3.0, 0.0, -0.45], [5.0, 0.0, 2.5], [np.nan, 0, 0]]), (-0.3, 1.5))
     assert scan[180] == pytest.approx(2.0) and np.isinf(scan).sum() == 359
+
+
+def test_bench_social_offline_reports_alpha_per_split_and_scene(tmp_path):
+    """The benchmark's offline part on two small scenes in the ETH/UCY layout (the real figures are the benchmark's)."""
+    import json
+    data = tmp_path / "scenes"
+    data.mkdir()
+    for name, dy in (("crowds_zara01", 0.0), ("uni_examples", 0.3)):
+        rows = []
+        for f in range(0, 400, 10):  # two people crossing a plaza for 16 s
+            rows.append(f"{f}\t1.0\t{1.0 + 0.05 * f}\t{5.0 + dy}")
+            rows.append(f"{f}\t2.0\t{8.0}\t{0.5 + 0.03 * f}")
+        for f in range(2000, 2400, 10):  # one who comes in the scene's last fifth: the held-out tracks
+            rows.append(f"{f}\t3.0\t{0.5 + 0.05 * (f - 2000)}\t{3.0}")
+        (data / f"{name}.txt").write_text("\n".join(rows) + "\n")
+    out = tmp_path / "social.json"
+    r = run_cli("bench", "social", "--parts", "offline", "--data", str(data), "--out", str(out), "--stride", "3",
+                "--cache", str(tmp_path / "cache"))
+    assert r.returncode == 0, r.stderr
+    result = json.loads(out.read_text())
+    for split in ("in_distribution", "out_of_distribution"):
+        for method in ("classical", "classical_social"):
+            s = result["offline"][split][method]
+            assert set(s["alpha"]) == {"0.5", "1.0", "2.0", "3.0"} and s["median_hausdorff_m"] >= 0.0
+    assert result["offline"]["out_of_distribution"]["classical"]["scenes"] == ["uni_examples"]
+    assert result["per_scene"]["crowds_zara01"]["classical"]["n"] > 0
+    assert (tmp_path / "social_alpha.png").stat().st_size > 10_000 and out.with_suffix(".md").exists()
