@@ -4,8 +4,8 @@ SCAND's Jackal bags carry ``/velodyne_points`` (sensor_msgs/PointCloud2), ``/jac
 (nav_msgs/Odometry) and ``/bluetooth_teleop/joy`` (sensor_msgs/Joy); its Spot bags ``/velodyne_points``,
 ``/odom`` and ``/joystick``. A teleoperated simulator run is written the Spot way plus ``/scan``
 (sensor_msgs/LaserScan), ``/cmd_vel`` (geometry_msgs/Twist), the camera (``/camera/image/compressed``)
-and the operator's tags on ``/tags`` (std_msgs/String), so ``alignav social import`` reads SCAND's bags and ours alike. The bag is written under
-a scratch name and renamed into place when complete.
+and the operator's tags on ``/tags`` (std_msgs/String), so ``alignav social import`` reads SCAND's bags
+and ours alike. The bag is written under a scratch name and renamed into place when complete.
 """
 
 from __future__ import annotations
