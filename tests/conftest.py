@@ -9,8 +9,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import threading
-from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -52,7 +50,7 @@ def short_dataset(short_bag, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def deployed_data(request, short_bag, tmp_path_factory) -> tuple[Path, dict]:
+def deployed_data(short_bag, tmp_path_factory) -> tuple[Path, dict]:
     """A data directory in which a real ``alignav serve`` took ``short_bag`` through the whole API
     (``bench.live.run_pipeline``: upload, dataset, a 3-epoch STERLING model, a ranking in cluster-id order,
     deployment), and that server's answers; then one costmap of the recording's own frame, so the server
@@ -68,7 +66,6 @@ def deployed_data(request, short_bag, tmp_path_factory) -> tuple[Path, dict]:
         assert r.status_code == 200, r.text
     finally:
         srv.stop()  # a clean stop: the sqlite database is whole on disk before it is copied
-    _start_adaptations(request.session, (data, pipeline))
     return data, pipeline
 
 
@@ -86,10 +83,6 @@ def pytest_collection_finish(session: pytest.Session) -> None:
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
-    _BACKGROUND.shutdown(wait=True, cancel_futures=True)
-    root = session.config.stash.get(BACKGROUND_ROOT, None)
-    if root is not None:
-        shutil.rmtree(root, ignore_errors=True)
     started = session.config.stash.get(NEW_GROUND_KEY, None)
     if started is not None:
         started[0].kill()  # a session cut short (-x, Ctrl-C) leaves no recorder behind
@@ -97,114 +90,45 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
         shutil.rmtree(started[1].parent, ignore_errors=True)
 
 
-_BAG_LOCK = threading.Lock()
-NEW_GROUND_DONE = pytest.StashKey[Path]()
-
-
-def _recorded_new_ground(config: pytest.Config, tmp_root: Path) -> Path:
-    """The pebble recording's bag, waited for once whoever asks first (a fixture, or the background below)."""
-    with _BAG_LOCK:
-        done = config.stash.get(NEW_GROUND_DONE, None)
-        if done is not None:
-            return done
-        started = config.stash.get(NEW_GROUND_KEY, None)
-        if started is None:  # asked for without being collected (getfixturevalue): record it now
-            out = tmp_root / "pebble.mcap"
-            r = run_cli(*NEW_GROUND_RECORDING, "--out", str(out))
-            assert r.returncode == 0, r.stderr
-        else:
-            process, out = started
-            _, err = process.communicate(timeout=600)
-            assert process.returncode == 0, err
-        config.stash[NEW_GROUND_DONE] = out
-        return out
-
-
 @pytest.fixture(scope="session")
 def new_ground_bag(request, tmp_path_factory) -> Path:
     """20 s in ``patern_pebble`` (seed 6): pebble pavement, which the deployed model never saw, beside cement,
     grass and marble rocks. Recorded from the session's start (``pytest_collection_finish``)."""
-    return _recorded_new_ground(request.config, tmp_path_factory.mktemp("rec"))
-
-
-# The PATERN adaptations of ``adapted_data`` and ``lenient_data`` are made in a background thread as soon as
-# ``deployed_data`` exists (their servers do the work in processes of their own): the tests in between go on
-# on the other core instead of waiting for them where they are first needed.
-_BACKGROUND = ThreadPoolExecutor(1, thread_name_prefix="alignav-test-adaptations")
-ADAPTED_KEY = pytest.StashKey[Future]()
-LENIENT_KEY = pytest.StashKey[Future]()
-BACKGROUND_ROOT = pytest.StashKey[Path]()
-
-
-def _adapt_copy(source: tuple[Path, dict], data: Path, recording: Path | None, threshold: float,
-                ambiguity_ratio: float | None = None) -> tuple[dict, dict]:
-    """On a copy of ``source`` at ``data``: the recording uploaded (unless ``recording`` is None: the copy has
-    it) and adapted at ``threshold``; the new pipeline entries and the server's pipeline."""
-    from alignav.bench.live import auth
-    srv = serve_copy(source, data, **SMALL_PATERN)
-    try:
-        if recording is not None:
-            r = srv.client.post("/v1/recordings?name=new-ground", content=recording.read_bytes(),
-                                headers=auth("robot") | {"content-type": "application/octet-stream"})
-            assert r.status_code == 201, r.text
-            recording_id = r.json()["id"]
-        else:
-            recording_id = srv.pipeline["adaptation"]["recording_id"]
-        body = {"recording_ids": [recording_id], "threshold": threshold}
-        body |= {} if ambiguity_ratio is None else {"ambiguity_ratio": ambiguity_ratio}
-        r = srv.client.post(f"/v1/models/{srv.pipeline['model']['id']}/adaptations", json=body, headers=auth("operator"))
-        assert r.status_code == 202 and set(r.json()) == {"id", "job_id"}, r.text
-        job = srv.wait_job(r.json()["job_id"], timeout=600)
-        assert job["state"] == "succeeded", job["message"]
-        return {"recording_id": recording_id, "model_id": r.json()["id"], "job": job, "threshold": threshold}, srv.pipeline
-    finally:
-        srv.stop()
-
-
-def _make_adapted(config: pytest.Config, deployed: tuple[Path, dict], root: Path) -> tuple[Path, dict]:
-    bag = _recorded_new_ground(config, root)
-    made, pipeline = _adapt_copy(deployed, root / "adapted", bag, 1e-6)
-    return root / "adapted", pipeline | {"adaptation": made}
-
-
-def _make_lenient(adapted: Future, root: Path) -> tuple[Path, dict]:
-    source = adapted.result()
-    made, pipeline = _adapt_copy(source, root / "lenient", None, 100.0, ambiguity_ratio=1.0)
-    return root / "lenient", pipeline | {"lenient": made}
-
-
-def _start_adaptations(session: pytest.Session, deployed: tuple[Path, dict]) -> None:
-    config = session.config
-    wanted = {name for item in session.items for name in getattr(item, "fixturenames", ())}
-    if "adapted_data" not in wanted or config.stash.get(ADAPTED_KEY, None) is not None:
-        return
-    root = Path(tempfile.mkdtemp(prefix="alignav-test-adapted-"))
-    config.stash[BACKGROUND_ROOT] = root
-    adapted = _BACKGROUND.submit(_make_adapted, config, deployed, root)
-    config.stash[ADAPTED_KEY] = adapted
-    if "lenient_data" in wanted:
-        config.stash[LENIENT_KEY] = _BACKGROUND.submit(_make_lenient, adapted, root)
+    started = request.config.stash.get(NEW_GROUND_KEY, None)
+    if started is None:  # asked for without being collected (getfixturevalue): record it now
+        out = tmp_path_factory.mktemp("rec") / "pebble.mcap"
+        r = run_cli(*NEW_GROUND_RECORDING, "--out", str(out))
+        assert r.returncode == 0, r.stderr
+        return out
+    process, out = started
+    _, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err
+    return out
 
 
 @pytest.fixture(scope="session")
-def adapted_data(request, deployed_data) -> tuple[Path, dict]:
+def adapted_data(deployed_data, new_ground_bag, tmp_path_factory) -> tuple[Path, dict]:
     """``deployed_data`` where ``new_ground_bag`` was uploaded and adapted (PATERN, ``SMALL_PATERN``) at a
     threshold nothing lies within, so every new feel cluster waits for the operator; nothing more deployed.
-    ``pipeline["adaptation"]`` holds the recording's id and the adapted model's. Made in the background."""
-    _start_adaptations(request.session, deployed_data)
-    return request.config.stash[ADAPTED_KEY].result(timeout=1200)
-
-
-@pytest.fixture(scope="session")
-def lenient_data(request, adapted_data) -> tuple[Path, dict]:
-    """``adapted_data`` with a second adaptation of the same recording at a threshold everything lies within and
-    an ambiguity ratio that never asks, so every feel cluster inherits (``pipeline["lenient"]``)."""
-    future = request.config.stash.get(LENIENT_KEY, None)
-    if future is None:
-        done: Future = Future()
-        done.set_result(adapted_data)
-        future = _BACKGROUND.submit(_make_lenient, done, Path(tempfile.mkdtemp(prefix="alignav-test-lenient-")))
-    return future.result(timeout=1200)
+    ``pipeline["adaptation"]`` holds the recording's id and the adapted model's."""
+    from alignav.bench.live import auth
+    data = tmp_path_factory.mktemp("adapted") / "data"
+    srv = serve_copy(deployed_data, data, **SMALL_PATERN)
+    try:
+        r = srv.client.post("/v1/recordings?name=new-ground", content=new_ground_bag.read_bytes(),
+                            headers=auth("robot") | {"content-type": "application/octet-stream"})
+        assert r.status_code == 201, r.text
+        recording = r.json()["id"]
+        r = srv.client.post(f"/v1/models/{srv.pipeline['model']['id']}/adaptations",
+                            json={"recording_ids": [recording], "threshold": 1e-6}, headers=auth("operator"))
+        assert r.status_code == 202, r.text
+        job = srv.wait_job(r.json()["job_id"], timeout=600)
+        assert job["state"] == "succeeded", job["message"]
+        pipeline = srv.pipeline | {"adaptation": {"recording_id": recording, "model_id": r.json()["id"],
+                                                  "job": job, "threshold": 1e-6}}
+    finally:
+        srv.stop()
+    return data, pipeline
 
 
 def serve_copy(deployed_data: tuple[Path, dict], data_dir: Path, **env):

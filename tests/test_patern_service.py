@@ -23,13 +23,26 @@ pytestmark = pytest.mark.slow  # a real server, a recording and two PATERN train
 
 
 @pytest.fixture(scope="module")
-def service(tmp_path_factory, lenient_data):
-    """A server on a copy of the session's ``lenient_data``: the pebble recording is uploaded and adapted twice,
-    at a threshold nothing lies within (``strict`` below) and at one everything does (``lenient``)."""
-    srv = serve_copy(lenient_data, tmp_path_factory.mktemp("patern") / "data", **SMALL_PATERN)
+def service(tmp_path_factory, adapted_data):
+    """A server on a copy of the session's ``adapted_data``: the pebble recording is uploaded and one adaptation
+    at a threshold nothing lies within (``strict`` below) is made already."""
+    srv = serve_copy(adapted_data, tmp_path_factory.mktemp("patern") / "data", **SMALL_PATERN)
     srv.adapt_recording = srv.pipeline["adaptation"]["recording_id"]
     yield srv
     srv.stop()
+
+
+def _adapt(service, threshold: float | None, ambiguity_ratio: float | None = None) -> dict:
+    c, base = service.client, service.pipeline["model"]["id"]
+    body = {"recording_ids": [service.adapt_recording]} | ({} if threshold is None else {"threshold": threshold})
+    body |= {} if ambiguity_ratio is None else {"ambiguity_ratio": ambiguity_ratio}
+    r = c.post(f"/v1/models/{base}/adaptations", json=body, headers=auth("operator"))
+    assert r.status_code == 202, r.text
+    out = r.json()
+    assert set(out) == {"id", "job_id"}
+    job = service.wait_job(out["job_id"], timeout=600)
+    assert job["state"] == "succeeded", job["message"]
+    return _adaptation(service, out["id"]) | {"job": job}
 
 
 def _adaptation(service, model_id: str) -> dict:
@@ -42,9 +55,7 @@ def _adaptation(service, model_id: str) -> dict:
 @pytest.fixture(scope="module")
 def lenient(service):
     """Every feel cluster within reach and none ambiguous (a ratio of 1 never asks): all inherit."""
-    made = service.pipeline["lenient"]
-    assert made["threshold"] == 100.0 and made["job"]["state"] == "succeeded"
-    return _adaptation(service, made["model_id"]) | {"job": made["job"]}
+    return _adapt(service, 100.0, ambiguity_ratio=1.0)
 
 
 @pytest.fixture(scope="module")
