@@ -34,8 +34,7 @@ from tqdm import tqdm
 from alignav.bench.report import save
 from alignav.models.classical import ClassicalSettings, classical_step
 from alignav.models.drive import hausdorff_m
-from alignav.models.planner import scan_to_points
-from alignav.models.social import SCAN_RANGE_M, SocialDemos, alpha, alpha_curve, beam_angles, demonstrations_from_tracks, densify
+from alignav.models.social import SocialDemos, alpha, alpha_curve, demonstrations_from_tracks, densify, scan_points
 from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 
 log = logging.getLogger(__name__)
@@ -60,7 +59,7 @@ def evaluate_state(demos: SocialDemos, i: int, method: str, settings: ClassicalS
     """(d, command L2) of one demonstration state: the Hausdorff distance (m) between the planner's global plan
     and the demonstrated path to the goal, and the mean L2 between its command held and the person's next 2 s
     of (v, omega)."""
-    points = scan_to_points(demos.scan[i], beam_angles(demos.scan.shape[1]), SCAN_RANGE_M)
+    points = scan_points(demos.scan[i])
     people = demos.people_of(i) if method == "classical_social" else None
     plan, command, _ = classical_step(points, demos.goal[i], tuple(np.clip(demos.velocity[i], [0.0, -1.5], [1.6, 1.5])),
                                       settings, people)

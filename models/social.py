@@ -83,10 +83,9 @@ def unpack_bev(bits: np.ndarray) -> np.ndarray:
 
 
 def scan_points(scan: np.ndarray) -> np.ndarray:
-    """A scan's hits ``[M, 2]`` (ego frame, m)."""
-    a = beam_angles(len(scan))
-    ok = np.isfinite(scan)
-    return np.column_stack([scan[ok] * np.cos(a[ok]), scan[ok] * np.sin(a[ok])])
+    """A scan's hits ``[M, 2]`` (ego frame, m), its beams from -pi as ``beam_angles``."""
+    from .planner import scan_to_points
+    return scan_to_points(np.asarray(scan, dtype=np.float64), beam_angles(len(scan)), np.inf)
 
 
 def to_frame(points_world: np.ndarray, origin: np.ndarray, heading_rad: float) -> np.ndarray:

@@ -150,7 +150,7 @@ def from_bag(path: str | Path, scene: str | None = None, goal_beyond_m: float = 
         if TAGS_TOPIC in topics:
             tags = sorted({m.data for _, _, m in _messages(reader, _connections(reader, TAGS_TOPIC), path)})
         joy_topic = next((j for j in JOY_TOPICS if j in topics), None)
-        joy = sum(1 for _ in _messages(reader, _connections(reader, joy_topic), path)) if joy_topic else 0
+        joy = sum(c.msgcount for c in _connections(reader, joy_topic)) if joy_topic else 0  # counted, not read
     if len(t) < 2:
         raise DatasetError(f"{path}: fewer than 2 usable odometry messages on {odom_topic} ({dropped} with NaN dropped)")
     order = np.argsort(t)
