@@ -42,7 +42,11 @@ def test_visual_encoder_shape_and_size():
 
 @pytest.mark.slow  # three trainings of 4 epochs: about 20 s
 def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
-    killed = tmp_path / "killed"
+    killed, straight = tmp_path / "killed", tmp_path / "straight"
+    # The uninterrupted run trains beside the killed one (the test waits on the killed one's checkpoints).
+    uninterrupted = subprocess.Popen([sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out",
+                                      str(straight), *SMALL], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                     text=True)
     cmd = [sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out", str(killed), *SMALL]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / "killed.partial" / "checkpoint.pt"
@@ -62,9 +66,8 @@ def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_data
                                                  "calibration_views.npy"}
     assert len(json.loads((killed / "metrics.json").read_text())["history"]) == 4
 
-    straight = tmp_path / "straight"
-    r = run_cli("train", "sterling", str(short_dataset), "--out", str(straight), *SMALL)
-    assert r.returncode == 0, r.stderr
+    _, err = uninterrupted.communicate(timeout=300)
+    assert uninterrupted.returncode == 0, err
     a, b = load_model(killed).state_dict(), load_model(straight).state_dict()
     for k in a:
         torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6, msg=k)
