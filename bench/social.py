@@ -35,11 +35,14 @@ from alignav.bench.report import save
 from alignav.models.classical import ClassicalSettings, classical_step
 from alignav.models.drive import hausdorff_m
 from alignav.models.social import SocialDemos, alpha, alpha_curve, demonstrations_from_tracks, densify, scan_points
+from alignav.models.social_bc import LearnConfig
+from alignav.models.social_features import PLAN_POINTS, resample_path
 from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 
 log = logging.getLogger(__name__)
 
-METHODS = ("classical", "classical_social")
+CLASSICAL_METHODS = ("classical", "classical_social")
+METHODS = (*CLASSICAL_METHODS, "bc", "bc_dn", "hybrid")
 SCENARIOS = ("social_frontal", "social_intersection", "social_doorway", "social_overtaking", "social_with_traffic",
              "social_against_traffic", "social_group", "social_queue", "social_blind_corner", "social_replay_zara")
 TRAIN_SCENES = ("biwi_hotel", "crowds_zara01", "crowds_zara02", "students001")  # the rest are held out whole
@@ -55,34 +58,54 @@ def scene_demos(path: Path, stride: int) -> SocialDemos:
                                       stride=stride)
 
 
-def evaluate_state(demos: SocialDemos, i: int, method: str, settings: ClassicalSettings = PERSON_PLANNING) -> tuple[float, float]:
-    """(d, command L2) of one demonstration state: the Hausdorff distance (m) between the planner's global plan
-    and the demonstrated path to the goal, and the mean L2 between its command held and the person's next 2 s
-    of (v, omega)."""
+def evaluate_state(demos: SocialDemos, i: int, method: str, settings: ClassicalSettings = PERSON_PLANNING
+                   ) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """(d, command L2, plan, command) of one demonstration state: the Hausdorff distance (m) between the
+    planner's global plan and the demonstrated path to the goal, the mean L2 between its command held and the
+    person's next 2 s of (v, omega), the plan resampled to PLAN_POINTS (the learned planners' prior) and the
+    command."""
     points = scan_points(demos.scan[i])
     people = demos.people_of(i) if method == "classical_social" else None
     plan, command, _ = classical_step(points, demos.goal[i], tuple(np.clip(demos.velocity[i], [0.0, -1.5], [1.6, 1.5])),
                                       settings, people)
     d = hausdorff_m(densify(plan), densify(demos.path_of(i))) if len(plan) else float("inf")
+    return d, command_l2(demos, i, np.repeat(np.asarray(command)[None], COMMAND_HORIZON, 0)), \
+        resample_path(plan, PLAN_POINTS) if len(plan) >= 2 else np.full((PLAN_POINTS, 2), np.nan), np.asarray(command)
+
+
+def command_l2(demos: SocialDemos, i: int, commands: np.ndarray) -> float:
+    """Mean L2 between ``commands`` ``[COMMAND_HORIZON, 2]`` and the person's next (v, omega) (NaN past its end)."""
     future = demos.commands[i, :COMMAND_HORIZON]
-    future = future[np.isfinite(future[:, 0])]
-    l2 = float(np.linalg.norm(future - command[None], axis=1).mean()) if len(future) else float("nan")
-    return d, l2
+    known = np.isfinite(future[:, 0])
+    return float(np.linalg.norm(future[known] - commands[known], axis=1).mean()) if known.any() else float("nan")
 
 
 def offline_scores(demos: SocialDemos, method: str, cache: Path, key: str) -> dict:
-    """d and L2 of every state (cached per scene, split and method), and their summary."""
-    path = cache / "social" / f"offline-{key}-{method}.json"
+    """d, L2, plan and command of every state (cached per scene, split and method), and their summary."""
+    rows = classical_outputs(demos, method, cache, key)
+    return summary_of(rows["d"], rows["l2"])
+
+
+def classical_outputs(demos: SocialDemos, method: str, cache: Path, key: str) -> dict[str, np.ndarray]:
+    """Per state: ``d``, ``l2``, ``plan`` ``[N, PLAN_POINTS, 2]`` (NaN where none) and ``command`` (cached)."""
+    path = cache / "social" / f"offline-{key}-{method}.npz"
     if path.exists():
-        rows = json.loads(path.read_text())
-    else:
-        rows = [evaluate_state(demos, i, method) for i in tqdm(range(len(demos)), desc=f"{key} {method}", unit="state",
-                                                               leave=False)]
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(rows))
-    d = np.array([r[0] for r in rows])
-    l2 = np.array([r[1] for r in rows])
-    return {"n": len(rows), "alpha": alpha(d), "median_hausdorff_m": float(np.median(d)) if len(d) else float("nan"),
+        with np.load(path) as f:
+            return {k: f[k] for k in ("d", "l2", "plan", "command")}
+    rows = [evaluate_state(demos, i, method) for i in tqdm(range(len(demos)), desc=f"{key} {method}", unit="state",
+                                                           leave=False)]
+    out = {"d": np.array([r[0] for r in rows], dtype=np.float64), "l2": np.array([r[1] for r in rows], dtype=np.float64),
+           "plan": np.array([r[2] for r in rows]).reshape(len(rows), PLAN_POINTS, 2),
+           "command": np.array([r[3] for r in rows]).reshape(len(rows), 2)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path.with_suffix(".partial.npz"), **out)
+    path.with_suffix(".partial.npz").rename(path)
+    return out
+
+
+def summary_of(d: np.ndarray, l2: np.ndarray) -> dict:
+    d, l2 = np.asarray(d, dtype=np.float64), np.asarray(l2, dtype=np.float64)
+    return {"n": len(d), "alpha": alpha(d), "median_hausdorff_m": float(np.median(d)) if len(d) else float("nan"),
             "median_command_l2": float(np.nanmedian(l2)) if np.isfinite(l2).any() else float("nan"), "_d": d.tolist(),
             "_l2": l2.tolist()}
 
@@ -101,50 +124,88 @@ OFFLINE_SOURCES = ("models/classical.py", "models/social.py", "models/drive.py",
 TRIAL_SOURCES = (*OFFLINE_SOURCES, "models/social_force.py", "sim")
 
 
-def offline(data: Path, test_data: Path | None, methods: list[str], stride: int, cache: Path) -> tuple[dict, dict, dict]:
+def offline(data: Path, test_data: Path | None, methods: list[str], stride: int, cache: Path,
+            learn_config: LearnConfig = LearnConfig()) -> tuple[dict, dict, dict, dict]:
+    """The offline part: per split and per scene, each method's alpha and medians; the alpha curves; and, with
+    learned methods, their training and the gate's figures (``bench.social_learned``)."""
     from alignav.bench.representation import source_digest
+    from alignav.bench.social_learned import (
+        LEARNED_METHODS,
+        TRAIN_STRIDE,
+        gate_summary,
+        learned_scores,
+        state_set,
+        train_learned,
+        training_key,
+    )
+    learned = [m for m in methods if m in LEARNED_METHODS]
     files = scene_files(data)
     digest = hashlib.sha1(b"".join(p.read_bytes() for p in files.values())).hexdigest()[:8] + source_digest(*OFFLINE_SOURCES)
-    per_scene, splits, curves = {}, {"in_distribution": [], "out_of_distribution": []}, {}
+    scenes: list[tuple[str, str, SocialDemos, np.ndarray]] = []  # (name, cache key, demos, held-out rows)
+    train_parts = []
     for name, path in files.items():
         demos = scene_demos(path, stride)
-        duration = read_scene(path).duration_s
-        key = f"{name}-{digest}-s{stride}"
-        per_scene[name] = {m: offline_scores(demos, m, cache, key) for m in methods}
+        rows = np.arange(len(demos))
         if name in TRAIN_SCENES:
-            _, late = _split(demos, duration)
-            splits["in_distribution"].append((name, late))
-        elif test_data is None:
-            splits["out_of_distribution"].append((name, None))
+            rows = _split(demos, read_scene(path).duration_s)[1]
+            if learned:
+                every = scene_demos(path, TRAIN_STRIDE)
+                early = every.select(_split(every, read_scene(path).duration_s)[0])
+                train_parts.append(state_set(early, classical_outputs(early, "classical", cache,
+                                                                      f"{name}-{digest}-s{TRAIN_STRIDE}-early")))
+        elif test_data is not None:
+            rows = np.zeros(0, np.int64)  # another folder is the out-of-distribution split
+        scenes.append((name, f"{name}-{digest}-s{stride}", demos, rows))
     if test_data is not None:
         t_files = scene_files(test_data)
         t_digest = hashlib.sha1(b"".join(p.read_bytes() for p in t_files.values())).hexdigest()[:8] + digest[8:]
         for name, path in t_files.items():
             demos = scene_demos(path, stride)
-            per_test = {m: offline_scores(demos, m, cache, f"test-{name}-{t_digest}-s{stride}") for m in methods}
-            splits["out_of_distribution"].append((name, per_test))
+            scenes.append((f"test:{name}", f"test-{name}-{t_digest}-s{stride}", demos, np.arange(len(demos))))
+    nets, learned_info = {}, {}
+    if learned:
+        if not train_parts:
+            raise ValueError(f"no training scene ({', '.join(TRAIN_SCENES)}) in {data}: the learned methods need one")
+        train = train_parts[0] if len(train_parts) == 1 else _concatenate_states(train_parts)
+        nets, trained = train_learned(train, cache, training_key(digest, learn_config), learn_config)
+        learned_info["training"] = trained
+    per_scene: dict = {}
+    scores: dict[str, dict[str, dict[str, np.ndarray]]] = {}
+    for name, key, demos, rows in scenes:
+        scores[name] = {m: classical_outputs(demos, m, cache, key) for m in methods if m not in LEARNED_METHODS}
+        if learned:
+            c_out = classical_outputs(demos, "classical", cache, key)
+            scores[name] |= learned_scores(demos, rows, state_set(demos, c_out, rows), c_out, nets)
+        if not name.startswith("test:"):
+            per_scene[name] = {}
+            for m in methods:
+                d, l2 = scores[name][m]["d"], scores[name][m]["l2"]
+                keep = ~np.isnan(d)  # learned methods: only the states held out from their training
+                per_scene[name][m] = summary_of(d[keep], l2[keep])
+                per_scene[name][m].pop("_d"), per_scene[name][m].pop("_l2")
+    splits = {"in_distribution": [(n, r) for n, _, _, r in scenes if n in TRAIN_SCENES],
+              "out_of_distribution": [(n, r) for n, _, _, r in scenes if n not in TRAIN_SCENES and len(r)]}
     out: dict = {}
+    curves = {}
     for split, members in splits.items():
         out[split] = {}
         for m in methods:
-            d, l2 = [], []
-            for name, rows in members:
-                scores = rows[m] if isinstance(rows, dict) else per_scene[name][m]
-                whole = rows is None or isinstance(rows, dict)
-                d.append(np.array(scores["_d"]) if whole else np.array(scores["_d"])[rows])
-                l2.append(np.array(scores["_l2"]) if whole else np.array(scores["_l2"])[rows])
-            d_all = np.concatenate(d) if d else np.zeros(0)
-            l2_all = np.concatenate(l2) if l2 else np.zeros(0)
-            out[split][m] = {"n": int(len(d_all)), "alpha": alpha(d_all),
-                             "median_hausdorff_m": float(np.median(d_all)) if len(d_all) else float("nan"),
-                             "median_command_l2": float(np.nanmedian(l2_all)) if np.isfinite(l2_all).any() else float("nan"),
-                             "scenes": [name for name, _ in members]}
-            curves[(split, m)] = alpha_curve(d_all)
-    for scores in per_scene.values():
-        for s in scores.values():
-            s.pop("_d")
-            s.pop("_l2")
-    return out, per_scene, curves
+            d = np.concatenate([scores[n][m]["d"][r] for n, r in members]) if members else np.zeros(0)
+            l2 = np.concatenate([scores[n][m]["l2"][r] for n, r in members]) if members else np.zeros(0)
+            out[split][m] = summary_of(d, l2) | {"scenes": [n.removeprefix("test:") for n, _ in members]}
+            out[split][m].pop("_d"), out[split][m].pop("_l2")
+            curves[(split, m)] = alpha_curve(d)
+        if "hybrid" in methods:
+            learned_info.setdefault("gate", {})[split] = gate_summary([(r, scores[n]["hybrid"]) for n, r in members])
+    if "hybrid" in methods:
+        learned_info["gate"]["per_scene"] = {n.removeprefix("test:"): gate_summary([(r, scores[n]["hybrid"])])
+                                             for n, _, _, r in scenes if len(r)}
+    return out, per_scene, curves, learned_info
+
+
+def _concatenate_states(parts):
+    from alignav.bench.social_learned import StateSet
+    return StateSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in StateSet.__dataclass_fields__))
 
 
 def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeout_s: float) -> dict:
@@ -218,14 +279,17 @@ def crowd_rate(people: int = 20, sim_s: float = 10.0, seed: int = 0) -> dict:
 
 def main(out: str, data: str, test_data: str | None = None, methods: list[str] | None = None,
          scenarios: list[str] | None = None, trials: int = 10, stride: int = 5, cache: str = "runs/bench-cache",
-         timeout_s: float = 60.0, parts: tuple[str, ...] = ("offline", "closed_loop", "crowd")) -> int:
+         timeout_s: float = 60.0, parts: tuple[str, ...] = ("offline", "closed_loop", "crowd"),
+         learn_config: LearnConfig = LearnConfig()) -> int:
     methods = list(methods or METHODS)
     scenarios = list(scenarios or SCENARIOS)
     cache_dir = Path(cache)
     results: dict = {"methods": methods, "stride": stride, "settings": {"person_planning": PERSON_PLANNING.__dict__}}
     if "offline" in parts:
-        results["offline"], results["per_scene"], curves = offline(Path(data), Path(test_data) if test_data else None,
-                                                                   methods, stride, cache_dir)
+        results["offline"], results["per_scene"], curves, learned = offline(
+            Path(data), Path(test_data) if test_data else None, methods, stride, cache_dir, learn_config)
+        if learned:
+            results["learned"] = learned
         results["train_scenes"] = list(TRAIN_SCENES)
         from alignav.bench.plots import draw_alpha_curves
         draw_alpha_curves(curves, Path(out).with_name(Path(out).stem + "_alpha.png"))
@@ -236,7 +300,7 @@ def main(out: str, data: str, test_data: str | None = None, methods: list[str] |
         for scenario in scenarios:
             results["closed_loop"][scenario] = {}
             firsts = {}
-            for m in methods:
+            for m in [m for m in methods if m in CLASSICAL_METHODS]:  # the learned ones drive in issue 25's next step
                 runs = [closed_loop_trial(scenario, m, t, cache_dir, timeout_s)
                         for t in tqdm(range(trials), desc=f"{scenario} {m}", unit="trial")]
                 results["closed_loop"][scenario][m] = summarise(runs)

@@ -25,6 +25,7 @@ PERSONAL_SPACE_M = 0.5
 BEV_RES_M, BEV_HALF_M = 0.05, 10.0  # bird's-eye rasters: 0.05 m cells over +-10 m round the robot (SCAND's)
 BEV_CELLS = int(round(2 * BEV_HALF_M / BEV_RES_M))
 ALPHA_EPSILONS_M = (0.5, 1.0, 2.0, 3.0)
+HISTORY_S = (0.5, 1.0, 1.5, 2.0)  # the past scans kept with each state: the last 2 s at 2 Hz (the thesis's BC input)
 
 
 def beam_angles(beams: int = SCAN_BEAMS) -> np.ndarray:
@@ -126,6 +127,8 @@ class SocialDemos:
     people: np.ndarray  # [Q, 4] flat: the others' positions and velocities (x, y, vx, vy) in the ego frame
     people_start: np.ndarray  # [N + 1]
     bev: np.ndarray  # [N, BEV_CELLS**2 / 8] packed bird's-eye rasters (``unpack_bev``): the laser's hits, or a cloud's
+    history: np.ndarray  # [N, H, beams] the scans HISTORY_S before now (the earliest one before a track began)
+    history_pose: np.ndarray  # [N, H, 3] where each was taken: (x, y, heading) in this state's ego frame
 
     def __len__(self) -> int:
         return len(self.person)
@@ -143,7 +146,8 @@ class SocialDemos:
         return SocialDemos(self.scene[rows], self.person[rows], self.t_s[rows], self.scan[rows], self.velocity[rows],
                            self.goal[rows], self.future[rows], self.commands[rows],
                            np.concatenate(paths) if paths else np.zeros((0, 2)), _offsets(paths),
-                           np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people), self.bev[rows])
+                           np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people), self.bev[rows],
+                           self.history[rows], self.history_pose[rows])
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -164,7 +168,7 @@ def demonstrations_from_tracks(scene: str, tracks: list[tuple[int, np.ndarray, n
     demonstrator, the others (interpolated to the same instant) are the people around. ``stride``: take
     every stride-th state of a track."""
     horizon = int(round(FUTURE_S / dt_s))
-    rows: dict[str, list] = {k: [] for k in ("person", "t", "scan", "vel", "goal", "future", "cmd")}
+    rows: dict[str, list] = {k: [] for k in ("person", "t", "scan", "vel", "goal", "future", "cmd", "hist", "hist_pose")}
     paths, people = [], []
     for k, (person, t, xy) in enumerate(tracks):
         cmds = unicycle_commands(xy, dt_s) if len(xy) > 1 else np.zeros((0, 2))
@@ -192,6 +196,14 @@ def demonstrations_from_tracks(scene: str, tracks: list[tuple[int, np.ndarray, n
             cmd[:len(c)] = c
             rows["cmd"].append(cmd)
             paths.append(to_frame(xy[i:g + 1], xy[i], heading))
+            scans, poses = [], []
+            for back in HISTORY_S:
+                when = max(float(t[i]) - back, float(t[0]))
+                p_xy, p_heading = _pose_on_track(t, xy, when, heading)
+                scans.append(circle_scan(p_xy, p_heading, _others_at(tracks, k, when, dt_s)[:, :2], segments=segments))
+                poses.append([*to_frame(p_xy, xy[i], heading), p_heading - heading])
+            rows["hist"].append(scans)
+            rows["hist_pose"].append(poses)
             rel = np.column_stack([to_frame(others[:, :2], xy[i], heading),
                                    to_frame(others[:, 2:] + xy[i], xy[i], heading)]) if len(others) else np.zeros((0, 4))
             people.append(rel)
@@ -203,7 +215,17 @@ def demonstrations_from_tracks(scene: str, tracks: list[tuple[int, np.ndarray, n
                        np.concatenate(paths) if paths else np.zeros((0, 2)), _offsets(paths),
                        np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people),
                        np.array([pack_bev(bev_raster(scan_points(sc))) for sc in rows["scan"]],
-                                np.uint8).reshape(n, BEV_CELLS * BEV_CELLS // 8))
+                                np.uint8).reshape(n, BEV_CELLS * BEV_CELLS // 8),
+                       np.array(rows["hist"], np.float32).reshape(n, len(HISTORY_S), -1),
+                       np.array(rows["hist_pose"]).reshape(n, len(HISTORY_S), 3))
+
+
+def _pose_on_track(t: np.ndarray, xy: np.ndarray, when: float, fallback_heading: float) -> tuple[np.ndarray, float]:
+    """Position (interpolated) and heading (direction of travel; ``fallback_heading`` when standing) at ``when``."""
+    at = np.array([np.interp(when, t, xy[:, 0]), np.interp(when, t, xy[:, 1])])
+    j = int(np.clip(np.searchsorted(t, when, side="right") - 1, 0, len(t) - 2))
+    step = xy[j + 1] - xy[j]
+    return at, float(np.arctan2(step[1], step[0])) if np.linalg.norm(step) > 0.02 else fallback_heading
 
 
 CLOUD_Z_RANGE_M = (-0.3, 1.5)  # of a cloud, the points between these heights about the sensor are obstacles
@@ -242,7 +264,7 @@ def demonstrations_from_odometry(scene: str, t_s: np.ndarray, pose: np.ndarray, 
     horizon = int(round(FUTURE_S / dt_s))
     t_s, pose, twist = np.asarray(t_s, float), np.asarray(pose, float), np.asarray(twist, float)
     yaw = np.unwrap(pose[:, 2])
-    rows: dict[str, list] = {k: [] for k in ("t", "scan", "vel", "goal", "future", "cmd", "bev")}
+    rows: dict[str, list] = {k: [] for k in ("t", "scan", "vel", "goal", "future", "cmd", "bev", "hist", "hist_pose")}
     paths = []
     if len(t_s) < 2 or len(scan_t_s) == 0:
         return _empty_demos(scene, scans.shape[1] if scans.ndim == 2 else SCAN_BEAMS, horizon)
@@ -274,20 +296,25 @@ def demonstrations_from_odometry(scene: str, t_s: np.ndarray, pose: np.ndarray, 
         rows["cmd"].append(fcmd)
         inside = later[later <= g]
         paths.append(to_frame(np.vstack([xy, pose[inside, :2]]), xy[0], heading[0]))
+        past = np.maximum(now - np.asarray(HISTORY_S), max(t_s[0], scan_t_s[0]))
+        pxy, pheading, _ = at(past)
+        rows["hist"].append([scans[int(np.argmin(np.abs(scan_t_s - w)))] for w in past])
+        rows["hist_pose"].append(np.column_stack([to_frame(pxy, xy[0], heading[0]), pheading - heading[0]]))
     n = len(rows["t"])
     if n == 0:
         return _empty_demos(scene, scans.shape[1], horizon)
     return SocialDemos(np.array([scene] * n), np.zeros(n, np.int64), np.array(rows["t"]), np.array(rows["scan"]),
                        np.array(rows["vel"]), np.array(rows["goal"]), np.array(rows["future"]), np.array(rows["cmd"]),
                        np.concatenate(paths), _offsets(paths), np.zeros((0, 4)), np.zeros(n + 1, np.int64),
-                       np.array(rows["bev"], np.uint8))
+                       np.array(rows["bev"], np.uint8), np.array(rows["hist"], np.float32), np.array(rows["hist_pose"]))
 
 
 def _empty_demos(scene: str, beams: int, horizon: int) -> SocialDemos:
     return SocialDemos(np.array([], dtype=str), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, beams)), np.zeros((0, 2)),
                        np.zeros((0, 2)), np.zeros((0, horizon, 2)), np.zeros((0, horizon, 2)), np.zeros((0, 2)),
                        np.zeros(1, np.int64), np.zeros((0, 4)), np.zeros(1, np.int64),
-                       np.zeros((0, BEV_CELLS * BEV_CELLS // 8), np.uint8))
+                       np.zeros((0, BEV_CELLS * BEV_CELLS // 8), np.uint8), np.zeros((0, len(HISTORY_S), beams), np.float32),
+                       np.zeros((0, len(HISTORY_S), 3)))
 
 
 def concatenate_demos(parts: list[SocialDemos]) -> SocialDemos:
@@ -300,7 +327,8 @@ def concatenate_demos(parts: list[SocialDemos]) -> SocialDemos:
     cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
     return SocialDemos(cat("scene"), cat("person"), cat("t_s"), cat("scan"), cat("velocity"), cat("goal"), cat("future"),
                        cat("commands"), np.concatenate(paths), _offsets(paths),
-                       np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people), cat("bev"))
+                       np.concatenate(people) if people else np.zeros((0, 4)), _offsets(people), cat("bev"),
+                       cat("history"), cat("history_pose"))
 
 
 def _others_at(tracks, me: int, t_s: float, dt_s: float) -> np.ndarray:

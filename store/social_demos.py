@@ -39,7 +39,7 @@ from alignav.models.social import (
 from .bags import _connections, _messages, open_bag, stamp_ns, yaw_from_quaternion
 from .pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 
-FORMAT = "alignav-social-demos/1"
+FORMAT = "alignav-social-demos/2"  # /2 added each state's past scans (history, history_pose)
 ODOM_TOPICS = ("/jackal_velocity_controller/odom", "/odom")
 JOY_TOPICS = ("/bluetooth_teleop/joy", "/joystick")
 CLOUD_TOPIC, SCAN_TOPIC, TAGS_TOPIC = "/velodyne_points", "/scan", "/tags"
@@ -62,6 +62,9 @@ def load_demos(path: str | Path) -> tuple[SocialDemos, dict]:
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as f:
+            if "format" in f and str(f["format"]).startswith("alignav-social-demos/") and str(f["format"]) != FORMAT:
+                raise DatasetError(f"{path}: written as {f['format']}, this version reads {FORMAT}: make it again "
+                                   "(alignav social demos / alignav social import)")
             if "format" not in f or str(f["format"]) != FORMAT:
                 raise DatasetError(f"{path}: not an alignav social demonstration file (format {FORMAT})")
             missing = [k for k in SocialDemos.__dataclass_fields__ if k not in f]

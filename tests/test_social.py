@@ -151,8 +151,16 @@ def test_demonstrations_of_a_straight_walk_have_the_goal_ahead_and_a_straight_pa
     path = mine.path_of(0)
     assert path[0] == pytest.approx([0, 0]) and np.all(np.abs(path[:, 1]) < 1e-9)
     assert mine.people_of(0).shape == (1, 4)  # the other person, in the walker's frame
+    # The last 2 s at 2 Hz: where the walker was (behind, on the same line) and what it saw of the other there.
+    later = mine.select(np.flatnonzero(mine.t_s >= 3.0))
+    np.testing.assert_allclose(later.history_pose[0, :, 0], [-0.625, -1.25, -1.875, -2.5], atol=1e-9)
+    np.testing.assert_allclose(later.history_pose[0, :, 1:], 0.0, atol=1e-9)
+    assert later.history.shape == (len(later), 4, 360) and np.isfinite(later.history[0]).any()
+    first = mine.select([0])  # 0.4 s into the track: the scans before it began are its first one's
+    np.testing.assert_allclose(first.history_pose[0, :, 0], -0.5, atol=1e-9)
     roundtrip = SocialDemos.from_arrays(mine.to_arrays())
     np.testing.assert_array_equal(roundtrip.path, mine.path)
+    np.testing.assert_array_equal(roundtrip.history, mine.history)
     np.testing.assert_allclose(unicycle_commands(np.array([[0, 0], [1, 0], [1, 1]]), 1.0), [[1, 0], [1, np.pi / 2]])
 
 

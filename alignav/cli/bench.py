@@ -80,8 +80,10 @@ def voila(args: argparse.Namespace) -> int:
 
 def social(args: argparse.Namespace) -> int:
     from alignav.bench.social import main
+    from alignav.models.social_bc import LearnConfig
     return main(args.out, data=args.data, test_data=args.test_data, methods=args.methods, scenarios=args.scenarios,
-                trials=args.trials, stride=args.stride, cache=args.cache, parts=tuple(args.parts))
+                trials=args.trials, stride=args.stride, cache=args.cache, parts=tuple(args.parts),
+                learn_config=LearnConfig(epochs=args.learn_epochs))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -224,14 +226,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="the share of training episodes started along the route (default 0; see train voila --help)")
     bvo.add_argument("--cache", default="runs/bench-cache", help="demos and policies, reused and resumed")
     bvo.set_defaults(func=voila)
-    bso = bench.add_parser("social", help="social navigation: the classical planner in real walkers' places (ETH/UCY, "
-                           "alpha(epsilon)) and among simulated people (frontal approach, intersection, doorway)")
+    bso = bench.add_parser("social", help="social navigation: the classical and learned planners in real walkers' places "
+                           "(ETH/UCY, alpha(epsilon)) and among simulated people (frontal approach, intersection, doorway)")
     bso.add_argument("--out", default="bench/results/social.json", help=OUT_HELP)
     bso.add_argument("--data", default="../shared/data/pedestrians", help="folder of ETH/UCY scene files (*.txt)")
     bso.add_argument("--test-data", default=None, help="another folder of scenes: the out-of-distribution split "
                      "(default: the scenes of --data not trained on)")
-    bso.add_argument("--methods", nargs="+", choices=("classical", "classical_social"),
-                     default=["classical", "classical_social"], help="planners (default both)")
+    bso.add_argument("--methods", nargs="+", choices=("classical", "classical_social", "bc", "bc_dn", "hybrid"),
+                     default=None, help="planners (default all): classical = C, classical_social = C with a social "
+                     "layer, bc = L trained on all demonstrations, bc_dn = L on those where C is not compliant, "
+                     "hybrid = C where the gate says compliant, else bc_dn")
+    bso.add_argument("--learn-epochs", type=int, default=30, help="training epochs of each learned planner (default 30)")
     bso.add_argument("--scenarios", nargs="+", default=None,
                      help="closed-loop worlds (default the ten social_* scenarios)")
     bso.add_argument("--trials", type=int, default=10, help="closed-loop trials per scenario and method (default 10)")

@@ -1,0 +1,177 @@
+"""The learned social planners in ``bench social``'s offline part: data, training and scores (chapter 5).
+
+Training states: every state (stride TRAIN_STRIDE) of the people of the training scenes whose tracks start
+before the scene's last fifth: the in-distribution test split is those who come later, and the
+out-of-distribution scenes are never seen. Each state's label is whether C (``classical``) was within
+COMPLIANT_EPSILON_M of the person; D^N is the states where it was not.
+
+- ``bc``: L_theta trained on all training states; ``bc_dn``: on D^N only (the thesis's L);
+- ``hybrid``: F = C where the gate M_phi (trained on all states and their labels) says compliant, else bc_dn.
+
+Trained networks are cached under ``--cache`` keyed by the training data, the code and the settings.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from alignav.models.social import SocialDemos
+from alignav.models.social_bc import (
+    COMPLIANT_EPSILON_M,
+    LearnConfig,
+    SocialNet,
+    compliant_labels,
+    compliant_probability,
+    hybrid_choice,
+    predict,
+    split_bc_output,
+    train_bc,
+    train_gate,
+)
+from alignav.models.social_features import (
+    COMMAND_STEPS,
+    command_target,
+    commands_from_output,
+    path_from_output,
+    path_target,
+    scan_rasters,
+    state_vector,
+)
+
+log = logging.getLogger(__name__)
+
+LEARNED_METHODS = ("bc", "bc_dn", "hybrid")
+TRAIN_STRIDE = 1
+LEARN_SOURCES = ("models/social_bc.py", "models/social_features.py", "bench/social_learned.py")
+
+
+@dataclass
+class StateSet:
+    """Network inputs and targets of demonstration states, and C's outputs there."""
+    rasters: np.ndarray  # uint8 [N, CHANNELS, CELLS, CELLS]
+    vectors: np.ndarray  # float32 [N, VECTOR_SIZE]
+    paths: np.ndarray  # float32 [N, PATH_POINTS, 2]
+    commands: np.ndarray  # [N, COMMAND_STEPS, 2]
+    classical_d: np.ndarray  # [N]
+
+    def __len__(self) -> int:
+        return len(self.vectors)
+
+    def select(self, rows: np.ndarray) -> StateSet:
+        return StateSet(self.rasters[rows], self.vectors[rows], self.paths[rows], self.commands[rows],
+                        self.classical_d[rows])
+
+
+def state_set(demos: SocialDemos, classical: dict[str, np.ndarray], rows: np.ndarray | None = None) -> StateSet:
+    """``StateSet`` of ``demos`` (its ``rows``, default all) from C's cached outputs (``classical_outputs``)."""
+    rows = np.arange(len(demos)) if rows is None else np.asarray(rows, dtype=np.int64)
+    rasters = np.zeros((len(rows), *scan_rasters(demos.scan[0], demos.history[0], demos.history_pose[0]).shape),
+                       np.uint8) if len(demos) else np.zeros((0, 1, 1, 1), np.uint8)
+    vectors, paths, commands = [], [], []
+    for k, i in enumerate(rows):
+        rasters[k] = scan_rasters(demos.scan[i], demos.history[i], demos.history_pose[i])
+        vectors.append(state_vector(demos.velocity[i], demos.goal[i], classical["plan"][i]
+                                    if np.isfinite(classical["plan"][i]).all() else np.zeros((0, 2))))
+        paths.append(path_target(demos.path_of(i), demos.goal[i]))
+        commands.append(command_target(demos.commands[i], demos.velocity[i]))
+    return StateSet(rasters, np.array(vectors, np.float32).reshape(len(rows), -1),
+                    np.array(paths, np.float32).reshape(len(rows), -1, 2),
+                    np.array(commands, np.float32).reshape(len(rows), COMMAND_STEPS, 2), classical["d"][rows])
+
+
+def train_learned(train: StateSet, cache: Path, key: str, config: LearnConfig) -> tuple[dict[str, SocialNet], dict]:
+    """bc, bc_dn and the gate, trained on ``train`` (or loaded from the cache), with their training times."""
+    nets, info = {}, {}
+    labels = compliant_labels(train.classical_d)
+    non_compliant = np.flatnonzero(labels == 0)
+    for name in ("bc", "bc_dn", "gate"):
+        path = cache / "social" / f"learned-{key}-{name}.pt"
+        if path.exists():
+            saved = torch.load(path, weights_only=True)
+            net = SocialNet(saved["outputs"], config.width)
+            net.load_state_dict(saved["state"])
+            net.eval()
+            nets[name], info[name] = net, saved["info"]
+            continue
+        bar = tqdm(total=config.epochs, desc=f"training {name}", unit="epoch", leave=False)
+        step = lambda e, n, loss, bar=bar: (bar.update(1), bar.set_postfix(loss=f"{loss:.4f}"))  # noqa: E731
+        t0 = time.perf_counter()
+        if name == "gate":
+            net, history = train_gate(train.rasters, train.vectors, labels, config, on_epoch=step)
+            states = len(train)
+        else:
+            rows = non_compliant if name == "bc_dn" else np.arange(len(train))
+            part = train.select(rows)
+            net, history = train_bc(part.rasters, part.vectors, part.paths, part.commands, config, on_epoch=step)
+            states = len(part)
+        bar.close()
+        info[name] = {"states": int(states), "train_seconds": time.perf_counter() - t0, "final_loss": history[-1],
+                      "config": config.to_dict()}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        outputs = net.head[-1].out_features
+        torch.save({"outputs": outputs, "state": net.state_dict(), "info": info[name]}, path.with_suffix(".partial"))
+        path.with_suffix(".partial").rename(path)
+        nets[name] = net
+        log.info("trained %s on %d states in %.0f s", name, states, info[name]["train_seconds"])
+    info["training_states"] = len(train)
+    info["non_compliant_states"] = int(len(non_compliant))
+    info["epsilon_m"] = COMPLIANT_EPSILON_M
+    return nets, info
+
+
+def learned_scores(demos: SocialDemos, rows: np.ndarray, states: StateSet, classical: dict[str, np.ndarray],
+                   nets: dict[str, SocialNet]) -> dict[str, dict[str, np.ndarray]]:
+    """Per method, ``d`` and ``l2`` of ``demos``' states ``rows`` (NaN elsewhere: training states are not
+    scored), and for ``hybrid`` which branch ran (``classical``: True where C) and the gate's label."""
+    from alignav.bench.social import command_l2
+    from alignav.models.drive import hausdorff_m
+    from alignav.models.social import densify
+    out: dict[str, dict[str, np.ndarray]] = {}
+    if len(rows) == 0:
+        nan = np.full(len(demos), np.nan)
+        return {m: {"d": nan.copy(), "l2": nan.copy()} for m in LEARNED_METHODS}
+    for name in ("bc", "bc_dn"):
+        raw = predict(nets[name], states.rasters, states.vectors)
+        path_off, cmds = split_bc_output(torch.from_numpy(raw))
+        d, l2 = np.full(len(demos), np.nan), np.full(len(demos), np.nan)
+        for k, i in enumerate(rows):
+            plan = path_from_output(path_off[k].numpy(), demos.goal[i])
+            d[i] = hausdorff_m(densify(plan), densify(demos.path_of(i)))
+            l2[i] = command_l2(demos, i, commands_from_output(cmds[k].numpy(), demos.velocity[i]))
+        out[name] = {"d": d, "l2": l2}
+    use_c = hybrid_choice(compliant_probability(nets["gate"], states.rasters, states.vectors))
+    branch = np.zeros(len(demos), bool)
+    branch[rows] = use_c
+    label = np.zeros(len(demos), bool)
+    label[rows] = compliant_labels(classical["d"][rows]).astype(bool)
+    pick = lambda a, b: np.where(branch, a, b)  # noqa: E731
+    out["hybrid"] = {"d": np.where(np.isnan(out["bc_dn"]["d"]), np.nan, pick(classical["d"], out["bc_dn"]["d"])),
+                     "l2": np.where(np.isnan(out["bc_dn"]["d"]), np.nan, pick(classical["l2"], out["bc_dn"]["l2"])),
+                     "classical": branch, "label": label}
+    return out
+
+
+def gate_summary(scored: list[tuple[np.ndarray, dict]]) -> dict:
+    """M's accuracy against the labels and how often each branch ran, over (rows, hybrid scores) pairs."""
+    branch = np.concatenate([h["classical"][rows] for rows, h in scored]) if scored else np.zeros(0, bool)
+    label = np.concatenate([h["label"][rows] for rows, h in scored]) if scored else np.zeros(0, bool)
+    n = len(branch)
+    return {"n": int(n), "accuracy": float((branch == label).mean()) if n else float("nan"),
+            "classical_share": float(branch.mean()) if n else float("nan"),
+            "learned_share": float(1 - branch.mean()) if n else float("nan"),
+            "compliant_share": float(label.mean()) if n else float("nan")}
+
+
+def training_key(scene_digest: str, config: LearnConfig) -> str:
+    from alignav.bench.representation import source_digest
+    h = hashlib.sha1(json.dumps(config.to_dict(), sort_keys=True).encode() + scene_digest.encode()).hexdigest()[:8]
+    return f"{h}{source_digest(*LEARN_SOURCES)}"

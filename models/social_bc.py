@@ -1,0 +1,170 @@
+"""The hybrid social planner's learned parts (dissertation chapter 5): the BC planner L_theta, the gate M_phi
+and the hybrid F that chooses between L and the classical planner C.
+
+- ``SocialNet``: a four-layer convolutional encoder over the scan rasters (``models.social_features``)
+  beside a fully connected one over the state vector, joined by a fully connected head.
+- L_theta = ``SocialNet(BC_OUTPUTS)``: the path to the goal (PATH_POINTS offsets) and the next COMMAND_STEPS
+  (v, omega); ``bc_loss`` = MSE of the path + MSE of the commands (the thesis sums the two).
+- M_phi = ``SocialNet(1)``: the logit of "C's plan is within epsilon of what the person did";
+  ``gate_loss`` = binary cross-entropy against ``compliant_labels``.
+- F: ``hybrid_choice`` runs C where M says compliant (p >= 0.5), L elsewhere.
+
+Training (``train_bc``, ``train_gate``) is seeded and takes arrays; nothing here reads files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from .social_features import CHANNELS, COMMAND_STEPS, PATH_POINTS, RASTER_CELLS, VECTOR_SIZE
+
+BC_OUTPUTS = 2 * PATH_POINTS + 2 * COMMAND_STEPS
+COMPLIANT_EPSILON_M = 1.0  # the thesis's epsilon: C is compliant where its plan is within 1 m (Hausdorff)
+
+
+class SocialNet(nn.Module):
+    """Rasters ``[B, CHANNELS, RASTER_CELLS, RASTER_CELLS]`` (0/1) and vectors ``[B, VECTOR_SIZE]`` -> ``[B, outputs]``."""
+
+    def __init__(self, outputs: int, width: int = 16):
+        super().__init__()
+        w = width
+        layers: list[nn.Module] = []
+        for c_in, c_out in ((CHANNELS, w), (w, 2 * w), (2 * w, 4 * w), (4 * w, 4 * w)):  # 64 -> 32 -> 16 -> 8 -> 4
+            layers += [nn.Conv2d(c_in, c_out, 3, stride=2, padding=1), nn.ReLU()]
+        self.rasters = nn.Sequential(*layers, nn.Flatten(), nn.Linear(4 * w * (RASTER_CELLS // 16) ** 2, 256), nn.ReLU())
+        self.vector = nn.Sequential(nn.Linear(VECTOR_SIZE, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU())
+        self.head = nn.Sequential(nn.Linear(384, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, outputs))
+
+    def forward(self, rasters: Tensor, vectors: Tensor) -> Tensor:
+        return self.head(torch.cat([self.rasters(rasters), self.vector(vectors)], dim=1))
+
+
+def split_bc_output(out: Tensor) -> tuple[Tensor, Tensor]:
+    """L's output as (path offsets ``[B, PATH_POINTS, 2]``, commands ``[B, COMMAND_STEPS, 2]``)."""
+    return out[:, :2 * PATH_POINTS].reshape(-1, PATH_POINTS, 2), out[:, 2 * PATH_POINTS:].reshape(-1, COMMAND_STEPS, 2)
+
+
+def bc_loss(out: Tensor, path: Tensor, commands: Tensor) -> Tensor:
+    """MSE of the path offsets plus MSE of the commands; commands that are NaN (past a track's end) are left out."""
+    if out.shape[1] != BC_OUTPUTS or path.shape[1:] != (PATH_POINTS, 2) or commands.shape[1:] != (COMMAND_STEPS, 2):
+        raise ValueError(f"bc_loss wants [B, {BC_OUTPUTS}], [B, {PATH_POINTS}, 2], [B, {COMMAND_STEPS}, 2]; got "
+                         f"{tuple(out.shape)}, {tuple(path.shape)}, {tuple(commands.shape)}")
+    pred_path, pred_cmd = split_bc_output(out)
+    known = torch.isfinite(commands)
+    cmd_term = ((pred_cmd - torch.nan_to_num(commands)) ** 2)[known].mean() if known.any() else out.sum() * 0.0
+    return nn.functional.mse_loss(pred_path, path) + cmd_term
+
+
+def gate_loss(logits: Tensor, compliant: Tensor) -> Tensor:
+    """Binary cross-entropy of M's logits ``[B]`` or ``[B, 1]`` against labels (1 = C compliant)."""
+    return nn.functional.binary_cross_entropy_with_logits(logits.reshape(-1), compliant.reshape(-1).float())
+
+
+def compliant_labels(classical_d_m: np.ndarray, epsilon_m: float = COMPLIANT_EPSILON_M) -> np.ndarray:
+    """1 where C's plan was within ``epsilon_m`` (Hausdorff) of the demonstration: D^C; 0 is D^N."""
+    d = np.asarray(classical_d_m, dtype=np.float64)
+    return (d <= epsilon_m).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    epochs: int = 30
+    batch_size: int = 128
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    width: int = 16
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _check_inputs(rasters: np.ndarray, vectors: np.ndarray) -> None:
+    if rasters.ndim != 4 or rasters.shape[1:] != (CHANNELS, RASTER_CELLS, RASTER_CELLS):
+        raise ValueError(f"rasters must be [N, {CHANNELS}, {RASTER_CELLS}, {RASTER_CELLS}], got {rasters.shape}")
+    if vectors.shape != (len(rasters), VECTOR_SIZE):
+        raise ValueError(f"vectors must be [{len(rasters)}, {VECTOR_SIZE}], got {vectors.shape}")
+    if len(rasters) == 0:
+        raise ValueError("no training states: nothing to learn from")
+    if not np.all(np.isfinite(vectors)):
+        raise ValueError("state vectors hold NaN or inf: a state without a velocity, goal or plan")
+
+
+def _train(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, targets: tuple[np.ndarray, ...],
+           loss: Callable[..., Tensor], config: LearnConfig,
+           on_epoch: Callable[[int, int, float], None] | None) -> list[float]:
+    _check_inputs(rasters, vectors)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(config.epochs, 1))
+    x_r = torch.from_numpy(np.ascontiguousarray(rasters))
+    x_v = torch.from_numpy(np.ascontiguousarray(vectors, dtype=np.float32))
+    ys = [torch.from_numpy(np.ascontiguousarray(t, dtype=np.float32)) for t in targets]
+    history = []
+    net.train()
+    for epoch in range(config.epochs):
+        order = torch.from_numpy(rng.permutation(len(rasters)))
+        total, batches = 0.0, 0
+        for start in range(0, len(order), config.batch_size):
+            b = order[start:start + config.batch_size]
+            if len(b) < 2:
+                continue
+            value = loss(net(x_r[b].float(), x_v[b]), *(y[b] for y in ys))
+            opt.zero_grad()
+            value.backward()
+            opt.step()
+            total, batches = total + float(value.detach()), batches + 1
+        sched.step()
+        history.append(total / max(batches, 1))
+        if on_epoch is not None:
+            on_epoch(epoch + 1, config.epochs, history[-1])
+    net.eval()
+    return history
+
+
+def train_bc(rasters: np.ndarray, vectors: np.ndarray, paths: np.ndarray, commands: np.ndarray,
+             config: LearnConfig = LearnConfig(),
+             on_epoch: Callable[[int, int, float], None] | None = None) -> tuple[SocialNet, list[float]]:
+    """L_theta on states (``path_target`` paths ``[N, PATH_POINTS, 2]``, commands ``[N, COMMAND_STEPS, 2]``)."""
+    if paths.shape != (len(rasters), PATH_POINTS, 2) or commands.shape != (len(rasters), COMMAND_STEPS, 2):
+        raise ValueError(f"paths must be [N, {PATH_POINTS}, 2] and commands [N, {COMMAND_STEPS}, 2], got {paths.shape} "
+                         f"and {commands.shape}")
+    torch.manual_seed(config.seed)
+    net = SocialNet(BC_OUTPUTS, config.width)
+    return net, _train(net, rasters, vectors, (paths, commands), bc_loss, config, on_epoch)
+
+
+def train_gate(rasters: np.ndarray, vectors: np.ndarray, compliant: np.ndarray, config: LearnConfig = LearnConfig(),
+               on_epoch: Callable[[int, int, float], None] | None = None) -> tuple[SocialNet, list[float]]:
+    """M_phi on states and their ``compliant_labels``."""
+    if compliant.shape != (len(rasters),) or not np.isin(compliant, (0.0, 1.0)).all():
+        raise ValueError("compliant must hold one 0/1 label per state")
+    torch.manual_seed(config.seed)
+    net = SocialNet(1, config.width)
+    return net, _train(net, rasters, vectors, (compliant,), gate_loss, config, on_epoch)
+
+
+@torch.no_grad()
+def predict(net: SocialNet, rasters: np.ndarray, vectors: np.ndarray, batch_size: int = 512) -> np.ndarray:
+    """The network's outputs ``[N, outputs]`` (float32) for states."""
+    net.eval()
+    out = [net(torch.from_numpy(np.ascontiguousarray(rasters[i:i + batch_size])).float(),
+               torch.from_numpy(np.ascontiguousarray(vectors[i:i + batch_size], dtype=np.float32))).numpy()
+           for i in range(0, len(rasters), batch_size)]
+    return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
+
+
+def compliant_probability(gate: SocialNet, rasters: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """M's probability ``[N]`` that C's plan is compliant."""
+    return 1.0 / (1.0 + np.exp(-predict(gate, rasters, vectors)[:, 0].astype(np.float64)))
+
+
+def hybrid_choice(p_compliant: np.ndarray, threshold: float = 0.5) -> np.ndarray:
+    """F's branch per state: True = the classical planner C, False = the learned planner L."""
+    return np.asarray(p_compliant) >= threshold
