@@ -35,7 +35,7 @@ from alignav.bench.report import save
 from alignav.models.classical import ClassicalSettings, classical_step
 from alignav.models.drive import hausdorff_m
 from alignav.models.social import SocialDemos, alpha, alpha_curve, demonstrations_from_tracks, densify, scan_points
-from alignav.models.social_bc import LearnConfig
+from alignav.models.social_bc import LearnConfig, SocialPlanners
 from alignav.models.social_features import PLAN_POINTS, resample_path
 from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 
@@ -129,30 +129,16 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
     """The offline part: per split and per scene, each method's alpha and medians; the alpha curves; and, with
     learned methods, their training and the gate's figures (``bench.social_learned``)."""
     from alignav.bench.representation import source_digest
-    from alignav.bench.social_learned import (
-        LEARNED_METHODS,
-        TRAIN_STRIDE,
-        gate_summary,
-        learned_scores,
-        state_set,
-        train_learned,
-        training_key,
-    )
+    from alignav.bench.social_learned import LEARNED_METHODS, gate_summary, learned_scores, state_set, trained_planners
     learned = [m for m in methods if m in LEARNED_METHODS]
     files = scene_files(data)
     digest = hashlib.sha1(b"".join(p.read_bytes() for p in files.values())).hexdigest()[:8] + source_digest(*OFFLINE_SOURCES)
     scenes: list[tuple[str, str, SocialDemos, np.ndarray]] = []  # (name, cache key, demos, held-out rows)
-    train_parts = []
     for name, path in files.items():
         demos = scene_demos(path, stride)
         rows = np.arange(len(demos))
         if name in TRAIN_SCENES:
             rows = _split(demos, read_scene(path).duration_s)[1]
-            if learned:
-                every = scene_demos(path, TRAIN_STRIDE)
-                early = every.select(_split(every, read_scene(path).duration_s)[0])
-                train_parts.append(state_set(early, classical_outputs(early, "classical", cache,
-                                                                      f"{name}-{digest}-s{TRAIN_STRIDE}-early")))
         elif test_data is not None:
             rows = np.zeros(0, np.int64)  # another folder is the out-of-distribution split
         scenes.append((name, f"{name}-{digest}-s{stride}", demos, rows))
@@ -162,13 +148,9 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
         for name, path in t_files.items():
             demos = scene_demos(path, stride)
             scenes.append((f"test:{name}", f"test-{name}-{t_digest}-s{stride}", demos, np.arange(len(demos))))
-    nets, learned_info = {}, {}
+    nets, learned_info = SocialPlanners(), {}
     if learned:
-        if not train_parts:
-            raise ValueError(f"no training scene ({', '.join(TRAIN_SCENES)}) in {data}: the learned methods need one")
-        train = train_parts[0] if len(train_parts) == 1 else _concatenate_states(train_parts)
-        nets, trained = train_learned(train, cache, training_key(digest, learn_config), learn_config)
-        learned_info["training"] = trained
+        nets, learned_info["training"] = trained_planners(data, cache, learn_config)
     per_scene: dict = {}
     scores: dict[str, dict[str, dict[str, np.ndarray]]] = {}
     for name, key, demos, rows in scenes:
@@ -203,13 +185,10 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
     return out, per_scene, curves, learned_info
 
 
-def _concatenate_states(parts):
-    from alignav.bench.social_learned import StateSet
-    return StateSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in StateSet.__dataclass_fields__))
-
-
-def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeout_s: float) -> dict:
-    """One trial's measures (cached by scenario, method, trial and the world file's fingerprint)."""
+def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeout_s: float,
+                      planners: SocialPlanners | None = None, planners_key: str = "") -> dict:
+    """One trial's measures (cached by scenario, method, trial, the world file's fingerprint and, for a learned
+    method, ``planners_key``: which trained networks drove)."""
     from alignav.bench.representation import source_digest
     from alignav.sim.people import Crowd
     from alignav.sim.robot import HuskyRobot
@@ -218,7 +197,8 @@ def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeo
     from alignav.sim.worlds import load_world
     spec = load_world(scenario)
     code = source_digest(*TRIAL_SOURCES)
-    path = cache / "social" / f"trial-{scenario}-{spec.fingerprint()}-{code}-{method}-{trial}.json"
+    learned = f"-{planners_key}" if planners_key else ""
+    path = cache / "social" / f"trial-{scenario}-{spec.fingerprint()}-{code}{learned}-{method}-{trial}.json"
     if path.exists():
         return json.loads(path.read_text())
     rng = np.random.default_rng(trial)
@@ -226,7 +206,8 @@ def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeo
         start = np.asarray(spec.start.center) + rng.uniform(-spec.start.radius_m, spec.start.radius_m, 2)
         robot = HuskyRobot(scene, tuple(start), np.radians(spec.start.yaw_deg), rng)
         crowd = Crowd(scene, rng)
-        run = drive_among_people(scene, robot, crowd, spec.goal.center, spec.goal.radius_m, method, timeout_s=timeout_s)
+        run = drive_among_people(scene, robot, crowd, spec.goal.center, spec.goal.radius_m, method, timeout_s=timeout_s,
+                                 planners=planners)
     result = run.measures() | {"robot_path": run.path[:, :2].round(3).tolist(),
                                "people_paths": np.where(np.isfinite(run.people), run.people, -1.0).round(3).tolist(),
                                "wall_seconds": run.wall_seconds, "plan_ms_median": float(np.median(run.plan_ms))}
@@ -240,6 +221,7 @@ def summarise(trials: list[dict]) -> dict:
         v = np.array([t[key] for t in trials], dtype=float)
         return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
     return {"trials": len(trials), "successes": sum(bool(t["reached"]) and t["collisions"] == 0 for t in trials),
+            "classical_share": mean("classical_share") if all("classical_share" in t for t in trials) else 1.0,
             "collisions": sum(int(t["collisions"]) for t in trials),
             "min_person_distance_m": float(min(t["min_person_distance_m"] for t in trials)),
             "personal_space_s": mean("personal_space_s"), "person_delay_s": mean("person_delay_s"),
@@ -297,11 +279,17 @@ def main(out: str, data: str, test_data: str | None = None, methods: list[str] |
         from alignav.bench.plots import draw_social_runs
         from alignav.sim.worlds import load_world
         results["closed_loop"] = {}
+        from alignav.bench.social_learned import LEARNED_METHODS, trained_planners
+        planners, planners_key = None, ""
+        if any(m in LEARNED_METHODS for m in methods):
+            planners, trained = trained_planners(Path(data), cache_dir, learn_config)
+            planners_key = trained["key"]
         for scenario in scenarios:
             results["closed_loop"][scenario] = {}
             firsts = {}
-            for m in [m for m in methods if m in CLASSICAL_METHODS]:  # the learned ones drive in issue 25's next step
-                runs = [closed_loop_trial(scenario, m, t, cache_dir, timeout_s)
+            for m in methods:
+                runs = [closed_loop_trial(scenario, m, t, cache_dir, timeout_s, planners,
+                                          planners_key if m in LEARNED_METHODS else "")
                         for t in tqdm(range(trials), desc=f"{scenario} {m}", unit="trial")]
                 results["closed_loop"][scenario][m] = summarise(runs)
                 firsts[m] = runs[0]

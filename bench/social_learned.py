@@ -29,6 +29,7 @@ from alignav.models.social_bc import (
     COMPLIANT_EPSILON_M,
     LearnConfig,
     SocialNet,
+    SocialPlanners,
     compliant_labels,
     compliant_probability,
     hybrid_choice,
@@ -88,11 +89,10 @@ def state_set(demos: SocialDemos, classical: dict[str, np.ndarray], rows: np.nda
                     np.array(commands, np.float32).reshape(len(rows), COMMAND_STEPS, 2), classical["d"][rows])
 
 
-def train_learned(train: StateSet, cache: Path, key: str, config: LearnConfig) -> tuple[dict[str, SocialNet], dict]:
-    """bc, bc_dn and the gate, trained on ``train`` (or loaded from the cache), with their training times."""
+def train_learned(train: StateSet | None, cache: Path, key: str, config: LearnConfig) -> tuple[dict[str, SocialNet], dict]:
+    """bc, bc_dn and the gate, trained on ``train`` (or loaded from the cache: ``train`` None), with their
+    training times."""
     nets, info = {}, {}
-    labels = compliant_labels(train.classical_d)
-    non_compliant = np.flatnonzero(labels == 0)
     for name in ("bc", "bc_dn", "gate"):
         path = cache / "social" / f"learned-{key}-{name}.pt"
         if path.exists():
@@ -102,6 +102,10 @@ def train_learned(train: StateSet, cache: Path, key: str, config: LearnConfig) -
             net.eval()
             nets[name], info[name] = net, saved["info"]
             continue
+        if train is None:
+            raise FileNotFoundError(f"{path} is not in the cache and no training states were given")
+        labels = compliant_labels(train.classical_d)
+        non_compliant = np.flatnonzero(labels == 0)
         bar = tqdm(total=config.epochs, desc=f"training {name}", unit="epoch", leave=False)
         step = lambda e, n, loss, bar=bar: (bar.update(1), bar.set_postfix(loss=f"{loss:.4f}"))  # noqa: E731
         t0 = time.perf_counter()
@@ -122,14 +126,14 @@ def train_learned(train: StateSet, cache: Path, key: str, config: LearnConfig) -
         path.with_suffix(".partial").rename(path)
         nets[name] = net
         log.info("trained %s on %d states in %.0f s", name, states, info[name]["train_seconds"])
-    info["training_states"] = len(train)
-    info["non_compliant_states"] = int(len(non_compliant))
+    info["training_states"] = info["bc"]["states"]
+    info["non_compliant_states"] = info["bc_dn"]["states"]
     info["epsilon_m"] = COMPLIANT_EPSILON_M
     return nets, info
 
 
 def learned_scores(demos: SocialDemos, rows: np.ndarray, states: StateSet, classical: dict[str, np.ndarray],
-                   nets: dict[str, SocialNet]) -> dict[str, dict[str, np.ndarray]]:
+                   nets: SocialPlanners) -> dict[str, dict[str, np.ndarray]]:
     """Per method, ``d`` and ``l2`` of ``demos``' states ``rows`` (NaN elsewhere: training states are not
     scored), and for ``hybrid`` which branch ran (``classical``: True where C) and the gate's label."""
     from alignav.bench.social import command_l2
@@ -140,7 +144,9 @@ def learned_scores(demos: SocialDemos, rows: np.ndarray, states: StateSet, class
         nan = np.full(len(demos), np.nan)
         return {m: {"d": nan.copy(), "l2": nan.copy()} for m in LEARNED_METHODS}
     for name in ("bc", "bc_dn"):
-        raw = predict(nets[name], states.rasters, states.vectors)
+        net = getattr(nets, name)
+        assert net is not None
+        raw = predict(net, states.rasters, states.vectors)
         path_off, cmds = split_bc_output(torch.from_numpy(raw))
         d, l2 = np.full(len(demos), np.nan), np.full(len(demos), np.nan)
         for k, i in enumerate(rows):
@@ -148,7 +154,8 @@ def learned_scores(demos: SocialDemos, rows: np.ndarray, states: StateSet, class
             d[i] = hausdorff_m(densify(plan), densify(demos.path_of(i)))
             l2[i] = command_l2(demos, i, commands_from_output(cmds[k].numpy(), demos.velocity[i]))
         out[name] = {"d": d, "l2": l2}
-    use_c = hybrid_choice(compliant_probability(nets["gate"], states.rasters, states.vectors))
+    assert nets.gate is not None
+    use_c = hybrid_choice(compliant_probability(nets.gate, states.rasters, states.vectors))
     branch = np.zeros(len(demos), bool)
     branch[rows] = use_c
     label = np.zeros(len(demos), bool)
@@ -169,6 +176,31 @@ def gate_summary(scored: list[tuple[np.ndarray, dict]]) -> dict:
             "classical_share": float(branch.mean()) if n else float("nan"),
             "learned_share": float(1 - branch.mean()) if n else float("nan"),
             "compliant_share": float(label.mean()) if n else float("nan")}
+
+
+def trained_planners(data: Path, cache: Path, config: LearnConfig) -> tuple[SocialPlanners, dict]:
+    """bc, bc_dn and the gate trained on the training scenes of ``data`` (``TRAIN_SCENES``' early tracks, every
+    TRAIN_STRIDE-th state), or loaded from the cache, and their training figures."""
+    from alignav.bench.representation import source_digest
+    from alignav.bench.social import OFFLINE_SOURCES, TRAIN_SCENES, _split, classical_outputs, scene_demos
+    from alignav.store.pedestrians import read_scene, scene_files
+    files = {n: p for n, p in scene_files(data).items() if n in TRAIN_SCENES}
+    if not files:
+        raise ValueError(f"no training scene ({', '.join(TRAIN_SCENES)}) in {data}: the learned methods need one")
+    digest = hashlib.sha1(b"".join(p.read_bytes() for p in scene_files(data).values())).hexdigest()[:8] + \
+        source_digest(*OFFLINE_SOURCES)
+    key = training_key(digest, config)
+    parts = []
+    if not all((cache / "social" / f"learned-{key}-{n}.pt").exists() for n in ("bc", "bc_dn", "gate")):
+        for name, path in files.items():
+            every = scene_demos(path, TRAIN_STRIDE)
+            early = every.select(_split(every, read_scene(path).duration_s)[0])
+            parts.append(state_set(early, classical_outputs(early, "classical", cache,
+                                                            f"{name}-{digest}-s{TRAIN_STRIDE}-early")))
+    train = StateSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in StateSet.__dataclass_fields__)) \
+        if parts else None
+    nets, info = train_learned(train, cache, key, config)
+    return SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"]), info | {"key": key}
 
 
 def training_key(scene_digest: str, config: LearnConfig) -> str:

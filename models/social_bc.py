@@ -168,3 +168,39 @@ def compliant_probability(gate: SocialNet, rasters: np.ndarray, vectors: np.ndar
 def hybrid_choice(p_compliant: np.ndarray, threshold: float = 0.5) -> np.ndarray:
     """F's branch per state: True = the classical planner C, False = the learned planner L."""
     return np.asarray(p_compliant) >= threshold
+
+
+@dataclass
+class SocialPlanners:
+    """The trained networks a learned method needs: ``bc`` (L on all states), ``bc_dn`` (L on D^N), ``gate`` (M)."""
+    bc: SocialNet | None = None
+    bc_dn: SocialNet | None = None
+    gate: SocialNet | None = None
+
+    def needed_for(self, method: str) -> list[str]:
+        need = {"bc": ["bc"], "bc_dn": ["bc_dn"], "hybrid": ["bc_dn", "gate"]}.get(method)
+        if need is None:
+            raise ValueError(f"{method!r} is not a learned method (bc, bc_dn, hybrid)")
+        return [n for n in need if getattr(self, n) is None]
+
+
+def choose_plan(method: str, planners: SocialPlanners, rasters: np.ndarray, vector: np.ndarray, goal: np.ndarray,
+                classical_plan: np.ndarray) -> tuple[np.ndarray, bool, float]:
+    """One state's plan under a learned method: (path ``[K, 2]`` ego frame, True where it is C's, the gate's
+    probability that C is compliant (NaN without a gate)). ``hybrid`` follows C where the gate says so
+    (and C has a plan), else bc_dn; ``bc`` and ``bc_dn`` always their own path."""
+    from .social_features import path_from_output
+    missing = planners.needed_for(method)
+    if missing:
+        raise ValueError(f"{method} needs the trained {', '.join(missing)}")
+    r, v = rasters[None], vector[None]
+    p = float("nan")
+    if method == "hybrid":
+        assert planners.gate is not None
+        p = float(compliant_probability(planners.gate, r, v)[0])
+        if hybrid_choice(np.array([p]))[0] and len(classical_plan) >= 2:
+            return classical_plan, True, p
+    net = planners.bc if method == "bc" else planners.bc_dn
+    assert net is not None
+    offsets, _ = split_bc_output(torch.from_numpy(predict(net, r, v)))
+    return path_from_output(offsets[0].numpy(), goal), False, p

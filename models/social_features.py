@@ -68,8 +68,16 @@ def in_frame(points_xy: np.ndarray, pose: np.ndarray) -> np.ndarray:
 
 def scan_rasters(scan: np.ndarray, history: np.ndarray, history_pose: np.ndarray) -> np.ndarray:
     """uint8 ``[CHANNELS, RASTER_CELLS, RASTER_CELLS]``: the scan now, then each past scan where it was taken."""
-    frames = [raster_of_points(scan_points(scan))]
-    frames += [raster_of_points(in_frame(scan_points(h), pose)) for h, pose in zip(history, history_pose)]
+    return point_rasters(scan_points(scan), [scan_points(h) for h in history], history_pose)
+
+
+def point_rasters(points_now: np.ndarray, history_points: list[np.ndarray], history_pose: np.ndarray) -> np.ndarray:
+    """``scan_rasters`` of hits already in points (``[M, 2]`` each, the past ones in their own frames)."""
+    if len(history_points) != CHANNELS - 1 or len(history_pose) != CHANNELS - 1:
+        raise ValueError(f"{CHANNELS - 1} past scans and poses are wanted (HISTORY_S), got {len(history_points)} "
+                         f"and {len(history_pose)}")
+    frames = [raster_of_points(points_now)]
+    frames += [raster_of_points(in_frame(h, pose)) for h, pose in zip(history_points, history_pose)]
     return np.stack(frames)
 
 

@@ -22,10 +22,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet
 
-from alignav.models.classical import ClassicalSettings, classical_step
+from alignav.models.classical import ClassicalSettings, classical_step, dwa_command, global_plan, inflated_costs, obstacle_grid
 from alignav.models.costmap import to_base
 from alignav.models.planner import scan_to_points
-from alignav.models.social import PERSONAL_SPACE_M, SCAN_RANGE_M
+from alignav.models.social import HISTORY_S, PERSONAL_SPACE_M, SCAN_RANGE_M
+from alignav.models.social_bc import SocialPlanners, choose_plan
+from alignav.models.social_features import point_rasters, state_vector
 
 from .base_control import BaseController
 from .navigate import StallRecovery, back_off_distance
@@ -35,7 +37,8 @@ from .scene import Scene
 
 log = logging.getLogger(__name__)
 
-SOCIAL_METHODS = ("classical", "classical_social")
+LEARNED_METHODS = ("bc", "bc_dn", "hybrid")
+SOCIAL_METHODS = ("classical", "classical_social", *LEARNED_METHODS)
 # The Husky's 0.99 x 0.67 m chassis as a circle for the planner: between its inscribed (0.34) and
 # circumscribed (0.6) radii, so it plans through a 1.4 m door; a corner that still catches a door post
 # stalls the base, and the loop backs off (below).
@@ -64,11 +67,36 @@ class SocialRun:
     time_to_goal_s: float  # NaN if not reached
     plan_ms: list[float] = field(default_factory=list)
     wall_seconds: float = 0.0
+    classical_branch: list[bool] = field(default_factory=list)  # per plan: True where C's plan was followed
 
     def measures(self) -> dict:
         return {"reached": self.reached, "collisions": self.collisions, "min_person_distance_m": self.min_person_distance_m,
                 "personal_space_s": self.personal_space_s, "person_delay_s": self.person_delay_s,
-                "person_extra_m": self.person_extra_m, "time_to_goal_s": self.time_to_goal_s}
+                "person_extra_m": self.person_extra_m, "time_to_goal_s": self.time_to_goal_s,
+                "classical_share": float(np.mean(self.classical_branch)) if self.classical_branch else 1.0}
+
+
+class ScanHistory:
+    """The scans a learned planner looks back on: each plan's hits (base frame) and odometry pose, and the
+    ones HISTORY_S before now (the earliest kept where the run is younger)."""
+
+    def __init__(self, keep_s: float = max(HISTORY_S) + 0.5):
+        self.keep_s = keep_s
+        self.frames: list[tuple[float, np.ndarray, tuple[float, float, float]]] = []
+
+    def add(self, t_s: float, points: np.ndarray, pose: tuple[float, float, float]) -> None:
+        self.frames.append((t_s, points, pose))
+        while self.frames and self.frames[0][0] < t_s - self.keep_s:
+            self.frames.pop(0)
+
+    def before(self, t_s: float, pose: tuple[float, float, float]) -> tuple[list[np.ndarray], np.ndarray]:
+        times = np.array([f[0] for f in self.frames])
+        points, poses = [], []
+        for back in HISTORY_S:
+            _, pts, past = self.frames[int(np.argmin(np.abs(times - max(t_s - back, times[0]))))]
+            points.append(pts)
+            poses.append([*to_base(np.array([past[:2]]), pose)[0], past[2] - pose[2]])
+        return points, np.array(poses)
 
 
 def nearest_person_m(robot: HuskyRobot, crowd: Crowd, reach_m: float = 5.0) -> float:
@@ -98,11 +126,20 @@ def people_in_view(crowd: Crowd, pose: tuple[float, float, float], range_m: floa
 def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: tuple[float, float],
                        goal_radius_m: float, method: str = "classical", settings: ClassicalSettings = HUSKY_PLANNING,
                        plan_hz: float = 5.0, timeout_s: float = 60.0, give_way: GiveWay = GiveWay(),
-                       settle_s: float = 30.0, on_step: Callable[[dict], None] | None = None) -> SocialRun:
+                       settle_s: float = 30.0, on_step: Callable[[dict], None] | None = None,
+                       planners: SocialPlanners | None = None) -> SocialRun:
     """Drive to ``goal_xy`` (world, m) with C among the crowd; stops within the goal radius or at the timeout,
-    then lets the people walk on for up to ``settle_s`` (no physics) so that their delays are complete."""
+    then lets the people walk on for up to ``settle_s`` (no physics) so that their delays are complete.
+    A learned method (``planners`` holds its networks) follows its own path, or C's where the hybrid's gate
+    says C is compliant, with C's dynamic window on C's costmap (so it keeps off what the laser sees)."""
     if method not in SOCIAL_METHODS:
         raise ValueError(f"method must be one of {SOCIAL_METHODS}, got {method!r}")
+    if method in LEARNED_METHODS:
+        missing = (planners or SocialPlanners()).needed_for(method)
+        if missing:
+            raise ValueError(f"{method} needs the trained {', '.join(missing)}")
+    history = ScanHistory()
+    branches: list[bool] = []
     base = BaseController(robot)
     steps_per_plan = int(round(1.0 / (plan_hz * robot.dt)))
     steps_per_people = int(round(1.0 / (PEOPLE_HZ * robot.dt)))
@@ -132,8 +169,20 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
                 break
             t0 = time.perf_counter()
             points = scan_to_points(robot.scan(), laser_angles(), SCAN_RANGE_M)
-            seen = people_in_view(crowd, pose) if method == "classical_social" else None
-            plan, command, _ = classical_step(points, goal_base, (max(base.v, 0.0), base.omega), settings, seen)
+            velocity = (max(base.v, 0.0), base.omega)
+            if method in LEARNED_METHODS:
+                assert planners is not None
+                history.add(robot.time_s, points, pose)
+                cost = inflated_costs(obstacle_grid(points, settings), settings)
+                c_plan = global_plan(cost, goal_base, settings)
+                rasters = point_rasters(points, *history.before(robot.time_s, pose))
+                plan, used_c, _ = choose_plan(method, planners, rasters, state_vector(velocity, goal_base, c_plan),
+                                              goal_base, c_plan)
+                command, _ = dwa_command(cost, plan, velocity, settings)
+                branches.append(used_c)
+            else:
+                seen = people_in_view(crowd, pose) if method == "classical_social" else None
+                plan, command, _ = classical_step(points, goal_base, velocity, settings, seen)
             plan_ms.append((time.perf_counter() - t0) * 1000)
             blocked = len(plan) < 2 or not np.any(command)
             blocked_since = min(blocked_since, robot.time_s) if blocked else np.inf
@@ -162,4 +211,4 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
         crowd.step(dt_people, None)
     delay, extra = crowd.delays()
     return SocialRun(np.asarray(path), np.asarray(people).reshape(len(people), len(crowd), 2), reached, collisions,
-                     float(min_gap), close_s, delay, extra, reached_at, plan_ms, time.perf_counter() - wall0)
+                     float(min_gap), close_s, delay, extra, reached_at, plan_ms, time.perf_counter() - wall0, branches)

@@ -149,3 +149,30 @@ def test_training_refuses_inputs_it_cannot_use():
         train_gate(rasters, vectors, np.full(8, 0.5, np.float32), small)
     gate, _ = train_gate(rasters, vectors, (np.arange(8) % 2).astype(np.float32), small)
     assert predict(gate, rasters, vectors).shape == (8, 1)
+
+
+def test_the_hybrid_drives_the_simulated_robot_and_records_which_branch_planned():
+    """A hybrid with briefly trained networks (synthetic states; what it learns on real walkers is the
+    benchmark's) in the loop of the frontal scenario: it plans every step from the scan and its 2 s of
+    history, follows C's plan where its gate says so and its own elsewhere, and keeps off the person."""
+    from alignav.models.social_bc import SocialPlanners
+    from alignav.sim.people import Crowd
+    from alignav.sim.robot import HuskyRobot
+    from alignav.sim.scene import Scene
+    from alignav.sim.social_drive import drive_among_people
+    from alignav.sim.worlds import load_world
+    rasters, vectors, paths, cmds, side = _states(64, seed=0)
+    small = LearnConfig(epochs=4, batch_size=32, width=8)
+    bc, _ = train_bc(rasters, vectors, paths, cmds, small)
+    gate, _ = train_gate(rasters, vectors, (side > 0).astype(np.float32), small)
+    spec = load_world("social_frontal")
+    with Scene(spec, seed=0, renderer="tiny", photos=False) as scene:
+        robot = HuskyRobot(scene, spec.start.center, np.radians(spec.start.yaw_deg), np.random.default_rng(0))
+        crowd = Crowd(scene, np.random.default_rng(0))
+        with pytest.raises(ValueError, match="needs the trained bc_dn, gate"):
+            drive_among_people(scene, robot, crowd, spec.goal.center, spec.goal.radius_m, "hybrid", timeout_s=1.0)
+        run = drive_among_people(scene, robot, crowd, spec.goal.center, spec.goal.radius_m, "hybrid", timeout_s=12.0,
+                                 planners=SocialPlanners(bc_dn=bc, gate=gate), settle_s=0.0)
+    assert len(run.classical_branch) >= 50 and len(run.plan_ms) == len(run.classical_branch)
+    assert 0.0 <= run.measures()["classical_share"] <= 1.0
+    assert run.collisions == 0 and np.linalg.norm(run.path[-1, :2] - run.path[0, :2]) > 2.0  # it drove
