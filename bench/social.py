@@ -42,7 +42,7 @@ from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 log = logging.getLogger(__name__)
 
 CLASSICAL_METHODS = ("classical", "classical_social")
-METHODS = (*CLASSICAL_METHODS, "bc", "bc_dn", "hybrid")
+METHODS = (*CLASSICAL_METHODS, "bc", "bc_dn", "hybrid", "medirl")
 SCENARIOS = ("social_frontal", "social_intersection", "social_doorway", "social_overtaking", "social_with_traffic",
              "social_against_traffic", "social_group", "social_queue", "social_blind_corner", "social_replay_zara")
 TRAIN_SCENES = ("biwi_hotel", "crowds_zara01", "crowds_zara02", "students001")  # the rest are held out whole
@@ -129,7 +129,8 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
     """The offline part: per split and per scene, each method's alpha and medians; the alpha curves; and, with
     learned methods, their training and the gate's figures (``bench.social_learned``)."""
     from alignav.bench.representation import source_digest
-    from alignav.bench.social_learned import LEARNED_METHODS, gate_summary, learned_scores, state_set, trained_planners
+    from alignav.bench.social_learned import LEARNED_METHODS, gate_summary, learned_scores, trained_planners
+    from alignav.models.social_features import state_set
     learned = [m for m in methods if m in LEARNED_METHODS]
     files = scene_files(data)
     digest = hashlib.sha1(b"".join(p.read_bytes() for p in files.values())).hexdigest()[:8] + source_digest(*OFFLINE_SOURCES)
@@ -157,7 +158,7 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
         scores[name] = {m: classical_outputs(demos, m, cache, key) for m in methods if m not in LEARNED_METHODS}
         if learned:
             c_out = classical_outputs(demos, "classical", cache, key)
-            scores[name] |= learned_scores(demos, rows, state_set(demos, c_out, rows), c_out, nets)
+            scores[name] |= learned_scores(demos, rows, state_set(demos, c_out["plan"], c_out["d"], rows), c_out, nets)
         if not name.startswith("test:"):
             per_scene[name] = {}
             for m in methods:

@@ -17,13 +17,13 @@ import hashlib
 import json
 import logging
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
+from alignav.models.medirl import CostNet, MedirlConfig, base_costs, demo_visitation, goal_cell, medirl_costs, medirl_plan, train_medirl
 from alignav.models.social import SocialDemos
 from alignav.models.social_bc import (
     COMPLIANT_EPSILON_M,
@@ -38,66 +38,29 @@ from alignav.models.social_bc import (
     train_bc,
     train_gate,
 )
-from alignav.models.social_features import (
-    COMMAND_STEPS,
-    command_target,
-    commands_from_output,
-    path_from_output,
-    path_target,
-    scan_rasters,
-    state_vector,
-)
+from alignav.models.social_features import StateSet, commands_from_output, path_from_output, state_set
 
 log = logging.getLogger(__name__)
 
-LEARNED_METHODS = ("bc", "bc_dn", "hybrid")
+LEARNED_METHODS = ("bc", "bc_dn", "hybrid", "medirl")
+MEDIRL_STATES = 3000  # MEDIRL trains on this many of the training states (drawn, seeded): its value iteration is dear
 TRAIN_STRIDE = 1
-LEARN_SOURCES = ("models/social_bc.py", "models/social_features.py", "bench/social_learned.py")
-
-
-@dataclass
-class StateSet:
-    """Network inputs and targets of demonstration states, and C's outputs there."""
-    rasters: np.ndarray  # uint8 [N, CHANNELS, CELLS, CELLS]
-    vectors: np.ndarray  # float32 [N, VECTOR_SIZE]
-    paths: np.ndarray  # float32 [N, PATH_POINTS, 2]
-    commands: np.ndarray  # [N, COMMAND_STEPS, 2]
-    classical_d: np.ndarray  # [N]
-
-    def __len__(self) -> int:
-        return len(self.vectors)
-
-    def select(self, rows: np.ndarray) -> StateSet:
-        return StateSet(self.rasters[rows], self.vectors[rows], self.paths[rows], self.commands[rows],
-                        self.classical_d[rows])
-
-
-def state_set(demos: SocialDemos, classical: dict[str, np.ndarray], rows: np.ndarray | None = None) -> StateSet:
-    """``StateSet`` of ``demos`` (its ``rows``, default all) from C's cached outputs (``classical_outputs``)."""
-    rows = np.arange(len(demos)) if rows is None else np.asarray(rows, dtype=np.int64)
-    rasters = np.zeros((len(rows), *scan_rasters(demos.scan[0], demos.history[0], demos.history_pose[0]).shape),
-                       np.uint8) if len(demos) else np.zeros((0, 1, 1, 1), np.uint8)
-    vectors, paths, commands = [], [], []
-    for k, i in enumerate(rows):
-        rasters[k] = scan_rasters(demos.scan[i], demos.history[i], demos.history_pose[i])
-        vectors.append(state_vector(demos.velocity[i], demos.goal[i], classical["plan"][i]
-                                    if np.isfinite(classical["plan"][i]).all() else np.zeros((0, 2))))
-        paths.append(path_target(demos.path_of(i), demos.goal[i]))
-        commands.append(command_target(demos.commands[i], demos.velocity[i]))
-    return StateSet(rasters, np.array(vectors, np.float32).reshape(len(rows), -1),
-                    np.array(paths, np.float32).reshape(len(rows), -1, 2),
-                    np.array(commands, np.float32).reshape(len(rows), COMMAND_STEPS, 2), classical["d"][rows])
+# The code each trained network depends on (its cache key): a change to MEDIRL does not retrain the others.
+LEARN_SOURCES = {"bc": ("models/social_bc.py", "models/social_features.py"),
+                 "medirl": ("models/medirl.py", "models/social_features.py", "models/classical.py")}
+NETWORKS = ("bc", "bc_dn", "gate", "medirl")
 
 
 def train_learned(train: StateSet | None, cache: Path, key: str, config: LearnConfig) -> tuple[dict[str, SocialNet], dict]:
     """bc, bc_dn and the gate, trained on ``train`` (or loaded from the cache: ``train`` None), with their
     training times."""
-    nets, info = {}, {}
-    for name in ("bc", "bc_dn", "gate"):
-        path = cache / "social" / f"learned-{key}-{name}.pt"
+    nets: dict[str, torch.nn.Module] = {}
+    info: dict = {}
+    for name in NETWORKS:
+        path = cache / "social" / f"learned-{network_key(key, name, config)}-{name}.pt"
         if path.exists():
             saved = torch.load(path, weights_only=True)
-            net = SocialNet(saved["outputs"], config.width)
+            net = CostNet(saved["width"]) if name == "medirl" else SocialNet(saved["outputs"], config.width)
             net.load_state_dict(saved["state"])
             net.eval()
             nets[name], info[name] = net, saved["info"]
@@ -109,7 +72,10 @@ def train_learned(train: StateSet | None, cache: Path, key: str, config: LearnCo
         bar = tqdm(total=config.epochs, desc=f"training {name}", unit="epoch", leave=False)
         step = lambda e, n, loss, bar=bar: (bar.update(1), bar.set_postfix(loss=f"{loss:.4f}"))  # noqa: E731
         t0 = time.perf_counter()
-        if name == "gate":
+        if name == "medirl":
+            bar.total = MedirlConfig().epochs
+            net, history, states = _train_medirl(train, step)
+        elif name == "gate":
             net, history = train_gate(train.rasters, train.vectors, labels, config, on_epoch=step)
             states = len(train)
         else:
@@ -119,17 +85,30 @@ def train_learned(train: StateSet | None, cache: Path, key: str, config: LearnCo
             states = len(part)
         bar.close()
         info[name] = {"states": int(states), "train_seconds": time.perf_counter() - t0, "final_loss": history[-1],
-                      "config": config.to_dict()}
+                      "first_loss": history[0],
+                      "config": MedirlConfig().to_dict() if name == "medirl" else config.to_dict()}
         path.parent.mkdir(parents=True, exist_ok=True)
-        outputs = net.head[-1].out_features
-        torch.save({"outputs": outputs, "state": net.state_dict(), "info": info[name]}, path.with_suffix(".partial"))
+        shape = {"width": MedirlConfig().width} if name == "medirl" else {"outputs": net.head[-1].out_features}
+        torch.save(shape | {"state": net.state_dict(), "info": info[name]}, path.with_suffix(".partial"))
         path.with_suffix(".partial").rename(path)
         nets[name] = net
         log.info("trained %s on %d states in %.0f s", name, states, info[name]["train_seconds"])
     info["training_states"] = info["bc"]["states"]
+    info["medirl_states"] = info["medirl"]["states"]
     info["non_compliant_states"] = info["bc_dn"]["states"]
     info["epsilon_m"] = COMPLIANT_EPSILON_M
     return nets, info
+
+
+def _train_medirl(train: StateSet, step) -> tuple[CostNet, list[float], int]:
+    """MEDIRL on MEDIRL_STATES of the training states (all where fewer)."""
+    rows = np.sort(np.random.default_rng(0).permutation(len(train))[:MEDIRL_STATES])
+    part = train.select(rows)
+    base = np.stack([base_costs(r[0] > 0) for r in part.rasters])
+    goals = np.stack([goal_cell(g) for g in part.goals])
+    mu = np.stack([demo_visitation(path_from_output(p, g)) for p, g in zip(part.paths, part.goals)])
+    net, history = train_medirl(part.rasters, base, goals, mu, MedirlConfig(), on_epoch=step)
+    return net, history, len(part)
 
 
 def learned_scores(demos: SocialDemos, rows: np.ndarray, states: StateSet, classical: dict[str, np.ndarray],
@@ -154,6 +133,16 @@ def learned_scores(demos: SocialDemos, rows: np.ndarray, states: StateSet, class
             d[i] = hausdorff_m(densify(plan), densify(demos.path_of(i)))
             l2[i] = command_l2(demos, i, commands_from_output(cmds[k].numpy(), demos.velocity[i]))
         out[name] = {"d": d, "l2": l2}
+    if nets.medirl is not None:
+        assert isinstance(nets.medirl, CostNet)
+        d = np.full(len(demos), np.nan)
+        for at in range(0, len(rows), 256):
+            chunk = slice(at, at + 256)
+            base = np.stack([base_costs(r[0] > 0) for r in states.rasters[chunk]])
+            costs = medirl_costs(nets.medirl, states.rasters[chunk], base)
+            for cost, i in zip(costs, rows[chunk]):
+                d[i] = hausdorff_m(densify(medirl_plan(cost, demos.goal[i])), densify(demos.path_of(i)))
+        out["medirl"] = {"d": d, "l2": np.full(len(demos), np.nan)}  # a global planner: no commands of its own
     assert nets.gate is not None
     use_c = hybrid_choice(compliant_probability(nets.gate, states.rasters, states.vectors))
     branch = np.zeros(len(demos), bool)
@@ -189,21 +178,23 @@ def trained_planners(data: Path, cache: Path, config: LearnConfig) -> tuple[Soci
         raise ValueError(f"no training scene ({', '.join(TRAIN_SCENES)}) in {data}: the learned methods need one")
     digest = hashlib.sha1(b"".join(p.read_bytes() for p in scene_files(data).values())).hexdigest()[:8] + \
         source_digest(*OFFLINE_SOURCES)
-    key = training_key(digest, config)
+    key = hashlib.sha1(json.dumps(config.to_dict(), sort_keys=True).encode() + digest.encode()).hexdigest()[:8]
     parts = []
-    if not all((cache / "social" / f"learned-{key}-{n}.pt").exists() for n in ("bc", "bc_dn", "gate")):
+    if not all((cache / "social" / f"learned-{network_key(key, n, config)}-{n}.pt").exists() for n in NETWORKS):
         for name, path in files.items():
             every = scene_demos(path, TRAIN_STRIDE)
             early = every.select(_split(every, read_scene(path).duration_s)[0])
-            parts.append(state_set(early, classical_outputs(early, "classical", cache,
-                                                            f"{name}-{digest}-s{TRAIN_STRIDE}-early")))
+            c_out = classical_outputs(early, "classical", cache, f"{name}-{digest}-s{TRAIN_STRIDE}-early")
+            parts.append(state_set(early, c_out["plan"], c_out["d"]))
     train = StateSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in StateSet.__dataclass_fields__)) \
         if parts else None
     nets, info = train_learned(train, cache, key, config)
-    return SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"]), info | {"key": key}
+    return SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"], nets["medirl"]), info | {"key": key}
 
 
-def training_key(scene_digest: str, config: LearnConfig) -> str:
+def network_key(data_key: str, name: str, config: LearnConfig) -> str:
+    """A trained network's cache key: its training data (and settings) and the code it depends on."""
     from alignav.bench.representation import source_digest
-    h = hashlib.sha1(json.dumps(config.to_dict(), sort_keys=True).encode() + scene_digest.encode()).hexdigest()[:8]
-    return f"{h}{source_digest(*LEARN_SOURCES)}"
+    if name == "medirl":
+        return f"{data_key}{source_digest(*LEARN_SOURCES['medirl'])}{hashlib.sha1(str(MedirlConfig()).encode()).hexdigest()[:4]}"
+    return f"{data_key}{source_digest(*LEARN_SOURCES['bc'])}"

@@ -172,15 +172,17 @@ def hybrid_choice(p_compliant: np.ndarray, threshold: float = 0.5) -> np.ndarray
 
 @dataclass
 class SocialPlanners:
-    """The trained networks a learned method needs: ``bc`` (L on all states), ``bc_dn`` (L on D^N), ``gate`` (M)."""
+    """The trained networks a learned method needs: ``bc`` (L on all states), ``bc_dn`` (L on D^N), ``gate`` (M),
+    ``medirl`` (the residual costmap, ``models.medirl.CostNet``)."""
     bc: SocialNet | None = None
     bc_dn: SocialNet | None = None
     gate: SocialNet | None = None
+    medirl: nn.Module | None = None
 
     def needed_for(self, method: str) -> list[str]:
-        need = {"bc": ["bc"], "bc_dn": ["bc_dn"], "hybrid": ["bc_dn", "gate"]}.get(method)
+        need = {"bc": ["bc"], "bc_dn": ["bc_dn"], "hybrid": ["bc_dn", "gate"], "medirl": ["medirl"]}.get(method)
         if need is None:
-            raise ValueError(f"{method!r} is not a learned method (bc, bc_dn, hybrid)")
+            raise ValueError(f"{method!r} is not a learned method (bc, bc_dn, hybrid, medirl)")
         return [n for n in need if getattr(self, n) is None]
 
 
@@ -195,6 +197,11 @@ def choose_plan(method: str, planners: SocialPlanners, rasters: np.ndarray, vect
         raise ValueError(f"{method} needs the trained {', '.join(missing)}")
     r, v = rasters[None], vector[None]
     p = float("nan")
+    if method == "medirl":
+        from .medirl import base_costs, medirl_costs, medirl_plan
+        assert planners.medirl is not None
+        base = base_costs(rasters[0] > 0)[None]
+        return medirl_plan(medirl_costs(planners.medirl, r, base)[0], goal), False, p
     if method == "hybrid":
         assert planners.gate is not None
         p = float(compliant_probability(planners.gate, r, v)[0])

@@ -18,9 +18,11 @@ from the velocity now (``command_target``): a constant 1 m/s to learn first held
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .social import HISTORY_S, scan_points
+from .social import HISTORY_S, SocialDemos, scan_points
 
 RASTER_CELLS, RASTER_HALF_M = 64, 10.0  # 0.3125 m cells, about a person's width
 PATH_POINTS = 200
@@ -111,3 +113,40 @@ def command_target(commands: np.ndarray, velocity: np.ndarray) -> np.ndarray:
 def commands_from_output(changes: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     """Predicted (v, omega) ``[COMMAND_STEPS, 2]`` from the network's changes (``command_target``'s units)."""
     return np.asarray(changes, dtype=np.float64).reshape(COMMAND_STEPS, 2) + np.asarray(velocity, dtype=np.float64)[None]
+
+
+@dataclass
+class StateSet:
+    """Network inputs and targets of demonstration states, and C's outputs there."""
+    rasters: np.ndarray  # uint8 [N, CHANNELS, CELLS, CELLS]
+    vectors: np.ndarray  # float32 [N, VECTOR_SIZE]
+    paths: np.ndarray  # float32 [N, PATH_POINTS, 2]
+    commands: np.ndarray  # [N, COMMAND_STEPS, 2]
+    classical_d: np.ndarray  # [N]
+    goals: np.ndarray  # [N, 2] the relative goal (m)
+
+    def __len__(self) -> int:
+        return len(self.vectors)
+
+    def select(self, rows: np.ndarray) -> StateSet:
+        return StateSet(self.rasters[rows], self.vectors[rows], self.paths[rows], self.commands[rows],
+                        self.classical_d[rows], self.goals[rows])
+
+
+def state_set(demos: SocialDemos, classical_plan: np.ndarray, classical_d: np.ndarray,
+              rows: np.ndarray | None = None) -> StateSet:
+    """``StateSet`` of ``demos`` (its ``rows``, default all) from C's plans there (``[N, PLAN_POINTS, 2]``, NaN
+    where it found none) and their distances to the demonstrations."""
+    rows = np.arange(len(demos)) if rows is None else np.asarray(rows, dtype=np.int64)
+    rasters = np.zeros((len(rows), CHANNELS, RASTER_CELLS, RASTER_CELLS), np.uint8)
+    vectors, paths, commands = [], [], []
+    for k, i in enumerate(rows):
+        rasters[k] = scan_rasters(demos.scan[i], demos.history[i], demos.history_pose[i])
+        vectors.append(state_vector(demos.velocity[i], demos.goal[i], classical_plan[i]
+                                    if np.isfinite(classical_plan[i]).all() else np.zeros((0, 2))))
+        paths.append(path_target(demos.path_of(i), demos.goal[i]))
+        commands.append(command_target(demos.commands[i], demos.velocity[i]))
+    return StateSet(rasters, np.array(vectors, np.float32).reshape(len(rows), -1),
+                    np.array(paths, np.float32).reshape(len(rows), -1, 2),
+                    np.array(commands, np.float32).reshape(len(rows), COMMAND_STEPS, 2), np.asarray(classical_d)[rows],
+                    demos.goal[rows].astype(np.float64))

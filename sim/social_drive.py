@@ -37,7 +37,7 @@ from .scene import Scene
 
 log = logging.getLogger(__name__)
 
-LEARNED_METHODS = ("bc", "bc_dn", "hybrid")
+LEARNED_METHODS = ("bc", "bc_dn", "hybrid", "medirl")
 SOCIAL_METHODS = ("classical", "classical_social", *LEARNED_METHODS)
 # The Husky's 0.99 x 0.67 m chassis as a circle for the planner: between its inscribed (0.34) and
 # circumscribed (0.6) radii, so it plans through a 1.4 m door; a corner that still catches a door post

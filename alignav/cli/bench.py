@@ -232,10 +232,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     bso.add_argument("--data", default="../shared/data/pedestrians", help="folder of ETH/UCY scene files (*.txt)")
     bso.add_argument("--test-data", default=None, help="another folder of scenes: the out-of-distribution split "
                      "(default: the scenes of --data not trained on)")
-    bso.add_argument("--methods", nargs="+", choices=("classical", "classical_social", "bc", "bc_dn", "hybrid"),
+    bso.add_argument("--methods", nargs="+", choices=("classical", "classical_social", "bc", "bc_dn", "hybrid", "medirl"),
                      default=None, help="planners (default all): classical = C, classical_social = C with a social "
                      "layer, bc = L trained on all demonstrations, bc_dn = L on those where C is not compliant, "
-                     "hybrid = C where the gate says compliant, else bc_dn")
+                     "hybrid = C where the gate says compliant, else bc_dn, medirl = A* on C's costs plus a residual "
+                     "costmap learned by maximum-entropy deep IRL")
     bso.add_argument("--learn-epochs", type=int, default=30, help="training epochs of each learned planner (default 30)")
     bso.add_argument("--scenarios", nargs="+", default=None,
                      help="closed-loop worlds (default the ten social_* scenarios)")
