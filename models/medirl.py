@@ -4,10 +4,13 @@
 On the rasters' grid (``models.social_features``: 64 x 64 cells of 0.3125 m round the robot, 8-connected
 moves), a step into cell s' costs its length (cells) x c(s'), with
 
-    c = base + residual,  base = STEP_COST x (1 + cost_weight x inflation), residual = f_theta(rasters) >= 0
+    c = base + residual,  base = STEP_COST x (1 + cost_weight x inflation), residual = f_theta(rasters) >= -RESIDUAL_FLOOR
 
 (inflation: C's, of the laser's hits). STEP_COST sets the distribution's temperature: below about log 8
 per step, the number of 8-connected paths grows faster than their cost and the soft values diverge.
+The residual may lower free ground by up to RESIDUAL_FLOOR (so every step still costs MIN_STEP_COST): a
+residual that could only add cost was pushed to zero everywhere at once, because the demonstrations'
+detours are longer than the expected path and the first thing the likelihood asks is cheaper length.
 
 f_theta is a fully convolutional network (dilated 3 x 3 convolutions, softplus output). Training makes the
 demonstrated paths likely under the maximum-entropy path distribution P(path) ~ exp(-cost(path)):
@@ -29,6 +32,7 @@ import heapq
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
+import cv2
 import numpy as np
 import torch
 from torch import Tensor, nn
@@ -40,6 +44,8 @@ CELL_M = 2 * RASTER_HALF_M / RASTER_CELLS
 MOVES = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))  # (row, col) steps
 MOVE_LENGTHS = torch.tensor([float(np.hypot(dr, dc)) for dr, dc in MOVES])
 STEP_COST = 4.0  # per cell length on free ground
+RESIDUAL_FLOOR = 1.5
+MIN_STEP_COST = STEP_COST - RESIDUAL_FLOOR  # above log 8
 LETHAL_STEP_COST = 20.0 * STEP_COST  # into a laser hit (a finite stand-in for infinity: the recursion stays finite)
 UNREACHED = -1e4  # V of a cell the iterations have not yet connected to the goal
 # Inflation on the coarse grid: a person's body and inflation radius (bench.social.PERSON_PLANNING's).
@@ -144,28 +150,42 @@ def path_nll(cost: Tensor, v: Tensor, mu_demo: Tensor, start_rc: Tensor) -> Tens
     return (mu_demo * cost).sum((1, 2)) + v[torch.arange(b), start_rc[:, 0], start_rc[:, 1]]
 
 
+def proximity(hits: Tensor, scale_m: float = 1.0) -> Tensor:
+    """exp(-d / scale_m) ``[B, H, W]``, d the distance (m) from each cell to the nearest hit of ``[B, H, W]``
+    rasters (0 where there is none): how near a person or a wall is, which a cost round people depends on and
+    which a few 3 x 3 layers took long to work out from the hits alone."""
+    out = np.zeros(hits.shape, np.float32)
+    for k, raster in enumerate(hits.detach().cpu().numpy() > 0):
+        if raster.any():
+            d = cv2.distanceTransform((~raster).astype(np.uint8), cv2.DIST_L2, 5) * CELL_M
+            out[k] = np.exp(-d / scale_m)
+    return torch.from_numpy(out)
+
+
 class CostNet(nn.Module):
-    """Fully convolutional: rasters ``[B, CHANNELS, H, W]`` and the base cost ``[B, H, W]`` -> residual >= 0."""
+    """Fully convolutional: rasters ``[B, CHANNELS, H, W]`` and the base cost ``[B, H, W]`` -> the residual
+    ``[B, H, W]`` >= -RESIDUAL_FLOOR (0 at the start: an output of 0 before the softplus)."""
 
     def __init__(self, width: int = 16):
         super().__init__()
         layers: list[nn.Module] = []
-        c_in = CHANNELS + 1
+        c_in = CHANNELS + 2
         for dilation in (1, 2, 4, 8, 1):
             layers += [nn.Conv2d(c_in, width, 3, padding=dilation, dilation=dilation), nn.ReLU()]
             c_in = width
         self.body = nn.Sequential(*layers, nn.Conv2d(width, 1, 1))
 
     def forward(self, rasters: Tensor, base: Tensor) -> Tensor:
-        x = torch.cat([rasters, (base[:, None] - STEP_COST) / LETHAL_STEP_COST], 1)
-        return nn.functional.softplus(self.body(x)[:, 0] - 2.0)  # starts near 0.13: the base costs lead at first
+        x = torch.cat([rasters, (base[:, None] - STEP_COST) / LETHAL_STEP_COST, proximity(rasters[:, 0])[:, None]], 1)
+        shift = float(np.log(np.expm1(RESIDUAL_FLOOR)))  # softplus(shift) = RESIDUAL_FLOOR
+        return nn.functional.softplus(self.body(x)[:, 0] + shift) - RESIDUAL_FLOOR
 
 
 @dataclass(frozen=True)
 class MedirlConfig:
     epochs: int = 6
     batch_size: int = 32
-    lr: float = 1e-3
+    lr: float = 3e-3
     width: int = 16
     seed: int = 0
 
@@ -226,12 +246,12 @@ def train_medirl(rasters: np.ndarray, base: np.ndarray, goals_rc: np.ndarray, de
 
 def astar(cost: np.ndarray, start_rc: np.ndarray, goal_rc: np.ndarray) -> np.ndarray:
     """The cheapest 8-connected cell path ``[K, 2]`` from start to goal, a step into s' costing its length x
-    cost[s'] (every cost >= STEP_COST, so STEP_COST x the straight-line distance is an admissible heuristic)."""
+    cost[s'] (every cost >= MIN_STEP_COST, so MIN_STEP_COST x the straight-line distance is an admissible heuristic)."""
     h, w = cost.shape
     start, goal = (int(start_rc[0]), int(start_rc[1])), (int(goal_rc[0]), int(goal_rc[1]))
     best = {start: 0.0}
     came: dict[tuple[int, int], tuple[int, int]] = {}
-    frontier = [(STEP_COST * float(np.hypot(goal[0] - start[0], goal[1] - start[1])), 0.0, start)]
+    frontier = [(MIN_STEP_COST * float(np.hypot(goal[0] - start[0], goal[1] - start[1])), 0.0, start)]
     while frontier:
         _, g, cell = heapq.heappop(frontier)
         if cell == goal:
@@ -245,7 +265,8 @@ def astar(cost: np.ndarray, start_rc: np.ndarray, goal_rc: np.ndarray) -> np.nda
             ng = g + length * float(cost[nxt])
             if ng < best.get(nxt, np.inf):
                 best[nxt], came[nxt] = ng, cell
-                heapq.heappush(frontier, (ng + STEP_COST * float(np.hypot(goal[0] - nxt[0], goal[1] - nxt[1])), ng, nxt))
+                heapq.heappush(frontier, (ng + MIN_STEP_COST * float(np.hypot(goal[0] - nxt[0], goal[1] - nxt[1])), ng,
+                                          nxt))
     path = [goal]
     while path[-1] != start:
         path.append(came[path[-1]])

@@ -198,8 +198,8 @@ def choose_plan(method: str, planners: SocialPlanners, rasters: np.ndarray, vect
     r, v = rasters[None], vector[None]
     p = float("nan")
     if method == "medirl":
-        from .medirl import base_costs, medirl_costs, medirl_plan
-        assert planners.medirl is not None
+        from .medirl import CostNet, base_costs, medirl_costs, medirl_plan
+        assert isinstance(planners.medirl, CostNet)
         base = base_costs(rasters[0] > 0)[None]
         return medirl_plan(medirl_costs(planners.medirl, r, base)[0], goal), False, p
     if method == "hybrid":
