@@ -50,6 +50,7 @@ def test_the_mixture_loss_is_the_mixture_negative_log_likelihood():
     """Against torch.distributions (the constant 0.5 log 2 pi per dimension aside). Trained on the two ways, this
     mixture collapses onto one broad component (the thesis's observation of GMM-BC): the benchmark reports it."""
     from torch.distributions import Categorical, Independent, MixtureSameFamily, Normal
+
     from alignav.models.path_policies import gmm_nll
     obs, paths = _two_ways(8, seed=3)
     policy = PathPolicy("gmm_bc", obs.shape[1], width=32)
