@@ -39,6 +39,8 @@ class PathPolicy(nn.Module):
     """One of POLICY_KINDS over ``obs_size`` observations; paths are scaled by ``PATH_SCALE_M`` inside."""
 
     PATH_SCALE_M = 4.0
+    betas: Tensor  # the diffusion's noise schedule (buffers, diffusion only)
+    alpha_bars: Tensor
 
     def __init__(self, kind: str, obs_size: int, width: int = 128):
         super().__init__()
