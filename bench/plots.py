@@ -130,3 +130,31 @@ def draw_social_runs(spec: WorldSpec, runs: dict[str, dict], out: str | Path) ->
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
+
+
+MODE_COLOURS = {"yield": "tab:blue", "pass": "tab:orange", "none": "tab:gray"}
+
+
+def draw_junction_runs(runs: dict[str, list[dict]], out: str | Path) -> None:
+    """One panel per method: every trial's robot path through the T-junction coloured by the way it went
+    (yield, pass, none), a cross where it touched the person; the person's path of trial 0 dashed."""
+    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 4.2), squeeze=False)
+    for ax, (method, trials) in zip(axes[0], runs.items()):
+        for t in trials:
+            robot = np.asarray(t["robot_path"])
+            ax.plot(robot[:, 0], robot[:, 1], color=MODE_COLOURS[t["mode"]], lw=1.2, alpha=0.7)
+            if t["collisions"]:
+                ax.plot(*robot[-1], "x", color="red", ms=8)
+        if trials:
+            person = np.asarray(trials[0]["person_path"])
+            ax.plot(person[:, 0], person[:, 1], color="black", ls="--", lw=1)
+        counts = ", ".join(f"{m} {sum(t['mode'] == m for t in trials)}" for m in MODE_COLOURS)
+        ax.set_title(f"{method}: {counts}", fontsize=9)
+        ax.set_xlim(0, 13)
+        ax.set_ylim(0, 12)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+    axes[0][0].set_ylabel("y (m)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

@@ -262,8 +262,8 @@ def crowd_rate(people: int = 20, sim_s: float = 10.0, seed: int = 0) -> dict:
 
 def main(out: str, data: str, test_data: str | None = None, methods: list[str] | None = None,
          scenarios: list[str] | None = None, trials: int = 10, stride: int = 5, cache: str = "runs/bench-cache",
-         timeout_s: float = 60.0, parts: tuple[str, ...] = ("offline", "closed_loop", "crowd"),
-         learn_config: LearnConfig = LearnConfig()) -> int:
+         timeout_s: float = 60.0, parts: tuple[str, ...] = ("offline", "closed_loop", "t_junction", "crowd"),
+         learn_config: LearnConfig = LearnConfig(), junction_trials: int = 20) -> int:
     methods = list(methods or METHODS)
     scenarios = list(scenarios or SCENARIOS)
     cache_dir = Path(cache)
@@ -295,6 +295,11 @@ def main(out: str, data: str, test_data: str | None = None, methods: list[str] |
                 results["closed_loop"][scenario][m] = summarise(runs)
                 firsts[m] = runs[0]
             draw_social_runs(load_world(scenario), firsts, Path(out).with_name(f"{Path(out).stem}_{scenario}.png"))
+    if "t_junction" in parts:
+        from alignav.bench.plots import draw_junction_runs
+        from alignav.bench.social_junction import t_junction
+        results["t_junction"], runs = t_junction(cache_dir, junction_trials)
+        draw_junction_runs(runs, Path(out).with_name(f"{Path(out).stem}_t_junction.png"))
     if "crowd" in parts:
         results["crowd"] = crowd_rate()
     return save(out, results, markdown)
@@ -317,13 +322,45 @@ def markdown(r: dict) -> str:
     if "closed_loop" in r:
         lines += ["Closed loop in the simulator (Husky, people by social force).", "",
                   "| scenario | method | successes | collisions | min distance (m) | personal space (s) | "
-                  "person delay (s) | time to goal (s) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+                  "person delay (s) | time to goal (s) | C planned |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for sc, by_method in r["closed_loop"].items():
             for m, s in by_method.items():
                 lines.append(f"| {sc} | {m} | {s['successes']}/{s['trials']} | {s['collisions']} | "
                              f"{s['min_person_distance_m']:.2f} | {s['personal_space_s']:.2f} | {s['person_delay_s']:.2f} | "
-                             f"{s['time_to_goal_s']:.1f} |")
+                             f"{s['time_to_goal_s']:.1f} | {s.get('classical_share', 1.0):.2f} |")
         lines.append("")
+    if "t_junction" in r:
+        j = r["t_junction"]
+        d = j["demonstrations"]
+        lines += [f"T-junction (chapter 6): {d['runs']} scripted demonstrations ({d['modes']['yield']} yield, "
+                  f"{d['modes']['pass']} pass; {d['states']} states); each policy drives the robot through it.", "",
+                  "| method | yield | pass | none | collide | reached | trials | train (s) |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for m, s in j.items():
+            if m != "demonstrations":
+                lines.append(f"| {m} | {s['yield']} | {s['pass']} | {s['none']} | {s['collide']} | {s['reached']} | "
+                             f"{s['trials']} | {s['training']['train_seconds']:.0f} |")
+        lines.append("")
+    if "learned" in r:
+        t = r["learned"]["training"]
+        lines += ["Learned planners: training on this CPU.", "", "| network | states | train (s) | loss first -> last |",
+                  "| --- | --- | --- | --- |"]
+        for name in ("bc", "bc_dn", "gate", "medirl"):
+            if name in t:
+                lines.append(f"| {name} | {t[name]['states']} | {t[name]['train_seconds']:.0f} | "
+                             f"{t[name].get('first_loss', float('nan')):.3f} -> {t[name]['final_loss']:.3f} |")
+        lines.append("")
+        if "gate" in r["learned"]:
+            lines += ["The hybrid's gate M: accuracy against C's compliance (d <= 1 m) and the share of states each "
+                      "branch planned.", "", "| split / scene | states | accuracy | C runs | L runs | C compliant |",
+                      "| --- | --- | --- | --- | --- | --- |"]
+            g = r["learned"]["gate"]
+            rows = [(k, v) for k, v in g.items() if k != "per_scene"] + [(f"scene {k}", v) for k, v in
+                                                                      g.get("per_scene", {}).items()]
+            for name, v in rows:
+                lines.append(f"| {name} | {v['n']} | {v['accuracy']:.2f} | {v['classical_share']:.2f} | "
+                             f"{v['learned_share']:.2f} | {v['compliant_share']:.2f} |")
+            lines.append("")
     if "crowd" in r:
         c = r["crowd"]
         lines.append(f"Crowd: {c['people']} social-force people step {c['steps_per_s']:.0f} times per wall second beside "

@@ -140,13 +140,19 @@ def test_bench_social_offline_reports_alpha_per_split_and_scene(tmp_path):
         (data / f"{name}.txt").write_text("\n".join(rows) + "\n")
     out = tmp_path / "social.json"
     r = run_cli("bench", "social", "--parts", "offline", "--data", str(data), "--out", str(out), "--stride", "3",
-                "--cache", str(tmp_path / "cache"))
+                "--cache", str(tmp_path / "cache"), "--learn-epochs", "2")
     assert r.returncode == 0, r.stderr
     result = json.loads(out.read_text())
     for split in ("in_distribution", "out_of_distribution"):
-        for method in ("classical", "classical_social"):
+        for method in ("classical", "classical_social", "bc", "bc_dn", "hybrid", "medirl"):
             s = result["offline"][split][method]
             assert set(s["alpha"]) == {"0.5", "1.0", "2.0", "3.0"} and s["median_hausdorff_m"] >= 0.0
     assert result["offline"]["out_of_distribution"]["classical"]["scenes"] == ["uni_examples"]
     assert result["per_scene"]["crowds_zara01"]["classical"]["n"] > 0
+    # The learned ones are scored on held-out states only: the training scene's late track, the other scene whole.
+    assert result["per_scene"]["crowds_zara01"]["bc"]["n"] < result["per_scene"]["crowds_zara01"]["classical"]["n"]
+    assert result["per_scene"]["uni_examples"]["hybrid"]["n"] == result["per_scene"]["uni_examples"]["classical"]["n"]
+    gate = result["learned"]["gate"]["out_of_distribution"]
+    assert 0.0 <= gate["accuracy"] <= 1.0 and gate["classical_share"] + gate["learned_share"] == 1.0
+    assert {"bc", "bc_dn", "gate", "medirl"} <= set(result["learned"]["training"])
     assert (tmp_path / "social_alpha.png").stat().st_size > 10_000 and out.with_suffix(".md").exists()

@@ -83,7 +83,7 @@ def social(args: argparse.Namespace) -> int:
     from alignav.models.social_bc import LearnConfig
     return main(args.out, data=args.data, test_data=args.test_data, methods=args.methods, scenarios=args.scenarios,
                 trials=args.trials, stride=args.stride, cache=args.cache, parts=tuple(args.parts),
-                learn_config=LearnConfig(epochs=args.learn_epochs))
+                learn_config=LearnConfig(epochs=args.learn_epochs), junction_trials=args.junction_trials)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -242,7 +242,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="closed-loop worlds (default the ten social_* scenarios)")
     bso.add_argument("--trials", type=int, default=10, help="closed-loop trials per scenario and method (default 10)")
     bso.add_argument("--stride", type=int, default=5, help="take every stride-th state of each track (default 5: 2 s)")
-    bso.add_argument("--parts", nargs="+", choices=("offline", "closed_loop", "crowd"),
-                     default=["offline", "closed_loop", "crowd"], help="which parts to run (default all)")
+    bso.add_argument("--parts", nargs="+", choices=("offline", "closed_loop", "t_junction", "crowd"),
+                     default=["offline", "closed_loop", "t_junction", "crowd"], help="which parts to run (default all)")
+    bso.add_argument("--junction-trials", type=int, default=20,
+                     help="T-junction runs per path policy (simple_bc, gmm_bc, diffusion; default 20)")
     bso.add_argument("--cache", default="runs/bench-cache", help="per-state scores and trials, reused and resumed")
     bso.set_defaults(func=social)
