@@ -47,7 +47,8 @@ RECORDER_SOURCES = ("sim", "models/__init__.py", "models/geometry.py", "models/e
 NOT_RECORDER = ("sim/navigate.py", "sim/live.py", "sim/base_control.py",  # closed-loop driving records nothing
                 "sim/generate.py", "sim/demonstrate.py", "sim/roads.py",  # nor does writing world files or filming demos
                 "sim/voila_env.py", "sim/policy_drive.py",  # VOILA's RL environment, its robot driving by the service
-                "sim/people.py", "sim/social_drive.py")  # people, and the classical planner driving among them
+                "sim/people.py", "sim/social_drive.py",  # people, and the planners driving among them
+                "sim/t_junction.py", "sim/teleop.py", "sim/scand_bag.py")  # the T-junction; driving by hand, its bags
 TRAINING_SOURCES = ("store", "models", "workers")
 # Serving: arcs and commands, costmaps, how an encoder is served; no dataset or training code imports them.
 NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py", "models/serving.py",
@@ -57,6 +58,8 @@ NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py",
                 "models/voila_config.py", "models/actor.py", "models/drive.py", "store/policies.py",
                 "workers/policies.py", "workers/demonstrations.py",
                 "models/social.py", "models/social_force.py", "models/classical.py", "store/pedestrians.py",  # people
+                "models/social_bc.py", "models/social_features.py", "models/medirl.py", "models/path_policies.py",
+                "store/social_demos.py",  # the learned social planners and their demonstrations
                 # the service's ledger, metadata rows and artifact layout: training reads and writes plain folders
                 "store/artifacts.py", "store/db.py", "store/history.py", "store/jobs.py", "store/schema.py",
                 "workers/jobs.py")

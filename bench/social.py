@@ -122,6 +122,8 @@ def _split(demos: SocialDemos, duration_s: float) -> tuple[np.ndarray, np.ndarra
 # The code a cached per-state score or trial depends on: another planner or measure is not served old figures.
 OFFLINE_SOURCES = ("models/classical.py", "models/social.py", "models/drive.py", "models/planner.py", "store/pedestrians.py")
 TRIAL_SOURCES = (*OFFLINE_SOURCES, "models/social_force.py", "sim")
+# Simulator code a social trial never runs (another experiment's, or a tool's): a change there keeps the trials.
+TRIAL_SOURCES_EXCLUDED = ("sim/t_junction.py", "sim/teleop.py", "sim/scand_bag.py")
 
 
 def offline(data: Path, test_data: Path | None, methods: list[str], stride: int, cache: Path,
@@ -197,7 +199,7 @@ def closed_loop_trial(scenario: str, method: str, trial: int, cache: Path, timeo
     from alignav.sim.social_drive import drive_among_people
     from alignav.sim.worlds import load_world
     spec = load_world(scenario)
-    code = source_digest(*TRIAL_SOURCES)
+    code = source_digest(*TRIAL_SOURCES, exclude=TRIAL_SOURCES_EXCLUDED)
     learned = f"-{planners_key}" if planners_key else ""
     path = cache / "social" / f"trial-{scenario}-{spec.fingerprint()}-{code}{learned}-{method}-{trial}.json"
     if path.exists():
