@@ -32,7 +32,8 @@ def junction_demos(cache: Path, trials: int = DEMO_TRIALS) -> tuple[np.ndarray, 
     if path.exists():
         with np.load(path) as f:
             return f["obs"], f["paths"], [str(m) for m in f["modes"]], key
-    obs, paths, modes = demonstrations(trials)
+    with tqdm(total=trials, desc="T-junction demonstrations", unit="run") as bar:
+        obs, paths, modes = demonstrations(trials, on_run=lambda mode: bar.update(1))
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez(path.with_suffix(".partial.npz"), obs=obs, paths=paths, modes=np.array(modes))
     path.with_suffix(".partial.npz").rename(path)

@@ -11,6 +11,7 @@ after, ``none`` where it never crossed.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,9 +133,10 @@ def drive_junction(trial: int, driver, timeout_s: float = 25.0) -> JunctionRun:
                        np.array(observations))
 
 
-def demonstrations(trials: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def demonstrations(trials: int, seed: int = 0, on_run: Callable[[str], None] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Scripted demonstrations, half of each mode: observations ``[N, OBS_SIZE]``, the paths that followed
-    ``[N, PATH_STEPS, 2]`` and each run's mode (as it came out)."""
+    ``[N, PATH_STEPS, 2]`` and each run's mode (as it came out); ``on_run(mode)`` after each run."""
     obs, paths, modes = [], [], []
     rng = np.random.default_rng(seed)
     for t in range(trials):
@@ -149,6 +151,8 @@ def demonstrations(trials: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, 
                 obs.append(o)
                 paths.append(future_path(run.robot, i, every))
         modes.append(run.mode)
+        if on_run is not None:
+            on_run(run.mode)
     return np.array(obs), np.array(paths), modes
 
 
