@@ -78,8 +78,9 @@ class JobQueue:
             self.huey.execute(task)
 
     def run_consumer(self, workers: int) -> None:
-        """A standalone consumer (``alignav worker``): Huey's own, with its signal handling; blocks."""
-        self.huey.create_consumer(workers=workers, worker_type="thread", periodic=False).run()
+        """A standalone consumer (``alignav worker``): Huey's own, with its signal handling; blocks. An idle one
+        polls at most a second apart (Huey's default backs off to 10 s, and a job queued then waited that long)."""
+        self.huey.create_consumer(workers=workers, worker_type="thread", periodic=False, max_delay=1.0).run()
 
 
 def start_reaper(service: Service, stop: threading.Event, every_s: float = 5.0) -> threading.Thread:
