@@ -42,7 +42,9 @@ from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 log = logging.getLogger(__name__)
 
 CLASSICAL_METHODS = ("classical", "classical_social")
-METHODS = (*CLASSICAL_METHODS, "bc", "bc_dn", "hybrid", "medirl")
+# "straight" is a reference, not a planner: the straight line to the goal (the goal lies on the person's own
+# track 8 to 10 m on, so this is how much of the score the protocol gives away).
+METHODS = ("straight", *CLASSICAL_METHODS, "bc", "bc_dn", "hybrid", "medirl")
 SCENARIOS = ("social_frontal", "social_intersection", "social_doorway", "social_overtaking", "social_with_traffic",
              "social_against_traffic", "social_group", "social_queue", "social_blind_corner", "social_replay_zara")
 TRAIN_SCENES = ("biwi_hotel", "crowds_zara01", "crowds_zara02", "students001")  # the rest are held out whole
@@ -64,10 +66,13 @@ def evaluate_state(demos: SocialDemos, i: int, method: str, settings: ClassicalS
     planner's global plan and the demonstrated path to the goal, the mean L2 between its command held and the
     person's next 2 s of (v, omega), the plan resampled to PLAN_POINTS (the learned planners' prior) and the
     command."""
-    points = scan_points(demos.scan[i])
-    people = demos.people_of(i) if method == "classical_social" else None
-    plan, command, _ = classical_step(points, demos.goal[i], tuple(np.clip(demos.velocity[i], [0.0, -1.5], [1.6, 1.5])),
-                                      settings, people)
+    if method == "straight":  # the reference: the line to the goal at the present velocity
+        plan, command = np.array([[0.0, 0.0], demos.goal[i]]), np.asarray(demos.velocity[i], dtype=float)
+    else:
+        points = scan_points(demos.scan[i])
+        people = demos.people_of(i) if method == "classical_social" else None
+        plan, command, _ = classical_step(points, demos.goal[i],
+                                          tuple(np.clip(demos.velocity[i], [0.0, -1.5], [1.6, 1.5])), settings, people)
     d = hausdorff_m(densify(plan), densify(demos.path_of(i))) if len(plan) else float("inf")
     return d, command_l2(demos, i, np.repeat(np.asarray(command)[None], COMMAND_HORIZON, 0)), \
         resample_path(plan, PLAN_POINTS) if len(plan) >= 2 else np.full((PLAN_POINTS, 2), np.nan), np.asarray(command)
@@ -290,7 +295,7 @@ def main(out: str, data: str, test_data: str | None = None, methods: list[str] |
         for scenario in scenarios:
             results["closed_loop"][scenario] = {}
             firsts = {}
-            for m in methods:
+            for m in [m for m in methods if m != "straight"]:
                 runs = [closed_loop_trial(scenario, m, t, cache_dir, timeout_s, planners,
                                           planners_key if m in LEARNED_METHODS else "")
                         for t in tqdm(range(trials), desc=f"{scenario} {m}", unit="trial")]

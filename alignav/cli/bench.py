@@ -232,8 +232,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     bso.add_argument("--data", default="../shared/data/pedestrians", help="folder of ETH/UCY scene files (*.txt)")
     bso.add_argument("--test-data", default=None, help="another folder of scenes: the out-of-distribution split "
                      "(default: the scenes of --data not trained on)")
-    bso.add_argument("--methods", nargs="+", choices=("classical", "classical_social", "bc", "bc_dn", "hybrid", "medirl"),
-                     default=None, help="planners (default all): classical = C, classical_social = C with a social "
+    bso.add_argument("--methods", nargs="+", choices=("straight", "classical", "classical_social", "bc", "bc_dn", "hybrid", "medirl"),
+                     default=None, help="planners (default all): straight = the line to the goal (a reference, "
+                     "offline only), classical = C, classical_social = C with a social "
                      "layer, bc = L trained on all demonstrations, bc_dn = L on those where C is not compliant, "
                      "hybrid = C where the gate says compliant, else bc_dn, medirl = A* on C's costs plus a residual "
                      "costmap learned by maximum-entropy deep IRL")
