@@ -270,11 +270,14 @@ def crowd_rate(people: int = 20, sim_s: float = 10.0, seed: int = 0) -> dict:
 def main(out: str, data: str, test_data: str | None = None, methods: list[str] | None = None,
          scenarios: list[str] | None = None, trials: int = 10, stride: int = 5, cache: str = "runs/bench-cache",
          timeout_s: float = 60.0, parts: tuple[str, ...] = ("offline", "closed_loop", "t_junction", "crowd"),
-         learn_config: LearnConfig = LearnConfig(), junction_trials: int = 20) -> int:
+         learn_config: LearnConfig = LearnConfig(), junction_trials: int = 20,
+         closed_loop_methods: list[str] | None = None) -> int:
     methods = list(methods or METHODS)
+    loop_methods = [m for m in (closed_loop_methods or methods) if m != "straight"]
     scenarios = list(scenarios or SCENARIOS)
     cache_dir = Path(cache)
-    results: dict = {"methods": methods, "stride": stride, "settings": {"person_planning": PERSON_PLANNING.__dict__}}
+    results: dict = {"methods": methods, "closed_loop_methods": loop_methods, "stride": stride,
+                     "settings": {"person_planning": PERSON_PLANNING.__dict__}}
     if "offline" in parts:
         results["offline"], results["per_scene"], curves, learned = offline(
             Path(data), Path(test_data) if test_data else None, methods, stride, cache_dir, learn_config)
@@ -289,13 +292,13 @@ def main(out: str, data: str, test_data: str | None = None, methods: list[str] |
         results["closed_loop"] = {}
         from alignav.bench.social_learned import LEARNED_METHODS, trained_planners
         planners, planners_key = None, ""
-        if any(m in LEARNED_METHODS for m in methods):
+        if any(m in LEARNED_METHODS for m in loop_methods):
             planners, trained = trained_planners(Path(data), cache_dir, learn_config)
             planners_key = trained["key"]
         for scenario in scenarios:
             results["closed_loop"][scenario] = {}
             firsts = {}
-            for m in [m for m in methods if m != "straight"]:
+            for m in loop_methods:
                 runs = [closed_loop_trial(scenario, m, t, cache_dir, timeout_s, planners,
                                           planners_key if m in LEARNED_METHODS else "")
                         for t in tqdm(range(trials), desc=f"{scenario} {m}", unit="trial")]

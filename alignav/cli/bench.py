@@ -83,7 +83,8 @@ def social(args: argparse.Namespace) -> int:
     from alignav.models.social_bc import LearnConfig
     return main(args.out, data=args.data, test_data=args.test_data, methods=args.methods, scenarios=args.scenarios,
                 trials=args.trials, stride=args.stride, cache=args.cache, parts=tuple(args.parts),
-                learn_config=LearnConfig(epochs=args.learn_epochs), junction_trials=args.junction_trials)
+                learn_config=LearnConfig(epochs=args.learn_epochs), junction_trials=args.junction_trials,
+                closed_loop_methods=args.closed_loop_methods)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -238,6 +239,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "layer, bc = L trained on all demonstrations, bc_dn = L on those where C is not compliant, "
                      "hybrid = C where the gate says compliant, else bc_dn, medirl = A* on C's costs plus a residual "
                      "costmap learned by maximum-entropy deep IRL")
+    bso.add_argument("--closed-loop-methods", nargs="+", default=None,
+                     choices=("classical", "classical_social", "bc", "bc_dn", "hybrid", "medirl"),
+                     help="the planners that drive the scenarios (default: --methods, less straight)")
     bso.add_argument("--learn-epochs", type=int, default=30, help="training epochs of each learned planner (default 30)")
     bso.add_argument("--scenarios", nargs="+", default=None,
                      help="closed-loop worlds (default the ten social_* scenarios)")
