@@ -189,7 +189,9 @@ def trained_planners(data: Path, cache: Path, config: LearnConfig) -> tuple[Soci
     train = StateSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in StateSet.__dataclass_fields__)) \
         if parts else None
     nets, info = train_learned(train, cache, key, config)
-    return SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"], nets["medirl"]), info | {"key": key}
+    # The closed-loop trials' key: the training data and the networks' code (a retrained network drives anew).
+    drove = hashlib.sha1("".join(network_key(key, n, config) for n in NETWORKS).encode()).hexdigest()[:8]
+    return SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"], nets["medirl"]), info | {"key": f"{key}{drove}"}
 
 
 def network_key(data_key: str, name: str, config: LearnConfig) -> str:
