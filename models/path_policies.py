@@ -6,8 +6,9 @@ Each maps an observation vector ``[B, obs]`` to the robot's next positions ``[B,
 - ``simple_bc``: an MLP and the mean squared error, which learns the mean of the modes;
 - ``gmm_bc``: an MLP giving a mixture of GMM_COMPONENTS diagonal Gaussians over the path (``gmm_nll``);
   a path is the mean of a component drawn by its weight;
-- ``diffusion``: a DDPM (Ho, Jain and Abbeel 2020) over the path, denoised by an MLP given the observation
-  and the step (``ddpm_loss`` = the noise's MSE; ``ddpm_sample``, DIFFUSION_STEPS steps back from noise).
+- ``diffusion``: a DDPM (Ho, Jain and Abbeel 2020; cosine schedule) over the path, denoised by an MLP given
+  the observation and the step, which estimates the clean path (``ddpm_loss`` = its MSE; ``ddpm_sample``:
+  DIFFUSION_STEPS posterior steps back from noise).
 
 ``sample_paths`` takes a ``torch.Generator`` so that a caller replanning every step can keep one draw (the
 same noise, the same uniform for the component) and with it one mode (the behaviour stays consistent).
@@ -41,12 +42,21 @@ class PathPolicy(nn.Module):
     PATH_SCALE_M = 4.0
     betas: Tensor  # the diffusion's noise schedule (buffers, diffusion only)
     alpha_bars: Tensor
+    obs_mean: Tensor
+    obs_std: Tensor
+
+    def standardise(self, obs: Tensor) -> Tensor:
+        return (obs - self.obs_mean) / self.obs_std
 
     def __init__(self, kind: str, obs_size: int, width: int = 128):
         super().__init__()
         if kind not in POLICY_KINDS:
             raise ValueError(f"kind must be one of {POLICY_KINDS}, got {kind!r}")
         self.kind, self.obs_size = kind, obs_size
+        # Observations are standardised with the training set's statistics (set by train_path_policy): a
+        # person 20 m off beside speeds of 1 m/s left the denoiser hardly conditioned at all.
+        self.register_buffer("obs_mean", torch.zeros(obs_size))
+        self.register_buffer("obs_std", torch.ones(obs_size))
         out = 2 * PATH_STEPS
         if kind == "simple_bc":
             self.net = _mlp(obs_size, out, width)
@@ -54,26 +64,35 @@ class PathPolicy(nn.Module):
             self.net = _mlp(obs_size, GMM_COMPONENTS * (1 + 2 * out), width)
         else:
             self.net = _mlp(obs_size + out + 16, out, width)  # observation, noisy path, step embedding
-            betas = torch.linspace(1e-4, 0.05, DIFFUSION_STEPS)
+            betas = cosine_betas(DIFFUSION_STEPS)
             self.register_buffer("betas", betas)
             self.register_buffer("alpha_bars", torch.cumprod(1 - betas, 0))
 
     def gmm(self, obs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Log weights ``[B, K]``, means and log standard deviations ``[B, K, 2 PATH_STEPS]`` (scaled units)."""
-        raw = self.net(obs)
+        raw = self.net(self.standardise(obs))
         k, out = GMM_COMPONENTS, 2 * PATH_STEPS
         logits, rest = raw[:, :k], raw[:, k:].reshape(-1, k, 2 * out)
         return torch.log_softmax(logits, 1), rest[..., :out], rest[..., out:].clamp(-5.0, 2.0)
 
     def denoise(self, obs: Tensor, noisy: Tensor, step: Tensor) -> Tensor:
-        """The noise in ``noisy`` (scaled paths ``[B, 2 PATH_STEPS]``) at diffusion steps ``step`` ``[B]``."""
+        """The clean path (scaled, ``[B, 2 PATH_STEPS]``) estimated from ``noisy`` at diffusion steps ``step`` ``[B]``."""
         freqs = torch.exp(torch.arange(8) * (-math.log(1000.0) / 8))
         angle = step.float()[:, None] * freqs[None]
-        return self.net(torch.cat([obs, noisy, torch.sin(angle), torch.cos(angle)], 1))
+        return self.net(torch.cat([self.standardise(obs), noisy, torch.sin(angle), torch.cos(angle)], 1))
+
+
+def cosine_betas(steps: int, s: float = 0.008) -> Tensor:
+    """Nichol and Dhariwal's cosine schedule: alpha_bar(t) = cos^2(pi/2 (t/T + s)/(1 + s)), so that the last
+    step is all noise (alpha_bar_T about 0; a linear schedule to 0.05 over 50 steps left 29 % of the signal
+    there, and sampling, which starts from pure noise, drew paths far off the demonstrations')."""
+    t = torch.linspace(0, steps, steps + 1, dtype=torch.float64) / steps
+    a = torch.cos((t + s) / (1 + s) * math.pi / 2) ** 2
+    return (1 - a[1:] / a[:-1]).clamp(max=0.999).float()
 
 
 def simple_bc_loss(policy: PathPolicy, obs: Tensor, paths: Tensor) -> Tensor:
-    return nn.functional.mse_loss(policy.net(obs), paths.reshape(len(paths), -1) / policy.PATH_SCALE_M)
+    return nn.functional.mse_loss(policy.net(policy.standardise(obs)), paths.reshape(len(paths), -1) / policy.PATH_SCALE_M)
 
 
 def gmm_nll(policy: PathPolicy, obs: Tensor, paths: Tensor) -> Tensor:
@@ -85,27 +104,35 @@ def gmm_nll(policy: PathPolicy, obs: Tensor, paths: Tensor) -> Tensor:
 
 
 def ddpm_loss(policy: PathPolicy, obs: Tensor, paths: Tensor, generator: torch.Generator | None = None) -> Tensor:
-    """The denoiser's MSE on the noise added at a random step (Ho et al.'s simple loss)."""
+    """The denoiser's MSE on the clean path, from the path noised to a random step. (It predicts the path,
+    not the noise: predicting the noise, 50 steps left the drawn paths visibly noisy on the T-junction.)"""
     x0 = paths.reshape(len(paths), -1) / policy.PATH_SCALE_M
     step = torch.randint(0, DIFFUSION_STEPS, (len(x0),), generator=generator)
     noise = torch.randn(x0.shape, generator=generator)
     a = policy.alpha_bars[step][:, None]
-    return nn.functional.mse_loss(policy.denoise(obs, a.sqrt() * x0 + (1 - a).sqrt() * noise, step), noise)
+    return nn.functional.mse_loss(policy.denoise(obs, a.sqrt() * x0 + (1 - a).sqrt() * noise, step), x0)
 
 
 LOSSES: dict[str, Callable[..., Tensor]] = {"simple_bc": simple_bc_loss, "gmm_bc": gmm_nll, "diffusion": ddpm_loss}
 
 
+X0_CLIP = 1.5  # scaled units (4 m): a path predicted from noise is kept within 6 m
+
+
 @torch.no_grad()
 def ddpm_sample(policy: PathPolicy, obs: Tensor, generator: torch.Generator) -> Tensor:
-    """Paths ``[B, 2 PATH_STEPS]`` (scaled) drawn by the reverse process from Gaussian noise."""
+    """Paths ``[B, 2 PATH_STEPS]`` (scaled) drawn by the reverse process from Gaussian noise: each step the
+    denoiser's path estimate x0 (clipped to +-X0_CLIP) and the posterior q(x_{t-1} | x_t, x0)."""
     x = torch.randn((len(obs), 2 * PATH_STEPS), generator=generator)
+    a_bars = policy.alpha_bars
     for t in reversed(range(DIFFUSION_STEPS)):
-        beta, a_bar = policy.betas[t], policy.alpha_bars[t]
-        eps = policy.denoise(obs, x, torch.full((len(obs),), t))
-        x = (x - beta / (1 - a_bar).sqrt() * eps) / (1 - beta).sqrt()
+        beta, a_bar = policy.betas[t], a_bars[t]
+        a_prev = a_bars[t - 1] if t > 0 else torch.tensor(1.0)
+        x0 = policy.denoise(obs, x, torch.full((len(obs),), t)).clamp(-X0_CLIP, X0_CLIP)
+        mean = (a_prev.sqrt() * beta * x0 + (1 - beta).sqrt() * (1 - a_prev) * x) / (1 - a_bar)
+        x = mean
         if t > 0:
-            x = x + beta.sqrt() * torch.randn(x.shape, generator=generator)
+            x = x + ((1 - a_prev) / (1 - a_bar) * beta).sqrt() * torch.randn(x.shape, generator=generator)
     return x
 
 
@@ -128,7 +155,7 @@ def sample_paths(policy: PathPolicy, obs: np.ndarray, generator: torch.Generator
 
 @dataclass(frozen=True)
 class PolicyConfig:
-    epochs: int = 300
+    epochs: int = 600
     batch_size: int = 256
     lr: float = 1e-3
     width: int = 128
@@ -150,6 +177,8 @@ def train_path_policy(kind: str, obs: np.ndarray, paths: np.ndarray, config: Pol
     torch.manual_seed(config.seed)
     gen = torch.Generator().manual_seed(config.seed)
     policy = PathPolicy(kind, obs.shape[1], config.width)
+    policy.obs_mean.copy_(torch.from_numpy(obs.mean(0)))
+    policy.obs_std.copy_(torch.from_numpy(obs.std(0) + 1e-3))
     opt = torch.optim.Adam(policy.parameters(), lr=config.lr)
     o, p = torch.from_numpy(obs), torch.from_numpy(paths)
     loss_of = LOSSES[kind]
