@@ -304,7 +304,7 @@ def main(out: str, data: str, test_data: str | None = None, methods: list[str] |
                         for t in tqdm(range(trials), desc=f"{scenario} {m}", unit="trial")]
                 results["closed_loop"][scenario][m] = summarise(runs)
                 firsts[m] = runs[0]
-            draw_social_runs(load_world(scenario), firsts, Path(out).with_name(f"{Path(out).stem}_{scenario}.png"))
+            draw_social_runs(load_world(scenario), firsts, Path(out).with_name(f"{Path(out).stem}_{scenario.removeprefix('social_')}.png"))
     if "t_junction" in parts:
         from alignav.bench.plots import draw_junction_runs
         from alignav.bench.social_junction import t_junction
