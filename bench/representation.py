@@ -59,6 +59,7 @@ NOT_TRAINING = ("models/planner.py", "models/costmap.py", "models/costmodel.py",
                 "workers/policies.py", "workers/demonstrations.py",
                 "models/social.py", "models/social_force.py", "models/classical.py", "store/pedestrians.py",  # people
                 "models/social_bc.py", "models/social_features.py", "models/medirl.py", "models/path_policies.py",
+                "models/social_config.py",
                 "store/social_demos.py",  # the learned social planners and their demonstrations
                 # the service's ledger, metadata rows and artifact layout: training reads and writes plain folders
                 "store/artifacts.py", "store/db.py", "store/history.py", "store/jobs.py", "store/schema.py",

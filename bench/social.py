@@ -35,7 +35,8 @@ from alignav.bench.report import save
 from alignav.models.classical import ClassicalSettings, classical_step
 from alignav.models.drive import hausdorff_m
 from alignav.models.social import SocialDemos, alpha, alpha_curve, demonstrations_from_tracks, densify, scan_points
-from alignav.models.social_bc import LearnConfig, SocialPlanners
+from alignav.models.social_bc import SocialPlanners
+from alignav.models.social_config import BC_TRAINING, NetTraining
 from alignav.models.social_features import PLAN_POINTS, resample_path
 from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 
@@ -132,7 +133,7 @@ TRIAL_SOURCES_EXCLUDED = ("sim/t_junction.py", "sim/teleop.py", "sim/scand_bag.p
 
 
 def offline(data: Path, test_data: Path | None, methods: list[str], stride: int, cache: Path,
-            learn_config: LearnConfig = LearnConfig()) -> tuple[dict, dict, dict, dict]:
+            learn_config: NetTraining = BC_TRAINING) -> tuple[dict, dict, dict, dict]:
     """The offline part: per split and per scene, each method's alpha and medians; the alpha curves; and, with
     learned methods, their training and the gate's figures (``bench.social_learned``)."""
     from alignav.bench.representation import source_digest
@@ -270,7 +271,7 @@ def crowd_rate(people: int = 20, sim_s: float = 10.0, seed: int = 0) -> dict:
 def main(out: str, data: str, test_data: str | None = None, methods: list[str] | None = None,
          scenarios: list[str] | None = None, trials: int = 10, stride: int = 5, cache: str = "runs/bench-cache",
          timeout_s: float = 60.0, parts: tuple[str, ...] = ("offline", "closed_loop", "t_junction", "crowd"),
-         learn_config: LearnConfig = LearnConfig(), junction_trials: int = 20,
+         learn_config: NetTraining = BC_TRAINING, junction_trials: int = 20,
          closed_loop_methods: list[str] | None = None) -> int:
     methods = list(methods or METHODS)
     loop_methods = [m for m in (closed_loop_methods or methods) if m != "straight"]

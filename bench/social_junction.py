@@ -15,13 +15,14 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from alignav.models.path_policies import POLICY_KINDS, PathPolicy, PolicyConfig, train_path_policy
+from alignav.models.path_policies import POLICY_KINDS, PathPolicy, train_path_policy
+from alignav.models.social_config import PATH_POLICY_TRAINING, NetTraining
 
 log = logging.getLogger(__name__)
 
 DEMO_TRIALS = 40
 JUNCTION_SOURCES = ("sim", "models/social_force.py", "models/costmap.py")
-POLICY_SOURCES = ("models/path_policies.py",)
+POLICY_SOURCES = ("models/path_policies.py", "models/social_config.py")
 
 
 def junction_demos(cache: Path, trials: int = DEMO_TRIALS) -> tuple[np.ndarray, np.ndarray, list[str], str]:
@@ -41,7 +42,7 @@ def junction_demos(cache: Path, trials: int = DEMO_TRIALS) -> tuple[np.ndarray, 
 
 
 def junction_policy(kind: str, obs: np.ndarray, paths: np.ndarray, cache: Path, demo_key: str,
-                    config: PolicyConfig) -> tuple[PathPolicy, dict, str]:
+                    config: NetTraining) -> tuple[PathPolicy, dict, str]:
     from alignav.bench.representation import source_digest
     cfg = hashlib.sha1(json.dumps(config.to_dict(), sort_keys=True).encode()).hexdigest()[:6]
     key = f"{demo_key}-{source_digest(*POLICY_SOURCES)}{cfg}"
@@ -79,7 +80,7 @@ def junction_trial(kind: str, policy: PathPolicy, trial: int, cache: Path, key: 
 
 
 def t_junction(cache: Path, trials: int, methods: tuple[str, ...] = POLICY_KINDS,
-               config: PolicyConfig = PolicyConfig()) -> tuple[dict, dict]:
+               config: NetTraining = PATH_POLICY_TRAINING) -> tuple[dict, dict]:
     """``{METHOD: {yield, pass, none, collide, reached, trials}}`` and the demonstrations' and trainings' figures;
     the second holds each method's first trial's paths for the plot."""
     obs, paths, modes, demo_key = junction_demos(cache)

@@ -23,11 +23,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from alignav.models.medirl import CostNet, MedirlConfig, base_costs, demo_visitation, goal_cell, medirl_costs, medirl_plan, train_medirl
+from alignav.models.medirl import CostNet, base_costs, demo_visitation, goal_cell, medirl_costs, medirl_plan, train_medirl
 from alignav.models.social import SocialDemos
 from alignav.models.social_bc import (
     COMPLIANT_EPSILON_M,
-    LearnConfig,
     SocialNet,
     SocialPlanners,
     compliant_labels,
@@ -38,6 +37,7 @@ from alignav.models.social_bc import (
     train_bc,
     train_gate,
 )
+from alignav.models.social_config import MEDIRL_TRAINING, NetTraining
 from alignav.models.social_features import StateSet, commands_from_output, path_from_output, state_set
 
 log = logging.getLogger(__name__)
@@ -46,12 +46,13 @@ LEARNED_METHODS = ("bc", "bc_dn", "hybrid", "medirl")
 MEDIRL_STATES = 3000  # MEDIRL trains on this many of the training states (drawn, seeded): its value iteration is dear
 TRAIN_STRIDE = 1
 # The code each trained network depends on (its cache key): a change to MEDIRL does not retrain the others.
-LEARN_SOURCES = {"bc": ("models/social_bc.py", "models/social_features.py"),
-                 "medirl": ("models/medirl.py", "models/social_features.py", "models/classical.py")}
+LEARN_SOURCES = {"bc": ("models/social_bc.py", "models/social_features.py", "models/social_config.py"),
+                 "medirl": ("models/medirl.py", "models/social_features.py", "models/classical.py",
+                            "models/social_config.py")}
 NETWORKS = ("bc", "bc_dn", "gate", "medirl")
 
 
-def train_learned(train: StateSet | None, cache: Path, key: str, config: LearnConfig) -> tuple[dict[str, SocialNet], dict]:
+def train_learned(train: StateSet | None, cache: Path, key: str, config: NetTraining) -> tuple[dict[str, SocialNet], dict]:
     """bc, bc_dn and the gate, trained on ``train`` (or loaded from the cache: ``train`` None), with their
     training times."""
     nets: dict[str, torch.nn.Module] = {}
@@ -73,7 +74,7 @@ def train_learned(train: StateSet | None, cache: Path, key: str, config: LearnCo
         step = lambda e, n, loss, bar=bar: (bar.update(1), bar.set_postfix(loss=f"{loss:.4f}"))  # noqa: E731
         t0 = time.perf_counter()
         if name == "medirl":
-            bar.total = MedirlConfig().epochs
+            bar.total = MEDIRL_TRAINING.epochs
             net, history, states = _train_medirl(train, step)
         elif name == "gate":
             net, history = train_gate(train.rasters, train.vectors, labels, config, on_epoch=step)
@@ -86,9 +87,9 @@ def train_learned(train: StateSet | None, cache: Path, key: str, config: LearnCo
         bar.close()
         info[name] = {"states": int(states), "train_seconds": time.perf_counter() - t0, "final_loss": history[-1],
                       "first_loss": history[0],
-                      "config": MedirlConfig().to_dict() if name == "medirl" else config.to_dict()}
+                      "config": MEDIRL_TRAINING.to_dict() if name == "medirl" else config.to_dict()}
         path.parent.mkdir(parents=True, exist_ok=True)
-        shape = {"width": MedirlConfig().width} if name == "medirl" else {"outputs": net.head[-1].out_features}
+        shape = {"width": MEDIRL_TRAINING.width} if name == "medirl" else {"outputs": net.head[-1].out_features}
         torch.save(shape | {"state": net.state_dict(), "info": info[name]}, path.with_suffix(".partial"))
         path.with_suffix(".partial").rename(path)
         nets[name] = net
@@ -107,7 +108,7 @@ def _train_medirl(train: StateSet, step) -> tuple[CostNet, list[float], int]:
     base = np.stack([base_costs(r[0] > 0) for r in part.rasters])
     goals = np.stack([goal_cell(g) for g in part.goals])
     mu = np.stack([demo_visitation(path_from_output(p, g)) for p, g in zip(part.paths, part.goals)])
-    net, history = train_medirl(part.rasters, base, goals, mu, MedirlConfig(), on_epoch=step)
+    net, history = train_medirl(part.rasters, base, goals, mu, MEDIRL_TRAINING, on_epoch=step)
     return net, history, len(part)
 
 
@@ -167,7 +168,7 @@ def gate_summary(scored: list[tuple[np.ndarray, dict]]) -> dict:
             "compliant_share": float(label.mean()) if n else float("nan")}
 
 
-def trained_planners(data: Path, cache: Path, config: LearnConfig) -> tuple[SocialPlanners, dict]:
+def trained_planners(data: Path, cache: Path, config: NetTraining) -> tuple[SocialPlanners, dict]:
     """bc, bc_dn and the gate trained on the training scenes of ``data`` (``TRAIN_SCENES``' early tracks, every
     TRAIN_STRIDE-th state), or loaded from the cache, and their training figures."""
     from alignav.bench.representation import source_digest
@@ -194,9 +195,10 @@ def trained_planners(data: Path, cache: Path, config: LearnConfig) -> tuple[Soci
     return SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"], nets["medirl"]), info | {"key": f"{key}{drove}"}
 
 
-def network_key(data_key: str, name: str, config: LearnConfig) -> str:
+def network_key(data_key: str, name: str, config: NetTraining) -> str:
     """A trained network's cache key: its training data (and settings) and the code it depends on."""
     from alignav.bench.representation import source_digest
     if name == "medirl":
-        return f"{data_key}{source_digest(*LEARN_SOURCES['medirl'])}{hashlib.sha1(str(MedirlConfig()).encode()).hexdigest()[:4]}"
+        settings = hashlib.sha1(json.dumps(MEDIRL_TRAINING.to_dict(), sort_keys=True).encode()).hexdigest()[:4]
+        return f"{data_key}{source_digest(*LEARN_SOURCES['medirl'])}{settings}"
     return f"{data_key}{source_digest(*LEARN_SOURCES['bc'])}"

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
 
 import cv2
 import numpy as np
@@ -38,6 +37,7 @@ import torch
 from torch import Tensor, nn
 
 from .classical import ClassicalSettings, inflated_costs
+from .social_config import MEDIRL_TRAINING, NetTraining
 from .social_features import CHANNELS, RASTER_CELLS, RASTER_HALF_M
 
 CELL_M = 2 * RASTER_HALF_M / RASTER_CELLS
@@ -181,18 +181,6 @@ class CostNet(nn.Module):
         return nn.functional.softplus(self.body(x)[:, 0] + shift) - RESIDUAL_FLOOR
 
 
-@dataclass(frozen=True)
-class MedirlConfig:
-    epochs: int = 6
-    batch_size: int = 32
-    lr: float = 3e-3
-    width: int = 16
-    seed: int = 0
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
 def goal_cell(goal_xy: np.ndarray) -> np.ndarray:
     """The goal's cell (a goal off the grid brought onto it along the line to it)."""
     g = np.asarray(goal_xy, dtype=np.float64).reshape(2)
@@ -203,7 +191,7 @@ def goal_cell(goal_xy: np.ndarray) -> np.ndarray:
 
 
 def train_medirl(rasters: np.ndarray, base: np.ndarray, goals_rc: np.ndarray, demo_mu: np.ndarray,
-                 config: MedirlConfig = MedirlConfig(),
+                 config: NetTraining = MEDIRL_TRAINING,
                  on_epoch: Callable[[int, int, float], None] | None = None) -> tuple[CostNet, list[float]]:
     """f_theta on states: rasters ``[N, CHANNELS, H, W]``, base costs ``[N, H, W]``, goal cells ``[N, 2]`` and
     demonstrated visitations ``[N, H, W]`` (``demo_visitation``). The history is the mean path NLL per epoch."""
@@ -215,7 +203,7 @@ def train_medirl(rasters: np.ndarray, base: np.ndarray, goals_rc: np.ndarray, de
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     net = CostNet(config.width)
-    opt = torch.optim.Adam(net.parameters(), lr=config.lr)
+    opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     start = torch.tensor(cell_of(np.zeros((1, 2)))[0]).repeat(config.batch_size, 1)
     history = []
     for epoch in range(config.epochs):

@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
 from torch import Tensor, nn
+
+from .social_config import PATH_POLICY_TRAINING, NetTraining
 
 PATH_STEPS = 16  # positions 0.25 s apart: the next 4 s
 PATH_DT_S = 0.25
@@ -153,19 +154,7 @@ def sample_paths(policy: PathPolicy, obs: np.ndarray, generator: torch.Generator
     return (x * policy.PATH_SCALE_M).reshape(-1, PATH_STEPS, 2).numpy()
 
 
-@dataclass(frozen=True)
-class PolicyConfig:
-    epochs: int = 600
-    batch_size: int = 256
-    lr: float = 1e-3
-    width: int = 128
-    seed: int = 0
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-def train_path_policy(kind: str, obs: np.ndarray, paths: np.ndarray, config: PolicyConfig = PolicyConfig(),
+def train_path_policy(kind: str, obs: np.ndarray, paths: np.ndarray, config: NetTraining = PATH_POLICY_TRAINING,
                       on_epoch: Callable[[int, int, float], None] | None = None) -> tuple[PathPolicy, list[float]]:
     """A policy of ``kind`` on observations ``[N, obs]`` and the paths that followed ``[N, PATH_STEPS, 2]`` (m)."""
     obs, paths = np.asarray(obs, dtype=np.float32), np.asarray(paths, dtype=np.float32)
@@ -179,7 +168,7 @@ def train_path_policy(kind: str, obs: np.ndarray, paths: np.ndarray, config: Pol
     policy = PathPolicy(kind, obs.shape[1], config.width)
     policy.obs_mean.copy_(torch.from_numpy(obs.mean(0)))
     policy.obs_std.copy_(torch.from_numpy(obs.std(0) + 1e-3))
-    opt = torch.optim.Adam(policy.parameters(), lr=config.lr)
+    opt = torch.optim.AdamW(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     o, p = torch.from_numpy(obs), torch.from_numpy(paths)
     loss_of = LOSSES[kind]
     history = []

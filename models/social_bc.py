@@ -15,12 +15,13 @@ Training (``train_bc``, ``train_gate``) is seeded and takes arrays; nothing here
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import Tensor, nn
 
+from .social_config import BC_TRAINING, NetTraining
 from .social_features import CHANNELS, COMMAND_STEPS, PATH_POINTS, RASTER_CELLS, VECTOR_SIZE
 
 BC_OUTPUTS = 2 * PATH_POINTS + 2 * COMMAND_STEPS
@@ -71,19 +72,6 @@ def compliant_labels(classical_d_m: np.ndarray, epsilon_m: float = COMPLIANT_EPS
     return (d <= epsilon_m).astype(np.float32)
 
 
-@dataclass(frozen=True)
-class LearnConfig:
-    epochs: int = 30
-    batch_size: int = 128
-    lr: float = 1e-3
-    weight_decay: float = 1e-4
-    width: int = 16
-    seed: int = 0
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
 def _check_inputs(rasters: np.ndarray, vectors: np.ndarray) -> None:
     if rasters.ndim != 4 or rasters.shape[1:] != (CHANNELS, RASTER_CELLS, RASTER_CELLS):
         raise ValueError(f"rasters must be [N, {CHANNELS}, {RASTER_CELLS}, {RASTER_CELLS}], got {rasters.shape}")
@@ -96,7 +84,7 @@ def _check_inputs(rasters: np.ndarray, vectors: np.ndarray) -> None:
 
 
 def _train(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, targets: tuple[np.ndarray, ...],
-           loss: Callable[..., Tensor], config: LearnConfig,
+           loss: Callable[..., Tensor], config: NetTraining,
            on_epoch: Callable[[int, int, float], None] | None) -> list[float]:
     _check_inputs(rasters, vectors)
     torch.manual_seed(config.seed)
@@ -129,7 +117,7 @@ def _train(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, targets: tu
 
 
 def train_bc(rasters: np.ndarray, vectors: np.ndarray, paths: np.ndarray, commands: np.ndarray,
-             config: LearnConfig = LearnConfig(),
+             config: NetTraining = BC_TRAINING,
              on_epoch: Callable[[int, int, float], None] | None = None) -> tuple[SocialNet, list[float]]:
     """L_theta on states (``path_target`` paths ``[N, PATH_POINTS, 2]``, commands ``[N, COMMAND_STEPS, 2]``)."""
     if paths.shape != (len(rasters), PATH_POINTS, 2) or commands.shape != (len(rasters), COMMAND_STEPS, 2):
@@ -140,7 +128,7 @@ def train_bc(rasters: np.ndarray, vectors: np.ndarray, paths: np.ndarray, comman
     return net, _train(net, rasters, vectors, (paths, commands), bc_loss, config, on_epoch)
 
 
-def train_gate(rasters: np.ndarray, vectors: np.ndarray, compliant: np.ndarray, config: LearnConfig = LearnConfig(),
+def train_gate(rasters: np.ndarray, vectors: np.ndarray, compliant: np.ndarray, config: NetTraining = BC_TRAINING,
                on_epoch: Callable[[int, int, float], None] | None = None) -> tuple[SocialNet, list[float]]:
     """M_phi on states and their ``compliant_labels``."""
     if compliant.shape != (len(rasters),) or not np.isin(compliant, (0.0, 1.0)).all():

@@ -15,7 +15,6 @@ from alignav.models.medirl import (
     MOVE_LENGTHS,
     MOVES,
     STEP_COST,
-    MedirlConfig,
     astar,
     base_costs,
     cell_of,
@@ -29,6 +28,7 @@ from alignav.models.medirl import (
     soft_value_iteration,
     train_medirl,
 )
+from alignav.models.social_config import NetTraining
 from alignav.models.social_features import CHANNELS, RASTER_CELLS
 
 START = torch.tensor(cell_of(np.zeros((1, 2)))[0])[None]
@@ -120,7 +120,7 @@ def _keep_away_states(n: int, seed: int):
 
 def test_a_residual_learnt_from_people_who_keep_their_distance_keeps_the_plan_away():
     rasters, base, goals, mu, _ = _keep_away_states(32, seed=0)
-    net, history = train_medirl(rasters, base, goals, mu, MedirlConfig(epochs=5, batch_size=8, lr=1e-2, width=8))
+    net, history = train_medirl(rasters, base, goals, mu, NetTraining(epochs=5, batch_size=8, lr=1e-2, weight_decay=0.0, width=8))
     assert history[-1] < history[0]  # the demonstrations became more likely
     t_rasters, t_base, _, _, people = _keep_away_states(16, seed=1)  # held out: other places
     learned = medirl_costs(net, t_rasters, t_base)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from alignav.models.path_policies import PATH_STEPS, PathPolicy, PolicyConfig, sample_paths, train_path_policy
+from alignav.models.path_policies import PATH_STEPS, PathPolicy, sample_paths, train_path_policy
+from alignav.models.social_config import NetTraining
 
 
 def _two_ways(n: int, seed: int):
@@ -24,7 +25,7 @@ def _two_ways(n: int, seed: int):
 @pytest.fixture(scope="module")
 def trained():
     obs, paths = _two_ways(256, seed=0)
-    config = PolicyConfig(epochs=150, batch_size=64, width=64)
+    config = NetTraining(epochs=150, batch_size=64, weight_decay=0.0, width=64)
     return {kind: train_path_policy(kind, obs, paths, config)[0] for kind in ("simple_bc", "diffusion")}
 
 

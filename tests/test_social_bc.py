@@ -11,7 +11,6 @@ import torch
 from alignav.models.social import HISTORY_S, circle_scan
 from alignav.models.social_bc import (
     BC_OUTPUTS,
-    LearnConfig,
     bc_loss,
     compliant_labels,
     gate_loss,
@@ -21,6 +20,7 @@ from alignav.models.social_bc import (
     train_bc,
     train_gate,
 )
+from alignav.models.social_config import NetTraining
 from alignav.models.social_features import (
     CHANNELS,
     COMMAND_STEPS,
@@ -122,7 +122,7 @@ def _states(n: int, seed: int):
 
 def test_the_bc_planner_learns_to_pass_on_the_far_side_of_people_it_has_not_seen():
     rasters, vectors, paths, cmds, _ = _states(256, seed=0)
-    net, history = train_bc(rasters, vectors, paths, cmds, LearnConfig(epochs=24, batch_size=32, width=8))
+    net, history = train_bc(rasters, vectors, paths, cmds, NetTraining(epochs=24, batch_size=32, width=8))
     assert history[-1] < history[0] / 3
     t_r, t_v, _, _, side = _states(64, seed=1)  # held-out states: other people, other offsets
     offsets, changes = split_bc_output(torch.from_numpy(predict(net, t_r, t_v)))
@@ -130,13 +130,13 @@ def test_the_bc_planner_learns_to_pass_on_the_far_side_of_people_it_has_not_seen
     assert np.mean(np.sign(turn) == side) >= 0.95
     lateral = np.array([path_from_output(o.numpy(), np.array([8.0, 0.0]))[PATH_POINTS * 3 // 8, 1] for o in offsets])
     assert np.mean(np.sign(lateral) == -side) >= 0.95  # away from the person
-    again, _ = train_bc(rasters, vectors, paths, cmds, LearnConfig(epochs=24, batch_size=32, width=8))
+    again, _ = train_bc(rasters, vectors, paths, cmds, NetTraining(epochs=24, batch_size=32, width=8))
     np.testing.assert_array_equal(predict(again, t_r, t_v), predict(net, t_r, t_v))  # seeded
 
 
 def test_training_refuses_inputs_it_cannot_use():
     rasters, vectors, paths, cmds, _ = _states(8, seed=0)
-    small = LearnConfig(epochs=1, width=8)
+    small = NetTraining(epochs=1, width=8)
     with pytest.raises(ValueError, match="no training states"):
         train_bc(rasters[:0], vectors[:0], paths[:0], cmds[:0], small)
     bad = vectors.copy()
@@ -162,7 +162,7 @@ def test_the_hybrid_drives_the_simulated_robot_and_records_which_branch_planned(
     from alignav.sim.social_drive import drive_among_people
     from alignav.sim.worlds import load_world
     rasters, vectors, paths, cmds, side = _states(64, seed=0)
-    small = LearnConfig(epochs=4, batch_size=32, width=8)
+    small = NetTraining(epochs=4, batch_size=32, width=8)
     bc, _ = train_bc(rasters, vectors, paths, cmds, small)
     gate, _ = train_gate(rasters, vectors, (side > 0).astype(np.float32), small)
     spec = load_world("social_frontal")

@@ -79,11 +79,13 @@ def voila(args: argparse.Namespace) -> int:
 
 
 def social(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from alignav.bench.social import main
-    from alignav.models.social_bc import LearnConfig
+    from alignav.models.social_config import BC_TRAINING
     return main(args.out, data=args.data, test_data=args.test_data, methods=args.methods, scenarios=args.scenarios,
                 trials=args.trials, stride=args.stride, cache=args.cache, parts=tuple(args.parts),
-                learn_config=LearnConfig(epochs=args.learn_epochs), junction_trials=args.junction_trials,
+                learn_config=replace(BC_TRAINING, epochs=args.learn_epochs), junction_trials=args.junction_trials,
                 closed_loop_methods=args.closed_loop_methods)
 
 
