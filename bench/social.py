@@ -55,10 +55,11 @@ PERSON_PLANNING = ClassicalSettings(robot_radius_m=0.25, inflation_m=0.55, max_s
 COMMAND_HORIZON = 5  # the person's next 2 s of (v, omega), 0.4 s apart
 
 
-def scene_demos(path: Path, stride: int) -> SocialDemos:
+def scene_demos(path: Path, stride: int) -> tuple[SocialDemos, float]:
+    """A scene file's demonstration states (every stride-th of each track) and the scene's duration (s)."""
     scene = read_scene(path)
     return demonstrations_from_tracks(scene.name, [(t.person, t.t_s, t.xy) for t in scene.tracks], OBSERVATION_DT_S,
-                                      stride=stride)
+                                      stride=stride), scene.duration_s
 
 
 def evaluate_state(demos: SocialDemos, i: int, method: str, settings: ClassicalSettings = PERSON_PLANNING
@@ -86,12 +87,6 @@ def command_l2(demos: SocialDemos, i: int, commands: np.ndarray) -> float:
     return float(np.linalg.norm(future[known] - commands[known], axis=1).mean()) if known.any() else float("nan")
 
 
-def offline_scores(demos: SocialDemos, method: str, cache: Path, key: str) -> dict:
-    """d, L2, plan and command of every state (cached per scene, split and method), and their summary."""
-    rows = classical_outputs(demos, method, cache, key)
-    return summary_of(rows["d"], rows["l2"])
-
-
 def classical_outputs(demos: SocialDemos, method: str, cache: Path, key: str) -> dict[str, np.ndarray]:
     """Per state: ``d``, ``l2``, ``plan`` ``[N, PLAN_POINTS, 2]`` (NaN where none) and ``command`` (cached)."""
     path = cache / "social" / f"offline-{key}-{method}.npz"
@@ -110,10 +105,10 @@ def classical_outputs(demos: SocialDemos, method: str, cache: Path, key: str) ->
 
 
 def summary_of(d: np.ndarray, l2: np.ndarray) -> dict:
+    """n, alpha(epsilon) and the medians of per-state distances d and command errors l2."""
     d, l2 = np.asarray(d, dtype=np.float64), np.asarray(l2, dtype=np.float64)
     return {"n": len(d), "alpha": alpha(d), "median_hausdorff_m": float(np.median(d)) if len(d) else float("nan"),
-            "median_command_l2": float(np.nanmedian(l2)) if np.isfinite(l2).any() else float("nan"), "_d": d.tolist(),
-            "_l2": l2.tolist()}
+            "median_command_l2": float(np.nanmedian(l2)) if np.isfinite(l2).any() else float("nan")}
 
 
 def _split(demos: SocialDemos, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -144,10 +139,10 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
     digest = hashlib.sha1(b"".join(p.read_bytes() for p in files.values())).hexdigest()[:8] + source_digest(*OFFLINE_SOURCES)
     scenes: list[tuple[str, str, SocialDemos, np.ndarray]] = []  # (name, cache key, demos, held-out rows)
     for name, path in files.items():
-        demos = scene_demos(path, stride)
+        demos, duration = scene_demos(path, stride)
         rows = np.arange(len(demos))
         if name in TRAIN_SCENES:
-            rows = _split(demos, read_scene(path).duration_s)[1]
+            rows = _split(demos, duration)[1]
         elif test_data is not None:
             rows = np.zeros(0, np.int64)  # another folder is the out-of-distribution split
         scenes.append((name, f"{name}-{digest}-s{stride}", demos, rows))
@@ -155,7 +150,7 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
         t_files = scene_files(test_data)
         t_digest = hashlib.sha1(b"".join(p.read_bytes() for p in t_files.values())).hexdigest()[:8] + digest[8:]
         for name, path in t_files.items():
-            demos = scene_demos(path, stride)
+            demos, _ = scene_demos(path, stride)
             scenes.append((f"test:{name}", f"test-{name}-{t_digest}-s{stride}", demos, np.arange(len(demos))))
     nets, learned_info = SocialPlanners(), {}
     if learned:
@@ -173,7 +168,6 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
                 d, l2 = scores[name][m]["d"], scores[name][m]["l2"]
                 keep = ~np.isnan(d)  # learned methods: only the states held out from their training
                 per_scene[name][m] = summary_of(d[keep], l2[keep])
-                per_scene[name][m].pop("_d"), per_scene[name][m].pop("_l2")
     splits = {"in_distribution": [(n, r) for n, _, _, r in scenes if n in TRAIN_SCENES],
               "out_of_distribution": [(n, r) for n, _, _, r in scenes if n not in TRAIN_SCENES and len(r)]}
     out: dict = {}
@@ -184,7 +178,6 @@ def offline(data: Path, test_data: Path | None, methods: list[str], stride: int,
             d = np.concatenate([scores[n][m]["d"][r] for n, r in members]) if members else np.zeros(0)
             l2 = np.concatenate([scores[n][m]["l2"][r] for n, r in members]) if members else np.zeros(0)
             out[split][m] = summary_of(d, l2) | {"scenes": [n.removeprefix("test:") for n, _ in members]}
-            out[split][m].pop("_d"), out[split][m].pop("_l2")
             curves[(split, m)] = alpha_curve(d)
         if "hybrid" in methods:
             learned_info.setdefault("gate", {})[split] = gate_summary([(r, scores[n]["hybrid"]) for n, r in members])

@@ -173,7 +173,7 @@ def trained_planners(data: Path, cache: Path, config: NetTraining) -> tuple[Soci
     TRAIN_STRIDE-th state), or loaded from the cache, and their training figures."""
     from alignav.bench.representation import source_digest
     from alignav.bench.social import OFFLINE_SOURCES, TRAIN_SCENES, _split, classical_outputs, scene_demos
-    from alignav.store.pedestrians import read_scene, scene_files
+    from alignav.store.pedestrians import scene_files
     files = {n: p for n, p in scene_files(data).items() if n in TRAIN_SCENES}
     if not files:
         raise ValueError(f"no training scene ({', '.join(TRAIN_SCENES)}) in {data}: the learned methods need one")
@@ -183,8 +183,8 @@ def trained_planners(data: Path, cache: Path, config: NetTraining) -> tuple[Soci
     parts = []
     if not all((cache / "social" / f"learned-{network_key(key, n, config)}-{n}.pt").exists() for n in NETWORKS):
         for name, path in files.items():
-            every = scene_demos(path, TRAIN_STRIDE)
-            early = every.select(_split(every, read_scene(path).duration_s)[0])
+            every, duration = scene_demos(path, TRAIN_STRIDE)
+            early = every.select(_split(every, duration)[0])
             c_out = classical_outputs(early, "classical", cache, f"{name}-{digest}-s{TRAIN_STRIDE}-early")
             parts.append(state_set(early, c_out["plan"], c_out["d"]))
     train = StateSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in StateSet.__dataclass_fields__)) \

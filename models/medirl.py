@@ -37,8 +37,9 @@ import torch
 from torch import Tensor, nn
 
 from .classical import ClassicalSettings, inflated_costs
+from .social import densify
 from .social_config import MEDIRL_TRAINING, NetTraining
-from .social_features import CHANNELS, RASTER_CELLS, RASTER_HALF_M
+from .social_features import CHANNELS, RASTER_CELLS, RASTER_HALF_M, raster_cells
 
 CELL_M = 2 * RASTER_HALF_M / RASTER_CELLS
 MOVES = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))  # (row, col) steps
@@ -54,9 +55,7 @@ COARSE_INFLATION = ClassicalSettings(robot_radius_m=0.25, inflation_m=0.55, reso
 
 def cell_of(points_xy: np.ndarray) -> np.ndarray:
     """Grid cells ``[M, 2]`` (row = y, column = x) of ego-frame points (m), clipped onto the grid."""
-    p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
-    rc = np.floor((p[:, ::-1] + RASTER_HALF_M) / CELL_M).astype(np.int64)
-    return np.clip(rc, 0, RASTER_CELLS - 1)
+    return np.clip(raster_cells(points_xy), 0, RASTER_CELLS - 1)
 
 
 def point_of(rc: np.ndarray) -> np.ndarray:
@@ -75,12 +74,7 @@ def base_costs(hits: np.ndarray, settings: ClassicalSettings = COARSE_INFLATION)
 def demo_visitation(path_xy: np.ndarray) -> np.ndarray:
     """float32 ``[CELLS, CELLS]``: the demonstrated path's length-weighted entries of each cell (its cells in
     order, consecutive repeats dropped, joined by 8-connected steps)."""
-    dense = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
-    if len(dense) >= 2:  # points every quarter cell, so that no cell on the way is skipped
-        seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
-        at = np.linspace(0.0, s[-1], max(2, int(s[-1] / (CELL_M / 4)) + 2))
-        dense = np.column_stack([np.interp(at, s, dense[:, 0]), np.interp(at, s, dense[:, 1])])
+    dense = densify(path_xy, CELL_M / 4)  # points every quarter cell, so that no cell on the way is skipped
     cells = cell_of(dense)
     out = np.zeros((RASTER_CELLS, RASTER_CELLS), np.float32)
     prev = cells[0]

@@ -87,7 +87,6 @@ def _train(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, targets: tu
            loss: Callable[..., Tensor], config: NetTraining,
            on_epoch: Callable[[int, int, float], None] | None) -> list[float]:
     _check_inputs(rasters, vectors)
-    torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(config.epochs, 1))

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .costmap import to_world
 from .social import HISTORY_S, SocialDemos, scan_points
 
 RASTER_CELLS, RASTER_HALF_M = 64, 10.0  # 0.3125 m cells, about a person's width
@@ -51,21 +52,19 @@ def straight_line(goal: np.ndarray, points: int = PATH_POINTS) -> np.ndarray:
     return np.linspace(0.0, 1.0, points)[:, None] * np.asarray(goal, dtype=np.float64)[None]
 
 
-def raster_of_points(points_xy: np.ndarray) -> np.ndarray:
-    """uint8 ``[RASTER_CELLS, RASTER_CELLS]``: 1 where a point (ego frame, m) falls; row along y, column along x."""
+def raster_cells(points_xy: np.ndarray) -> np.ndarray:
+    """The raster cells ``[M, 2]`` (row along y, column along x; maybe off the raster) of ego-frame points (m)."""
     p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
-    rc = np.floor((p[:, ::-1] + RASTER_HALF_M) * (RASTER_CELLS / (2 * RASTER_HALF_M))).astype(np.int64)
+    return np.floor((p[:, ::-1] + RASTER_HALF_M) * (RASTER_CELLS / (2 * RASTER_HALF_M))).astype(np.int64)
+
+
+def raster_of_points(points_xy: np.ndarray) -> np.ndarray:
+    """uint8 ``[RASTER_CELLS, RASTER_CELLS]``: 1 where a point (ego frame, m) falls."""
+    rc = raster_cells(points_xy)
     ok = np.all((rc >= 0) & (rc < RASTER_CELLS), axis=1)
     out = np.zeros((RASTER_CELLS, RASTER_CELLS), np.uint8)
     out[rc[ok, 0], rc[ok, 1]] = 1
     return out
-
-
-def in_frame(points_xy: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """Points of a frame at ``pose`` (x, y, heading in this frame) expressed in this frame."""
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
-    return np.column_stack([pose[0] + c * p[:, 0] - s * p[:, 1], pose[1] + s * p[:, 0] + c * p[:, 1]])
 
 
 def scan_rasters(scan: np.ndarray, history: np.ndarray, history_pose: np.ndarray) -> np.ndarray:
@@ -79,7 +78,8 @@ def point_rasters(points_now: np.ndarray, history_points: list[np.ndarray], hist
         raise ValueError(f"{CHANNELS - 1} past scans and poses are wanted (HISTORY_S), got {len(history_points)} "
                          f"and {len(history_pose)}")
     frames = [raster_of_points(points_now)]
-    frames += [raster_of_points(in_frame(h, pose)) for h, pose in zip(history_points, history_pose)]
+    frames += [raster_of_points(to_world(np.asarray(h).reshape(-1, 2), tuple(pose))) for h, pose in
+               zip(history_points, history_pose)]
     return np.stack(frames)
 
 

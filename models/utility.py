@@ -169,7 +169,7 @@ def fit_utility(z: np.ndarray, labels: np.ndarray, groups: list[list[int]], conf
     for _ in range(config.steps):
         # Rank pairs drawn evenly, half of them adjacent ranks, so the least-represented orderings
         # (often the worst terrains) get as many pairs as the rest. (Drawn at once, in the order one draw
-        # per pair would take them: the same pairs as before, 20x faster.)
+        # per pair would take them: the same pairs as one rng.choice per pair, the fit about 2x faster.)
         n = config.pairs_per_step
         pa = rng.integers(0, len(present) - 1, n) if len(present) > 1 else np.zeros(n, int)
         far = rng.random(n) < 0.5

@@ -139,10 +139,11 @@ def demonstrations(trials: int, seed: int = 0, on_run: Callable[[str], None] | N
     ``[N, PATH_STEPS, 2]`` and each run's mode (as it came out); ``on_run(mode)`` after each run."""
     obs, paths, modes = [], [], []
     rng = np.random.default_rng(seed)
+    goal = np.asarray(load_world(WORLD).goal.center, dtype=float)
     for t in range(trials):
         mode = "yield" if t % 2 == 0 else "pass"
         run = drive_junction(int(rng.integers(1 << 30)), lambda pose, vel, o, mode=mode: expert_command(
-            mode, pose, np.asarray(load_world(WORLD).goal.center), _person_from_obs(o, pose)))
+            mode, pose, goal, _person_from_obs(o, pose)))
         every = int(round(PATH_DT_S * PEOPLE_HZ))
         per_plan = int(round(PEOPLE_HZ / PLAN_HZ))
         for j, o in enumerate(run.observations):
