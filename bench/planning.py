@@ -1,7 +1,7 @@
 """Planning-step speed on this machine: every way of serving the encoder side by side, the path the server
 would choose, a single frame against a stream of consecutive frames, beside this CPU's limit.
 
-    alignav bench planning --out bench/results/planning.json [--arch A]
+    alignav bench planning --out bench/results/planning.json [--arch A] [--compare-arch B]
 
 A step = JPEG decode, bird's-eye view and patch slicing, visual encoder and utility on the costmap cells
 in one batch, 31 arcs scored against the costs and a laser scan, and the command:
@@ -14,6 +14,8 @@ simulator JPEGs of a drive through ``trail_narrow`` at 10 Hz, with the odometry 
   and ``p50_ms`` / ``p99_ms`` are its step.
 - ``streamed``: the served path on the same frames in order, as ``/v1/stream`` plans them when the robot
   sends its pose: only cells newly in view, or seen much nearer, are encoded (``models.costmap.StreamCellCosts``).
+- ``undistilled``: the single-frame step with the encoder training makes before it is distilled into the
+  served one (``models/distill.py``), on that encoder's own fastest path: what distillation buys.
 - ``machine``: the CPU, its vector extensions, torch's CPU capability and quantised engines.
 - the step's floating-point operations in the networks (torch's FlopCounterMode; the arc scoring, a k-d tree
   query, is a few hundred thousand more)
@@ -31,7 +33,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from alignav.bench.report import save
-from alignav.models.config import VISUAL_ARCH
+from alignav.models.config import SERVE_ARCH, VISUAL_ARCH
 from alignav.models.costmap import CostmapProjector, CostmapSpec, StreamCellCosts
 from alignav.models.costmodel import TerrainCostModel, plan_frame
 from alignav.models.encoders import VisualEncoder, count_parameters, prepare_patches
@@ -86,7 +88,9 @@ def _stats(times_ms: list[float]) -> dict:
     return {"p50_ms": float(np.median(times_ms)), "p99_ms": float(np.percentile(times_ms, 99))}
 
 
-def main(out: str, frames: int = 40, arch: str = VISUAL_ARCH) -> int:
+def main(out: str, frames: int = 40, arch: str = SERVE_ARCH, compare_arch: str | None = VISUAL_ARCH) -> int:
+    """``arch``: the encoder timed on every serving path (the one a trained model serves); ``compare_arch``:
+    one timed on its chosen path only, beside it (the encoder training makes before distillation)."""
     torch.set_num_threads(2)
     from alignav.sim.robot import husky_camera
     camera = husky_camera()
@@ -100,10 +104,7 @@ def main(out: str, frames: int = 40, arch: str = VISUAL_ARCH) -> int:
     calibration = np.concatenate([projector.patches(im)[0] for im in images])
     # Untrained weights: the step's time does not depend on what the networks learned.
     torch.manual_seed(0)
-    visual, utility = VisualEncoder(arch=arch).eval(), UtilityMLP().eval()
-    log.info("measuring the serving paths as the server does at load")
-    _, report = choose_serving(visual, calibration, check_all=True)
-    log.info("served: %s (%s)", report.chosen, report.reason)
+    utility = UtilityMLP().eval()
 
     def step(i: int, model: TerrainCostModel, stream: StreamCellCosts | None = None) -> int:
         """The step on frame i; returns how many cells it encoded."""
@@ -111,25 +112,42 @@ def main(out: str, frames: int = 40, arch: str = VISUAL_ARCH) -> int:
         return plan_frame(img, np.array([6.0, 0.0]), scan_to_points(scans[i], angles), model, projector, settings,
                    stream, poses[i] if stream is not None else None, owner="bench")[2]
 
-    paths: dict[str, dict] = {}
-    measured = {p.name: p for p in report.paths}
-    for name in available_paths():
-        try:
-            model = TerrainCostModel(visual, utility, (0.2, 1.0), calibration, serving=name)
-        except Exception as err:  # a path this machine lists but cannot build: reported, not fatal
-            paths[name] = {"error": f"{type(err).__name__}: {err}"}
-            continue
-        for i in range(3):
-            step(i, model)  # warm-up
-        times = []
-        for i in range(len(jpegs)):
-            t0 = time.perf_counter()
-            step(i, model)
-            times.append((time.perf_counter() - t0) * 1000)
-        m = measured[name]
-        paths[name] = _stats(times) | {"encoder_p50_ms": m.p50_ms, "cosine": m.cosine, "note": m.note}
-        log.info("%-20s step p50 %.1f ms (encoder %.1f ms on %d patches)", name, paths[name]["p50_ms"],
-                 m.p50_ms or float("nan"), report.batch)
+    def single_frame(visual: VisualEncoder, names: list[str]) -> dict[str, dict]:
+        """The single-frame step (every cell encoded) on each of the serving paths ``names``."""
+        paths: dict[str, dict] = {}
+        for name in names:
+            try:
+                model = TerrainCostModel(visual, utility, (0.2, 1.0), calibration, serving=name)
+            except Exception as err:  # a path this machine lists but cannot build: reported, not fatal
+                paths[name] = {"error": f"{type(err).__name__}: {err}"}
+                continue
+            for i in range(3):
+                step(i, model)  # warm-up
+            times = []
+            for i in range(len(jpegs)):
+                t0 = time.perf_counter()
+                step(i, model)
+                times.append((time.perf_counter() - t0) * 1000)
+            paths[name] = _stats(times)
+        return paths
+
+    visual = VisualEncoder(arch=arch).eval()
+    log.info("measuring the serving paths as the server does at load")
+    _, report = choose_serving(visual, calibration, check_all=True)
+    log.info("served: %s (%s)", report.chosen, report.reason)
+    paths = single_frame(visual, available_paths())
+    for m in report.paths:
+        if "error" not in paths[m.name]:
+            paths[m.name] |= {"encoder_p50_ms": m.p50_ms, "cosine": m.cosine, "note": m.note}
+            log.info("%-20s step p50 %.1f ms (encoder %.1f ms on %d patches)", m.name, paths[m.name]["p50_ms"],
+                     m.p50_ms or float("nan"), report.batch)
+    compared = None
+    if compare_arch is not None and compare_arch != arch:
+        other = VisualEncoder(arch=compare_arch).eval()
+        _, other_report = choose_serving(other, calibration)
+        compared = {"arch": compare_arch, "served_path": other_report.chosen,
+                    "mflop_per_patch": network_flops(other, utility, projector, camera) / len(projector.visible_index) / 1e6}
+        compared |= single_frame(other, [other_report.chosen])[other_report.chosen]
     served = TerrainCostModel(visual, utility, (0.2, 1.0), calibration, serving=report.chosen)
     stream, streamed, encoded = StreamCellCosts(), [], []
     for i in range(len(jpegs)):
@@ -137,24 +155,31 @@ def main(out: str, frames: int = 40, arch: str = VISUAL_ARCH) -> int:
         n = step(i, served, stream)
         streamed.append((time.perf_counter() - t0) * 1000)
         encoded.append(n)
-    patches = projector.patches(np.zeros((camera.height, camera.width, 3), np.uint8))[0]
-    with FlopCounterMode(display=False) as counter, torch.no_grad():
-        utility(visual(prepare_patches(patches)))  # float32-equivalent operations (int8 runs the same ones)
-    net_flops = counter.get_total_flops()
+    net_flops = network_flops(visual, utility, projector, camera)
+    patches = len(projector.visible_index)
     k = settings.n_arcs
     result = {**{key: paths[report.chosen][key] for key in ("p50_ms", "p99_ms")}, "served_path": report.chosen,
               "served_reason": report.reason, "paths": paths,
               "float32_p50_ms": paths["float32"]["p50_ms"], "float32_p99_ms": paths["float32"]["p99_ms"],
               "streamed": _stats(streamed) | {"mean_cells_encoded": float(np.mean(encoded)),
                                               "median_cells_encoded": float(np.median(encoded)),
-                                              "cells_in_view": int(len(patches)), "frames": len(streamed)},
+                                              "cells_in_view": int(patches), "frames": len(streamed)},
               "machine": describe_machine(),
-              "flops_per_step": int(net_flops), "network_flops": int(net_flops), "patches": int(len(patches)),
+              "flops_per_step": int(net_flops), "network_flops": int(net_flops), "patches": int(patches),
               "arcs": k, "frames": len(jpegs), "cpu_gflops": matmul_gflops(),
               "visual_encoder": {"arch": arch, "parameters": count_parameters(visual), "served_as": report.chosen,
-                                 "mflop_per_patch": net_flops / len(patches) / 1e6}}
+                                 "mflop_per_patch": net_flops / patches / 1e6},
+              "undistilled": compared}
     result["limit_ms_at_matmul_rate"] = result["flops_per_step"] / (result["cpu_gflops"] * 1e9) * 1000
     return save(out, result, markdown)
+
+
+def network_flops(visual: VisualEncoder, utility: UtilityMLP, projector: CostmapProjector, camera) -> int:
+    """Float32-equivalent operations of the encoder and utility on one frame's cells (int8 runs the same ones)."""
+    patches = projector.patches(np.zeros((camera.height, camera.width, 3), np.uint8))[0]
+    with FlopCounterMode(display=False) as counter, torch.no_grad():
+        utility(visual(prepare_patches(patches)))
+    return int(counter.get_total_flops())
 
 
 def markdown(r: dict) -> str:
@@ -180,6 +205,9 @@ def markdown(r: dict) -> str:
               f"| planning step, streamed (cells reused) p50 / p99 | {s['p50_ms']:.1f} / {s['p99_ms']:.1f} ms "
               f"({s['median_cells_encoded']:.0f} cells encoded at the median frame, {s['mean_cells_encoded']:.1f} on "
               f"average, of {s['cells_in_view']}) |",
+              *([f"| the same step with the encoder before distillation ({u['arch']}, {u['mflop_per_patch']:.0f} MFLOP "
+                 f"a patch, {u['served_path']}) p50 / p99 | {u['p50_ms']:.1f} / {u['p99_ms']:.1f} ms |"]
+                if (u := r.get("undistilled")) else []),
               f"| operations per step in the networks (float32-equivalent) | {r['flops_per_step'] / 1e9:.2f} GFLOP |",
               f"| step at the float32 matmul rate | {r['limit_ms_at_matmul_rate']:.1f} ms |"]
     return "\n".join(lines) + "\n"

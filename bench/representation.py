@@ -25,7 +25,7 @@ from sklearn.preprocessing import StandardScaler
 
 from alignav.bench.report import save
 from alignav.models.clustering import kmeans, majority_tags, matched_accuracy, nmi, select_k
-from alignav.models.config import TRAINED_METHODS, VISUAL_ARCH, TrainConfig
+from alignav.models.config import SERVE_ARCH, TRAINED_METHODS, VISUAL_ARCH, TrainConfig
 from alignav.models.serving import choose_serving, encode_with
 from alignav.models.sterling import encode_patches, pixel_features
 from alignav.models.utility import UtilityConfig, cost_from_utility, fit_utility, utility_of
@@ -33,7 +33,7 @@ from alignav.sim.record import record
 from alignav.sim.worlds import load_world
 from alignav.store.datasets import build_dataset, open_dataset
 from alignav.store.profiles import builtin_profiles, load_profile
-from alignav.store.registry import load_model
+from alignav.store.registry import load_model, load_teacher_visual
 from alignav.workers.clustering import representative_views
 from alignav.workers.training import train_model
 
@@ -140,20 +140,33 @@ def utility_check(z_train: np.ndarray, tags_train: np.ndarray, z_test: np.ndarra
 
 
 def method_entry(method: str, train_ds, test_views: np.ndarray, test_tags: np.ndarray, epochs: int, seed: int,
-                 arch: str, cache_dir: Path, preference: dict[str, int]) -> dict:
-    """One method trained (or reused from the cache) at one training seed, scored on the held-out views."""
+                 arch: str, cache_dir: Path, preference: dict[str, int], serve_arch: str | None = SERVE_ARCH) -> dict:
+    """One method trained (or reused from the cache) at one training seed, scored on the held-out views:
+    the encoder the model serves (distilled into ``serve_arch`` unless None) and, under ``teacher``, the
+    one training made before distillation."""
     if method == "pixels":
         t0 = time.perf_counter()
         scaler = StandardScaler().fit(pixel_features(representative_views(train_ds)))
         z = scaler.transform(pixel_features(test_views))
         return evaluate(z, test_tags, seed) | {"train_seconds": time.perf_counter() - t0}
-    model_dir = cache_dir / "models" / f"{train_ds.root.name}-{method}-{arch}-e{epochs}-s{seed}"
+    config = TrainConfig(method=method, epochs=epochs, seed=seed, visual_arch=arch, serve_arch=serve_arch)
+    served_arch = f"-to-{config.deployed_arch}" if config.distills else ""
+    model_dir = cache_dir / "models" / f"{train_ds.root.name}-{method}-{arch}{served_arch}-e{epochs}-s{seed}"
     if not model_dir.exists():
-        train_model(train_ds.root, model_dir, TrainConfig(method=method, epochs=epochs, seed=seed, visual_arch=arch))
+        train_model(train_ds.root, model_dir, config)
     metrics = json.loads((model_dir / "metrics.json").read_text())
     visual = load_model(model_dir).visual
     z = encode_patches(visual, test_views)
     entry = evaluate(z, test_tags, seed) | {"train_seconds": metrics["train_seconds"]}
+    teacher = load_teacher_visual(model_dir)
+    if teacher is not None:
+        z_teacher = encode_patches(teacher, test_views)
+        cosine = np.sum(z * z_teacher, axis=1)  # both unit vectors
+        entry["teacher"] = {k: v for k, v in evaluate(z_teacher, test_tags, seed).items()
+                            if k in ("kmeans_accuracy", "nmi")} | {
+            "arch": arch, "held_out_median_cosine": float(np.median(cosine)),
+            "held_out_p10_cosine": float(np.percentile(cosine, 10)),
+            "train_seconds": metrics["distillation"]["teacher_seconds"]}
     if method == "sterling":
         z_train = encode_patches(visual, representative_views(train_ds))
         entry["utility_check"] = utility_check(z_train, np.array(train_ds.tags), z, test_tags, preference, seed)
@@ -178,6 +191,12 @@ def over_seeds(per_seed: dict[int, dict]) -> dict:
         values = np.array([e[key] for e in per_seed.values()], dtype=float)
         out[key], out[f"{key}_std"] = float(values.mean()), float(values.std())
     out["per_seed"] = {str(s): {k: v for k, v in e.items() if k != "utility_check"} for s, e in per_seed.items()}
+    if all("teacher" in e for e in per_seed.values()):
+        acc = np.array([e["teacher"]["kmeans_accuracy"] for e in per_seed.values()])
+        out["teacher"] = {"arch": first["teacher"]["arch"], "kmeans_accuracy": float(acc.mean()),
+                          "kmeans_accuracy_std": float(acc.std()),
+                          "held_out_median_cosine": float(np.median([e["teacher"]["held_out_median_cosine"]
+                                                                     for e in per_seed.values()]))}
     if all("served" in e for e in per_seed.values()):
         change = np.array([e["served"]["accuracy_change"] for e in per_seed.values()])
         out["served"] = {"paths": sorted({e["served"]["path"] for e in per_seed.values()}),
@@ -187,7 +206,8 @@ def over_seeds(per_seed: dict[int, dict]) -> dict:
 
 
 def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[int], duration_s: float, epochs: int,
-         cache: str, methods: list[str], seeds: list[int], arch: str = VISUAL_ARCH) -> int:
+         cache: str, methods: list[str], seeds: list[int], arch: str = VISUAL_ARCH,
+         serve_arch: str | None = SERVE_ARCH) -> int:
     cache_dir = Path(cache)
     tag = "+".join(Path(w).stem for w in worlds)
     train_bags = [b for w in worlds for b in recordings(w, train_seeds, duration_s, cache_dir)]
@@ -199,12 +219,12 @@ def main(out: str, worlds: list[str], train_seeds: list[int], test_seeds: list[i
     preference = load_world(worlds[0]).preference_rank()
     results = {"worlds": worlds, "train_samples": len(train_ds), "test_samples": len(test_ds),
                "terrains": sorted(set(test_tags)), "epochs": epochs, "seeds": list(seeds), "visual_arch": arch,
-               "methods": {}}
+               "serve_arch": serve_arch if serve_arch not in (None, arch) else None, "methods": {}}
     for method in [m for m in METHOD_ORDER if m in methods]:
         per_seed = {}
         for seed in seeds:
             per_seed[seed] = e = method_entry(method, train_ds, test_views, test_tags, epochs, seed, arch, cache_dir,
-                                              preference)
+                                              preference, serve_arch)
             log.info("%-12s seed %d: accuracy %.3f  nmi %.3f  k %d  train %.0f s", method, seed,
                      e["kmeans_accuracy"], e["nmi"], e["k"], e["train_seconds"])
         results["methods"][method] = entry = over_seeds(per_seed)
@@ -217,7 +237,9 @@ def markdown(r: dict) -> str:
     lines = [f"Held-out k-means accuracy over {len(r['terrains'])} terrains ({', '.join(r['terrains'])}); "
              f"{r['train_samples']} training and {r['test_samples']} held-out samples, {r['epochs']} epochs.", "",
              f"Means and standard deviations over training seeds {', '.join(map(str, r.get('seeds', [0])))}; "
-             f"visual encoder {r.get('visual_arch', 'stride2-4stage')}.", "",
+             f"visual encoder {r.get('visual_arch', 'stride2-4stage')}"
+             + (f", distilled into {r['serve_arch']}, which serves (the figures are the served encoder's)."
+                if r.get("serve_arch") else "."), "",
              "| method | k-means accuracy (k = terrains) | per seed | NMI | silhouette k (first seed) "
              "| accuracy at silhouette k | train s |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -225,6 +247,17 @@ def markdown(r: dict) -> str:
         seeds = " / ".join(f"{s['kmeans_accuracy']:.3f}" for s in e.get("per_seed", {}).values())
         lines.append(f"| {m} | {e['kmeans_accuracy']:.3f} +- {e.get('kmeans_accuracy_std', 0.0):.3f} | {seeds} | "
                      f"{e['nmi']:.3f} | {e['k']} | {e['silhouette_k_accuracy']:.3f} | {e['train_seconds']:.0f} |")
+    teachers = {m: e["teacher"] for m, e in r["methods"].items() if "teacher" in e}
+    if teachers:
+        lines += ["", "Before distillation (the encoder each method trained), and the distilled one's agreement with it on "
+                      "the held-out views:", "",
+                  "| method | trained encoder | k-means accuracy | distilled | median cosine to the trained encoder |",
+                  "| --- | --- | --- | --- | --- |"]
+        for m, t in teachers.items():
+            e = r["methods"][m]
+            lines.append(f"| {m} | {t['arch']} | {t['kmeans_accuracy']:.3f} +- {t['kmeans_accuracy_std']:.3f} | "
+                         f"{e['kmeans_accuracy']:.3f} +- {e.get('kmeans_accuracy_std', 0.0):.3f} | "
+                         f"{t['held_out_median_cosine']:.4f} |")
     served = r["methods"].get("sterling", {}).get("served")
     if served:
         lines += ["", f"STERLING served as the server would ({', '.join(served['paths'])}, chosen by measurement on "

@@ -11,6 +11,8 @@ METHODS = TRAINED_METHODS + ("pixels",)
 UTILITY_LOSSES = ("margin", "bradley_terry")
 VISUAL_ARCHS = ("stride2-4stage", "strided-4stage", "thin-4stage")  # the visual encoder's architectures (models/encoders.py)
 VISUAL_ARCH = "stride2-4stage"  # what training builds unless told otherwise
+# What a trained encoder is distilled into to serve (models/distill.py): a third of the operations a patch.
+SERVE_ARCH = "strided-4stage"
 INT8_ENGINES = ("x86", "fbgemm", "onednn", "qnnpack")  # torch's quantised engines
 # How a visual encoder can serve (models/serving.py); "auto" measures them on the serving machine.
 SERVING_PATHS = ("float32", *(f"int8-{e}" for e in INT8_ENGINES), "onnxruntime-float32")
@@ -50,6 +52,11 @@ class TrainConfig:
     vicreg_covariance: float = 1.0
     augment: AugmentSettings = field(default_factory=AugmentSettings)
     checkpoint_every: int = 5  # epochs
+    # Serving (issue 28): after training, the visual encoder is distilled into ``serve_arch``, which the
+    # model then serves and clusters with; None (or visual_arch itself) serves the trained encoder.
+    serve_arch: str | None = SERVE_ARCH
+    distill_epochs: int | None = None  # None: half of ``epochs``, rounded up
+    distill_lr: float = 2e-3  # peak of a one-cycle schedule
 
     def __post_init__(self):
         if self.method not in TRAINED_METHODS:
@@ -60,6 +67,24 @@ class TrainConfig:
             raise ValueError("epochs >= 1, batch_size >= 2 and lr > 0 are required")
         if self.projector_dim < 8 or self.view_gap < 0:
             raise ValueError("projector_dim >= 8 and view_gap >= 0 are required")
+        if self.serve_arch is not None and self.serve_arch not in VISUAL_ARCHS:
+            raise ValueError(f"serve_arch must be one of {VISUAL_ARCHS} or None, got {self.serve_arch!r}")
+        if (self.distill_epochs is not None and self.distill_epochs < 1) or not self.distill_lr > 0:
+            raise ValueError("distill_epochs >= 1 (or None) and distill_lr > 0 are required")
+
+    @property
+    def distills(self) -> bool:
+        """Whether training ends by distilling the encoder into a lighter serving one."""
+        return self.serve_arch is not None and self.serve_arch != self.visual_arch
+
+    @property
+    def distillation_epochs(self) -> int:
+        return self.distill_epochs if self.distill_epochs is not None else (self.epochs + 1) // 2
+
+    @property
+    def deployed_arch(self) -> str:
+        """The architecture of the encoder the trained model serves."""
+        return self.serve_arch if self.distills and self.serve_arch is not None else self.visual_arch
 
     def to_dict(self) -> dict:
         return asdict(self)

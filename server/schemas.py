@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from alignav.models.config import TRAINED_METHODS, TrainConfig
+from alignav.models.config import TRAINED_METHODS, VISUAL_ARCHS, TrainConfig
 from alignav.models.voila_config import VoilaConfig
 
 TRAIN = TrainConfig()
@@ -60,6 +60,11 @@ class TrainConfigIn(BaseModel):
     w_vi: float = Field(TRAIN.w_vi, ge=0, le=100)
     w_mm: float = Field(TRAIN.w_mm, ge=0, le=100)
     checkpoint_every: int = Field(TRAIN.checkpoint_every, ge=1, le=1000)
+    serve_arch: Literal[VISUAL_ARCHS] | None = Field(  # type: ignore[valid-type]  # the tuple, as Literal[...]
+        TRAIN.serve_arch, description="the lighter encoder the trained one is distilled into and served as; "
+                                      "null serves the trained encoder")
+    distill_epochs: int | None = Field(TRAIN.distill_epochs, ge=1, le=1000,
+                                       description="distillation epochs; null: half of epochs")
 
 
 class ModelIn(BaseModel):

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from alignav.models.config import VISUAL_ARCHS
+from alignav.models.encoders import VisualEncoder
 from alignav.models.errors import ModelError
 from alignav.models.patern import PATERN_VISUAL_ARCH, PaternNetworks
 from alignav.models.sterling import TerrainModel
@@ -70,6 +71,22 @@ def load_model(model_dir: str | Path) -> TerrainModel | PaternNetworks:
     model.load_state_dict(blob["state"])
     model.eval()
     return model
+
+
+def load_teacher_visual(model_dir: str | Path) -> VisualEncoder | None:
+    """The encoder training made before it was distilled into the served one (eval mode); None for a model
+    that serves the encoder it trained (or an artifact from before distillation)."""
+    path = Path(model_dir) / "teacher.pt"
+    if not path.exists():
+        return None
+    blob = load_checkpoint(path)
+    arch = blob.get("visual_arch")
+    if arch not in VISUAL_ARCHS:
+        raise ModelError(f"{path}: a teacher encoder of architecture {arch!r}, this version runs "
+                         f"{', '.join(map(repr, VISUAL_ARCHS))}")
+    visual = VisualEncoder(arch=arch)
+    visual.load_state_dict(blob["state"])
+    return visual.eval()
 
 
 def load_cost_model(model_dir: str | Path, utility_dir: str | Path, serving: str = "auto",

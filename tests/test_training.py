@@ -17,7 +17,7 @@ from alignav.models.encoders import VisualEncoder, calibration_sample, count_par
 from alignav.models.serving import int8_encoder
 from alignav.models.sterling import TrainConfig
 from alignav.store.datasets import open_dataset
-from alignav.store.registry import load_model
+from alignav.store.registry import load_model, load_teacher_visual
 from alignav.workers.clustering import cluster, fit_ranking_utility
 from alignav.workers.training import train_model
 
@@ -40,40 +40,75 @@ def test_visual_encoder_shape_and_size():
     assert 150_000 < count_parameters(enc) < 300_000
 
 
-@pytest.mark.slow  # three trainings of 4 epochs: about 20 s
-def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
-    killed, straight = tmp_path / "killed", tmp_path / "straight"
-    # The uninterrupted run trains beside the killed one (the test waits on the killed one's checkpoints).
-    uninterrupted = subprocess.Popen([sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out",
-                                      str(straight), *SMALL], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                     text=True)
-    cmd = [sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out", str(killed), *SMALL]
-    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    ckpt = tmp_path / "killed.partial" / "checkpoint.pt"
-    deadline = time.time() + 240
+def _wait_for_checkpoint(proc: subprocess.Popen, ckpt: Path, epoch: int, timeout_s: float = 240) -> None:
+    """Wait until ``ckpt`` holds at least ``epoch`` epochs, then SIGKILL ``proc``."""
+    deadline = time.time() + timeout_s
     while time.time() < deadline and proc.poll() is None:
-        if ckpt.exists() and torch.load(ckpt, weights_only=True)["epoch"] >= 2:
+        if ckpt.exists() and torch.load(ckpt, weights_only=True)["epoch"] >= epoch:
             break
-        time.sleep(0.2)
+        time.sleep(0.1)
     assert proc.poll() is None, "training finished before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert not killed.exists() and ckpt.exists()  # no artifact, only the partial folder
-    r = run_cli("train", "sterling", str(short_dataset), "--out", str(killed), *SMALL)
+
+
+@pytest.mark.slow  # an uninterrupted training beside one killed twice: about 30 s
+def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
+    killed, straight = tmp_path / "killed", tmp_path / "straight"
+    args = [*SMALL, "--distill-epochs", "4"]
+    # The uninterrupted run trains beside the killed one (the test waits on the killed one's checkpoints).
+    uninterrupted = subprocess.Popen([sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out",
+                                      str(straight), *args], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                     text=True)
+    cmd = [sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out", str(killed), *args]
+    partial = tmp_path / "killed.partial"
+    # Killed while training, then again while distilling into the serving encoder.
+    _wait_for_checkpoint(subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
+                         partial / "checkpoint.pt", 2)
+    assert not killed.exists() and not (partial / "distill_checkpoint.pt").exists()
+    _wait_for_checkpoint(subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
+                         partial / "distill_checkpoint.pt", 2)
+    assert not killed.exists() and (partial / "checkpoint.pt").exists()  # no artifact, only the partial folder
+    r = run_cli("train", "sterling", str(short_dataset), "--out", str(killed), *args)
     assert r.returncode == 0, r.stderr
-    assert not (tmp_path / "killed.partial").exists()
-    assert {p.name for p in killed.iterdir()} == {"weights.pt", "config.json", "metrics.json", "lineage.json", "loss.png",
-                                                 "calibration_views.npy"}
-    assert len(json.loads((killed / "metrics.json").read_text())["history"]) == 4
+    assert "distilled into strided-4stage" in r.stdout
+    assert not partial.exists()
+    assert {p.name for p in killed.iterdir()} == {"weights.pt", "teacher.pt", "config.json", "metrics.json",
+                                                 "lineage.json", "loss.png", "calibration_views.npy"}
+    metrics = json.loads((killed / "metrics.json").read_text())
+    assert len(metrics["history"]) == 4 and len(metrics["distillation"]["history"]) == 4
 
     _, err = uninterrupted.communicate(timeout=300)
     assert uninterrupted.returncode == 0, err
-    a, b = load_model(killed).state_dict(), load_model(straight).state_dict()
-    for k in a:
-        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6, msg=k)
+    for load in (lambda m: load_model(m), load_teacher_visual):
+        a, b = load(killed).state_dict(), load(straight).state_dict()
+        for k in a:
+            torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6, msg=k)
     # An artifact is never overwritten.
     r = run_cli("train", "sterling", str(short_dataset), "--out", str(straight), *SMALL)
     assert r.returncode == 2 and "never overwritten" in r.stderr
+
+
+def test_a_trained_model_serves_the_distilled_encoder_and_keeps_the_trained_one(short_dataset, two_epoch_model):
+    model, teacher = load_model(two_epoch_model), load_teacher_visual(two_epoch_model)
+    assert model.visual.arch == "strided-4stage" and teacher is not None and teacher.arch == "stride2-4stage"
+    d = json.loads((two_epoch_model / "metrics.json").read_text())["distillation"]
+    assert d["arch"] == "strided-4stage" and d["teacher_arch"] == "stride2-4stage" and d["epochs"] == 1
+    assert -1.0 <= d["p10_cosine_to_teacher"] <= d["median_cosine_to_teacher"] <= 1.0
+    assert count_parameters(model.visual) == json.loads((two_epoch_model / "metrics.json").read_text())["visual_parameters"]
+    # The projector and IPT encoder are the trained ones; only the visual encoder was replaced.
+    views = open_dataset(short_dataset).views[:16]
+    with torch.no_grad():
+        z_student, z_teacher = model.visual(prepare_patches(views)), teacher(prepare_patches(views))
+    assert z_student.shape == z_teacher.shape == (16, 64)
+
+
+def test_a_config_without_a_serving_encoder_trains_none(tmp_path, short_dataset):
+    out = train_model(short_dataset, tmp_path / "plain", TrainConfig(epochs=1, batch_size=32, serve_arch=None),
+                      progress=False)
+    assert not (out / "teacher.pt").exists() and load_teacher_visual(out) is None
+    assert load_model(out).visual.arch == "stride2-4stage"
+    assert "distillation" not in json.loads((out / "metrics.json").read_text())
 
 
 @pytest.mark.slow  # a training, clustering and two utility fits

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from alignav.bench.catalog import NAV_METHODS, NAV_WORLDS, PATERN_METHODS, PATERN_WORLDS, REPRESENTATION_METHODS
-from alignav.models.config import VISUAL_ARCH, VISUAL_ARCHS, PaternConfig, TrainConfig
+from alignav.models.config import SERVE_ARCH, VISUAL_ARCH, VISUAL_ARCHS, PaternConfig, TrainConfig
 
 from .common import OUT_HELP, SEED_HELP
 
@@ -20,7 +20,7 @@ def foundation(args: argparse.Namespace) -> int:
 def representation(args: argparse.Namespace) -> int:
     from alignav.bench.representation import main
     return main(args.out, args.world, args.train_seeds, args.test_seeds, args.duration, args.epochs, args.cache,
-                args.methods, args.seeds, args.arch)
+                args.methods, args.seeds, args.arch, None if args.serve_arch == "none" else args.serve_arch)
 
 
 def ablations(args: argparse.Namespace) -> int:
@@ -54,7 +54,7 @@ def fence(args: argparse.Namespace) -> int:
 
 def planning(args: argparse.Namespace) -> int:
     from alignav.bench.planning import main
-    return main(args.out, args.frames, args.arch)
+    return main(args.out, args.frames, args.arch, None if args.compare_arch == "none" else args.compare_arch)
 
 
 def serving(args: argparse.Namespace) -> int:
@@ -114,6 +114,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="training seeds: each method is trained once per seed and reported as the mean and spread")
     br.add_argument("--arch", default=VISUAL_ARCH, choices=VISUAL_ARCHS,
                     help="visual encoder architecture of the trained methods (default %(default)s)")
+    br.add_argument("--serve-arch", default=SERVE_ARCH, choices=(*VISUAL_ARCHS, "none"),
+                    help="what each trained encoder is distilled into to serve, and scored as (default "
+                         "%(default)s; 'none' scores the trained encoder itself); the trained one is reported beside it")
     br.set_defaults(func=representation)
 
     ba = bench.add_parser("ablations", help="STERLING's training settings scored on a validation run of the training "
@@ -186,8 +189,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "and streamed: p50, p99, FLOPs, the machine")
     bp.add_argument("--out", default="bench/results/planning.json", help=OUT_HELP)
     bp.add_argument("--frames", type=int, default=40, help="consecutive frames of a 10 Hz drive")
-    bp.add_argument("--arch", default=VISUAL_ARCH, choices=VISUAL_ARCHS,
-                    help="visual encoder architecture timed (default %(default)s)")
+    bp.add_argument("--arch", default=SERVE_ARCH, choices=VISUAL_ARCHS,
+                    help="visual encoder timed on every serving path (default %(default)s, what a trained model "
+                         "serves after distillation)")
+    bp.add_argument("--compare-arch", default=VISUAL_ARCH, choices=(*VISUAL_ARCHS, "none"),
+                    help="an encoder timed beside it on its own fastest path (default %(default)s, the one "
+                         "training makes before distillation)")
     bp.set_defaults(func=planning)
 
     bsv = bench.add_parser("serving", help="/v1/plan latency (1 client; 8 robots at 10 Hz), a robot's stream with poses "

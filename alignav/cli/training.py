@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from alignav.models.config import TRAINED_METHODS, UTILITY_LOSSES, TrainConfig, UtilityConfig
+from alignav.models.config import TRAINED_METHODS, UTILITY_LOSSES, VISUAL_ARCHS, TrainConfig, UtilityConfig
 
 TRAIN = TrainConfig()
 UTILITY = UtilityConfig()
@@ -17,11 +17,16 @@ def train(args: argparse.Namespace) -> int:
     from alignav.workers.training import train_model
     config = TrainConfig(method=args.method, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          weight_decay=args.weight_decay, seed=args.seed, w_vi=args.w_vi, w_mm=args.w_mm,
-                         checkpoint_every=args.checkpoint_every)
+                         checkpoint_every=args.checkpoint_every,
+                         serve_arch=None if args.serve_arch == "none" else args.serve_arch,
+                         distill_epochs=args.distill_epochs)
     out = train_model(args.dataset, args.out, config, progress=not args.quiet)
     metrics = json.loads((out / "metrics.json").read_text())
+    d = metrics.get("distillation")
+    distilled = (f"; distilled into {d['arch']} in {d['epochs']} epochs (median cosine {d['median_cosine_to_teacher']:.4f} "
+                 "to the trained encoder on its training views)") if d else ""
     print(f"{out}: {args.method}, {config.epochs} epochs in {metrics['train_seconds']:.0f} s, "
-          f"final loss {metrics['final_loss']:.3f}; loss curve {out / 'loss.png'}")
+          f"final loss {metrics['final_loss']:.3f}{distilled}; loss curve {out / 'loss.png'}")
     return 0
 
 
@@ -100,6 +105,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     ts.add_argument("--seed", type=int, default=TRAIN.seed, help="fixes initialisation, augmentation and batch order")
     ts.add_argument("--checkpoint-every", type=int, default=TRAIN.checkpoint_every,
                     help="epochs between checkpoints (default %(default)s)")
+    ts.add_argument("--serve-arch", default=TRAIN.serve_arch, choices=(*VISUAL_ARCHS, "none"),
+                    help="the lighter encoder the trained one is distilled into, which the model then serves "
+                         "(default %(default)s, a third of the work a patch; 'none' serves the trained encoder)")
+    ts.add_argument("--distill-epochs", type=int, default=TRAIN.distill_epochs,
+                    help="distillation epochs (default: half of --epochs)")
     ts.add_argument("--quiet", action="store_true", help="no progress bar")
     ts.set_defaults(func=train)
 
