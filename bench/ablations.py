@@ -53,7 +53,9 @@ def parse_variant(text: str, epochs: int) -> TrainConfig:
         kinds = {f.name: f.type for f in dataclasses.fields(fields)}
         if name not in kinds or name == "augment":
             raise ValueError(f"variant {text!r}: {key!r} is not a training setting ({', '.join(kinds)})")
-        kind = {"int": int, "float": float, "str": str}[str(kinds[name])]  # annotations are strings here
+        optional = lambda parse: lambda v: None if v.lower() == "none" else parse(v)  # noqa: E731
+        kind = {"int": int, "float": float, "str": str, "str | None": optional(str),  # annotations are strings here
+                "int | None": optional(int)}[str(kinds[name])]
         target[name] = kind(value)
     if aug:
         top["augment"] = dataclasses.replace(config.augment, **aug)

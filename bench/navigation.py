@@ -27,8 +27,9 @@ from scipy.spatial.distance import directed_hausdorff
 from alignav.bench.report import save
 from alignav.bench.representation import dataset_for, recordings
 from alignav.models.clustering import majority_tags, select_k
+from alignav.models.config import VISUAL_ARCH, TrainConfig
 from alignav.models.costmodel import TerrainCostModel
-from alignav.models.encoders import VISUAL_ARCH, calibration_sample
+from alignav.models.encoders import calibration_sample
 from alignav.models.planner import PlannerSettings
 from alignav.models.serving import SpeedTable
 from alignav.models.sterling import encode_patches
@@ -135,11 +136,12 @@ class CostModels:
     def __init__(self, cache: Path, epochs: int, seed: int = 0):
         train_bags = recordings("collection", [1, 2, 3, 4], 60.0, cache)
         self.ds = open_dataset(dataset_for(train_bags, "collection-train-4x60s", cache))
-        model_dir = cache / "models" / f"{self.ds.root.name}-sterling-{VISUAL_ARCH}-e{epochs}-s{seed}"
+        config = TrainConfig(epochs=epochs, seed=seed, visual_arch=VISUAL_ARCH)  # distilled as a user's model is
+        self.visual_arch = config.deployed_arch
+        model_dir = cache / "models" / f"{self.ds.root.name}-sterling-{VISUAL_ARCH}-to-{self.visual_arch}-e{epochs}-s{seed}"
         if not model_dir.exists():
-            from alignav.models.sterling import TrainConfig
             from alignav.workers.training import train_model
-            train_model(self.ds.root, model_dir, TrainConfig(epochs=epochs, seed=seed, visual_arch=VISUAL_ARCH))
+            train_model(self.ds.root, model_dir, config)
         self.visual = load_model(model_dir).visual
         views = representative_views(self.ds)
         self.calibration = calibration_sample(views, seed=seed)
@@ -279,14 +281,16 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
                 "trials": sum(w[m]["trials"] for w in results["worlds"].values() if "world_seed" in w and m in w)}
             for m in NAV_METHODS if m in methods}}
     results["sterling_served_path"] = models.served_path  # the encoder's serving path, as the server would choose
-    results["visual_arch"] = VISUAL_ARCH
+    results["visual_arch"] = models.visual_arch  # the served (distilled) encoder's
+    results["trained_arch"] = VISUAL_ARCH
     return save(out, results, markdown)
 
 
 def markdown(r: dict) -> str:
     methods = [m for m in NAV_METHODS if any(m in w for w in r["worlds"].values())]
-    served = f" STERLING's encoder ({r.get('visual_arch', 'stride2-4stage')}) served as {r['sterling_served_path']}." \
-        if r.get("sterling_served_path") else ""
+    trained = f", distilled from {r['trained_arch']}" if r.get("trained_arch", r.get("visual_arch")) != r.get("visual_arch") else ""
+    served = f" STERLING's encoder ({r.get('visual_arch', 'stride2-4stage')}{trained}) served as " \
+        f"{r['sterling_served_path']}." if r.get("sterling_served_path") else ""
     lines = [f"Successes out of {r['trials']} trials (mean aligned %, mean Hausdorff m) per world; models trained "
              f"at seed {r.get('training_seed', 0)}.{served}", "",
              "| world | " + " | ".join(methods) + " |", "| --- " * (len(methods) + 1) + "|"]

@@ -191,6 +191,8 @@ def test_an_ablation_variant_names_training_settings():
     v = parse_variant("method=mm_only,augment.blur_p=0.25,epochs=80,projector_dim=256", 50)
     assert (v.method, v.augment.blur_p, v.epochs, v.projector_dim) == ("mm_only", 0.25, 80, 256)
     assert v.augment.max_rotate_deg == TrainConfig().augment.max_rotate_deg
+    plain = parse_variant("serve_arch=none,distill_epochs=3", 50)  # optional settings: 'none' is None
+    assert plain.serve_arch is None and plain.distill_epochs == 3 and not plain.distills
     with pytest.raises(ValueError, match="not a training setting"):
         parse_variant("learning_rate=1", 50)
     with pytest.raises(ValueError, match="not field=value"):
