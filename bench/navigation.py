@@ -27,7 +27,7 @@ from scipy.spatial.distance import directed_hausdorff
 from alignav.bench.report import save
 from alignav.bench.representation import dataset_for, recordings
 from alignav.models.clustering import majority_tags, select_k
-from alignav.models.config import VISUAL_ARCH, TrainConfig
+from alignav.models.config import SERVE_ARCH, VISUAL_ARCH, TrainConfig
 from alignav.models.costmodel import TerrainCostModel
 from alignav.models.encoders import calibration_sample
 from alignav.models.planner import PlannerSettings
@@ -133,12 +133,14 @@ def path_metrics(spec: WorldSpec, driven: np.ndarray, terrains: list[str], reach
 class CostModels:
     """The visual cost functions, trained once on the collection runs and re-ranked per world."""
 
-    def __init__(self, cache: Path, epochs: int, seed: int = 0):
+    def __init__(self, cache: Path, epochs: int, seed: int = 0, serve_arch: str | None = SERVE_ARCH):
         train_bags = recordings("collection", [1, 2, 3, 4], 60.0, cache)
         self.ds = open_dataset(dataset_for(train_bags, "collection-train-4x60s", cache))
-        config = TrainConfig(epochs=epochs, seed=seed, visual_arch=VISUAL_ARCH)  # distilled as a user's model is
+        # Distilled into serve_arch as a user's model is (None: the trained encoder serves)
+        config = TrainConfig(epochs=epochs, seed=seed, visual_arch=VISUAL_ARCH, serve_arch=serve_arch)
         self.visual_arch = config.deployed_arch
-        model_dir = cache / "models" / f"{self.ds.root.name}-sterling-{VISUAL_ARCH}-to-{self.visual_arch}-e{epochs}-s{seed}"
+        served = f"-to-{self.visual_arch}" if config.distills else ""
+        model_dir = cache / "models" / f"{self.ds.root.name}-sterling-{VISUAL_ARCH}{served}-e{epochs}-s{seed}"
         if not model_dir.exists():
             from alignav.workers.training import train_model
             train_model(self.ds.root, model_dir, config)
@@ -238,9 +240,9 @@ def generated_worlds(count: int, first_seed: int, cache: Path) -> list[tuple[int
 
 
 def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, methods: list[str], seed: int = 0,
-         generated: int = 0, generated_seed: int = 1000) -> int:
+         generated: int = 0, generated_seed: int = 1000, serve_arch: str | None = SERVE_ARCH) -> int:
     from alignav.bench.plots import draw_world_map
-    models = CostModels(Path(cache), epochs, seed)
+    models = CostModels(Path(cache), epochs, seed, serve_arch)
     settings = PlannerSettings()
     results = {"worlds": {}, "settings": settings.to_dict(), "trials": trials, "training_seed": seed}
     out_path = Path(out)

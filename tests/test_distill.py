@@ -126,3 +126,20 @@ def test_agreement_is_one_for_the_same_network():
     net = VisualEncoder(arch="strided-4stage")
     views = prepare_patches(textured_patches(8, 2))
     torch.testing.assert_close(agreement(net, net, views), torch.ones(8), atol=1e-5, rtol=0)
+
+
+def test_the_representation_table_puts_the_trained_encoder_beside_the_distilled_one():
+    from alignav.bench.representation import markdown, over_seeds
+    per_seed = {s: {"kmeans_accuracy": acc, "nmi": 0.8, "k": 10, "k_tags": 10, "silhouette_k_accuracy": 0.7,
+                    "train_seconds": 400.0,
+                    "teacher": {"kmeans_accuracy": t, "nmi": 0.8, "arch": "stride2-4stage", "held_out_median_cosine": c,
+                                "held_out_p10_cosine": 0.98, "train_seconds": 300.0}}
+                for s, acc, t, c in ((0, 0.80, 0.82, 0.997), (1, 0.90, 0.90, 0.995))}
+    entry = over_seeds(per_seed)
+    assert entry["kmeans_accuracy"] == pytest.approx(0.85) and entry["teacher"]["kmeans_accuracy"] == pytest.approx(0.86)
+    assert entry["teacher"]["kmeans_accuracy_std"] == pytest.approx(0.04)
+    assert entry["teacher"]["held_out_median_cosine"] == pytest.approx(0.996)
+    text = markdown({"terrains": ["a", "b"], "train_samples": 10, "test_samples": 5, "epochs": 50, "seeds": [0, 1],
+                     "visual_arch": "stride2-4stage", "serve_arch": "strided-4stage", "methods": {"sterling": entry}})
+    assert "distilled into strided-4stage" in text
+    assert "| sterling | stride2-4stage | 0.860 +- 0.040 | 0.850 +- 0.050 | 0.9960 |" in text

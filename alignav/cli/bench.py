@@ -38,7 +38,7 @@ def navigation(args: argparse.Namespace) -> int:
     from alignav.bench.navigation import main
     worlds = args.world if args.world is not None else ([] if args.generated else list(NAV_WORLDS))
     return main(args.out, worlds, args.trials, args.cache, args.epochs, args.methods, args.seed, args.generated,
-                args.generated_seed)
+                args.generated_seed, None if args.serve_arch == "none" else args.serve_arch)
 
 
 def patern(args: argparse.Namespace) -> int:
@@ -158,6 +158,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     bn.add_argument("--cache", default=CACHE, help="the representation benchmark's recordings and models")
     bn.add_argument("--epochs", type=int, default=TrainConfig.epochs, help="STERLING epochs (a cached model is reused)")
     bn.add_argument("--seed", type=int, default=0, help="training seed of the visual models (a cached model is reused)")
+    bn.add_argument("--serve-arch", default=SERVE_ARCH, choices=(*VISUAL_ARCHS, "none"),
+                    help="the encoder STERLING's model is distilled into and serves (default %(default)s; 'none': "
+                         "the trained encoder serves)")
     bn.set_defaults(func=navigation)
 
     bpt = bench.add_parser("patern", help="PATERN's tables: Hausdorff distance and aligned %% on novel terrain and "
