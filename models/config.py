@@ -57,6 +57,10 @@ class TrainConfig:
     serve_arch: str | None = SERVE_ARCH
     distill_epochs: int | None = None  # None: half of ``epochs``, rounded up
     distill_lr: float = 2e-3  # peak of a one-cycle schedule
+    # The distilled encoder serves only if its median cosine to the trained one on the training views is at
+    # least this (50 epochs reach 0.997); a short training's student that falls short is dropped for the
+    # trained encoder, as a serving path that loses the representation is (models/serving.py).
+    distill_min_cosine: float = 0.98
 
     def __post_init__(self):
         if self.method not in TRAINED_METHODS:
@@ -71,6 +75,8 @@ class TrainConfig:
             raise ValueError(f"serve_arch must be one of {VISUAL_ARCHS} or None, got {self.serve_arch!r}")
         if (self.distill_epochs is not None and self.distill_epochs < 1) or not self.distill_lr > 0:
             raise ValueError("distill_epochs >= 1 (or None) and distill_lr > 0 are required")
+        if not -1.0 <= self.distill_min_cosine <= 1.0:
+            raise ValueError(f"distill_min_cosine must be in [-1, 1], got {self.distill_min_cosine}")
 
     @property
     def distills(self) -> bool:
@@ -83,7 +89,7 @@ class TrainConfig:
 
     @property
     def deployed_arch(self) -> str:
-        """The architecture of the encoder the trained model serves."""
+        """The architecture of the encoder the trained model serves if its distillation is kept."""
         return self.serve_arch if self.distills and self.serve_arch is not None else self.visual_arch
 
     def to_dict(self) -> dict:

@@ -65,6 +65,9 @@ class TrainConfigIn(BaseModel):
                                       "null serves the trained encoder")
     distill_epochs: int | None = Field(TRAIN.distill_epochs, ge=1, le=1000,
                                        description="distillation epochs; null: half of epochs")
+    distill_min_cosine: float = Field(TRAIN.distill_min_cosine, ge=-1, le=1,
+                                      description="the distilled encoder serves only if its median cosine to the "
+                                                  "trained one on the training views is at least this")
 
 
 class ModelIn(BaseModel):

@@ -55,7 +55,7 @@ def _wait_for_checkpoint(proc: subprocess.Popen, ckpt: Path, epoch: int, timeout
 @pytest.mark.slow  # an uninterrupted training beside one killed twice: about 30 s
 def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
     killed, straight = tmp_path / "killed", tmp_path / "straight"
-    args = [*SMALL, "--distill-epochs", "4"]
+    args = [*SMALL, "--distill-epochs", "4", "--distill-min-cosine", "-1"]  # a 4-epoch student is kept
     # The uninterrupted run trains beside the killed one (the test waits on the killed one's checkpoints).
     uninterrupted = subprocess.Popen([sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out",
                                       str(straight), *args], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -89,18 +89,25 @@ def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_data
     assert r.returncode == 2 and "never overwritten" in r.stderr
 
 
-def test_a_trained_model_serves_the_distilled_encoder_and_keeps_the_trained_one(short_dataset, two_epoch_model):
-    model, teacher = load_model(two_epoch_model), load_teacher_visual(two_epoch_model)
-    assert model.visual.arch == "strided-4stage" and teacher is not None and teacher.arch == "stride2-4stage"
+def test_a_student_that_falls_short_of_its_teacher_is_dropped_for_it(two_epoch_model):
+    # Two epochs of training and one of distillation (a step or two): the student cannot match the teacher.
     d = json.loads((two_epoch_model / "metrics.json").read_text())["distillation"]
     assert d["arch"] == "strided-4stage" and d["teacher_arch"] == "stride2-4stage" and d["epochs"] == 1
-    assert -1.0 <= d["p10_cosine_to_teacher"] <= d["median_cosine_to_teacher"] <= 1.0
-    assert count_parameters(model.visual) == json.loads((two_epoch_model / "metrics.json").read_text())["visual_parameters"]
-    # The projector and IPT encoder are the trained ones; only the visual encoder was replaced.
-    views = open_dataset(short_dataset).views[:16]
+    assert -1.0 <= d["p10_cosine_to_teacher"] <= d["median_cosine_to_teacher"] < d["min_cosine"] == 0.98
+    assert not d["kept"]
+    assert load_model(two_epoch_model).visual.arch == "stride2-4stage" and load_teacher_visual(two_epoch_model) is None
+
+
+def test_a_kept_student_serves_and_the_trained_encoder_stays_beside_it(tmp_path, short_dataset):
+    out = train_model(short_dataset, tmp_path / "kept", TrainConfig(epochs=1, batch_size=32, distill_epochs=2,
+                                                                    distill_min_cosine=-1.0), progress=False)
+    model, teacher = load_model(out), load_teacher_visual(out)
+    assert model.visual.arch == "strided-4stage" and teacher is not None and teacher.arch == "stride2-4stage"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["distillation"]["kept"] and metrics["visual_parameters"] == count_parameters(model.visual)
+    views = prepare_patches(open_dataset(short_dataset).views[:16])
     with torch.no_grad():
-        z_student, z_teacher = model.visual(prepare_patches(views)), teacher(prepare_patches(views))
-    assert z_student.shape == z_teacher.shape == (16, 64)
+        assert model.visual(views).shape == teacher(views).shape == (16, 64)
 
 
 def test_a_config_without_a_serving_encoder_trains_none(tmp_path, short_dataset):

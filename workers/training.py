@@ -10,12 +10,15 @@ started again with the same arguments, and the folder is renamed to ``MODEL`` on
 Where the config distills (``TrainConfig.serve_arch``, the default), the trained visual encoder is then
 taught to a lighter one (``models/distill.py``) with checkpoints of its own (``distill_checkpoint.pt``);
 ``weights.pt`` holds the distilled encoder, the one the model serves and clusters with, and
-``teacher.pt`` the encoder STERLING trained (the representation benchmark scores both).
+``teacher.pt`` the encoder STERLING trained (the representation benchmark scores both), unless the
+student falls short of ``TrainConfig.distill_min_cosine`` (a short training's): then the trained
+encoder serves and ``metrics.json`` says why.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import time
@@ -32,6 +35,8 @@ from alignav.models.errors import DatasetError, ModelError
 from alignav.models.sterling import TerrainModel, TrainConfig, training_loss, view_pairs
 from alignav.store.datasets import Dataset, open_dataset
 from alignav.store.registry import load_checkpoint
+
+log = logging.getLogger(__name__)
 
 CHECKPOINT = "checkpoint.pt"
 DISTILL_CHECKPOINT = "distill_checkpoint.pt"
@@ -209,19 +214,28 @@ def distill_visual(teacher: torch.nn.Module, ds: Dataset, idx: np.ndarray, confi
 def _finish(model: TerrainModel, ds: Dataset, config: TrainConfig, history: list[dict], seconds: float,
             n_train: int, work: Path, distilled: dict | None = None) -> None:
     metrics: dict = {"history": history, "final_loss": history[-1]["loss"], "train_samples": n_train}
+    served_arch = config.visual_arch
     if distilled is not None:
         teacher = model.visual
-        torch.save({"visual_arch": config.visual_arch, "state": teacher.state_dict()}, work / TEACHER)
-        model.visual = distilled["student"]  # what the model serves and clusters with
+        kept = distilled["median_cosine"] >= config.distill_min_cosine
         metrics["distillation"] = {
             "teacher_arch": config.visual_arch, "arch": config.deployed_arch, "epochs": config.distillation_epochs,
             "seconds": distilled["seconds"], "teacher_seconds": seconds, "history": distilled["history"],
             "final_loss": distilled["history"][-1]["distillation_loss"],
             "teacher_parameters": count_parameters(teacher),
             # On the training samples' un-augmented views (a fit, not a held-out figure)
-            "median_cosine_to_teacher": distilled["median_cosine"], "p10_cosine_to_teacher": distilled["p10_cosine"]}
+            "median_cosine_to_teacher": distilled["median_cosine"], "p10_cosine_to_teacher": distilled["p10_cosine"],
+            "kept": kept, "min_cosine": config.distill_min_cosine}
+        if kept:
+            torch.save({"visual_arch": config.visual_arch, "state": teacher.state_dict()}, work / TEACHER)
+            model.visual = distilled["student"]  # what the model serves and clusters with
+            served_arch = config.deployed_arch
+        else:
+            log.warning("the %s encoder distilled from the trained one reached a median cosine of %.3f to it, "
+                        "below %.3f: the model serves the trained %s encoder", config.deployed_arch,
+                        distilled["median_cosine"], config.distill_min_cosine, config.visual_arch)
         seconds += distilled["seconds"]
-    torch.save({"method": config.method, "modalities": dataset_modalities(ds), "visual_arch": config.deployed_arch,
+    torch.save({"method": config.method, "modalities": dataset_modalities(ds), "visual_arch": served_arch,
                 "projector_dim": config.projector_dim, "state": model.state_dict()},
                work / "weights.pt")
     metrics |= {"train_seconds": seconds, "visual_parameters": count_parameters(model.visual)}

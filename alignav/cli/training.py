@@ -19,12 +19,17 @@ def train(args: argparse.Namespace) -> int:
                          weight_decay=args.weight_decay, seed=args.seed, w_vi=args.w_vi, w_mm=args.w_mm,
                          checkpoint_every=args.checkpoint_every,
                          serve_arch=None if args.serve_arch == "none" else args.serve_arch,
-                         distill_epochs=args.distill_epochs)
+                         distill_epochs=args.distill_epochs, distill_min_cosine=args.distill_min_cosine)
     out = train_model(args.dataset, args.out, config, progress=not args.quiet)
     metrics = json.loads((out / "metrics.json").read_text())
     d = metrics.get("distillation")
-    distilled = (f"; distilled into {d['arch']} in {d['epochs']} epochs (median cosine {d['median_cosine_to_teacher']:.4f} "
-                 "to the trained encoder on its training views)") if d else ""
+    distilled = ""
+    if d and d["kept"]:
+        distilled = (f"; distilled into {d['arch']} in {d['epochs']} epochs (median cosine "
+                     f"{d['median_cosine_to_teacher']:.4f} to the trained encoder on its training views)")
+    elif d:
+        distilled = (f"; serves the trained {d['teacher_arch']} encoder: the {d['arch']} one distilled from it reached "
+                     f"a median cosine of {d['median_cosine_to_teacher']:.3f}, below {d['min_cosine']}")
     print(f"{out}: {args.method}, {config.epochs} epochs in {metrics['train_seconds']:.0f} s, "
           f"final loss {metrics['final_loss']:.3f}{distilled}; loss curve {out / 'loss.png'}")
     return 0
@@ -110,6 +115,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "(default %(default)s, a third of the work a patch; 'none' serves the trained encoder)")
     ts.add_argument("--distill-epochs", type=int, default=TRAIN.distill_epochs,
                     help="distillation epochs (default: half of --epochs)")
+    ts.add_argument("--distill-min-cosine", type=float, default=TRAIN.distill_min_cosine,
+                    help="the distilled encoder serves only if its median cosine to the trained one on the training "
+                         "views is at least this (default %(default)s); otherwise the trained one serves")
     ts.add_argument("--quiet", action="store_true", help="no progress bar")
     ts.set_defaults(func=train)
 
