@@ -10,9 +10,11 @@ fitted from a scripted operator who ranks clusters by the world's preference app
 tag). All visual models are trained on the representation benchmark's collection runs (``--cache``).
 
 Per trial: success (reach the goal and never drive over terrain less preferred than the worst terrain
-of the reference path), the Hausdorff distance to the reference path, and the percentage of the path on
-preference-aligned terrain. The reference path is the least-cost path on a 0.1 m grid under the
-world's ground-truth preference (the only place tags and preferences are read directly).
+of the reference path, and, in a world with people, never touch one), the Hausdorff distance to the
+reference path, and the percentage of the path on preference-aligned terrain; with people also the
+contacts, the nearest approach and how often the robot stood to give way. The reference path is the
+least-cost path on a 0.1 m grid under the world's ground-truth preference (the only place tags and
+preferences are read directly); people do not change it.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from alignav.models.sterling import encode_patches
 from alignav.models.supervised import predict, train_patch_head, vibration_energy
 from alignav.models.utility import UtilityConfig, fit_utility, group_costs, utility_of
 from alignav.sim.navigate import navigate
+from alignav.sim.people import Crowd
 from alignav.sim.record import start_pose
 from alignav.sim.robot import HuskyRobot
 from alignav.sim.scene import Scene
@@ -120,13 +123,14 @@ def reference_path(spec: WorldSpec, start_xy: tuple[float, float], weight: float
     return np.array([[(c + 0.5) * GRID_M, (r + 0.5) * GRID_M] for r, c in reversed(path)])
 
 
-def path_metrics(spec: WorldSpec, driven: np.ndarray, terrains: list[str], reached: bool, reference: np.ndarray) -> dict:
+def path_metrics(spec: WorldSpec, driven: np.ndarray, terrains: list[str], reached: bool, reference: np.ndarray,
+                 collisions: int = 0) -> dict:
     ranks = terrain_ranks(spec)
     ref_worst = max(ranks[spec.terrain_at(x, y)] for x, y in reference)
     driven_ranks = np.array([ranks[t] for t in terrains])
     aligned = driven_ranks <= ref_worst
     hd = max(directed_hausdorff(driven[:, :2], reference)[0], directed_hausdorff(reference, driven[:, :2])[0])
-    return {"success": bool(reached and aligned.all()), "reached": bool(reached), "hausdorff_m": float(hd),
+    return {"success": bool(reached and aligned.all() and collisions == 0), "reached": bool(reached), "hausdorff_m": float(hd),
             "aligned_pct": float(100.0 * aligned.mean())}
 
 
@@ -218,8 +222,9 @@ def run_trial(spec: WorldSpec, method_cost, seed: int, settings: PlannerSettings
     with Scene(spec, seed=seed, renderer="auto") as scene:
         xy, yaw = start_pose(spec, rng)
         robot = HuskyRobot(scene, xy, yaw, rng)
+        crowd = Crowd(scene, rng) if spec.people or spec.replay is not None else None
         result = navigate(scene, robot, spec.goal.center, spec.goal.radius_m, method_cost, settings,
-                          timeout_s=timeout_s)
+                          timeout_s=timeout_s, crowd=crowd)
     return xy, result
 
 
@@ -264,7 +269,11 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
             per = []
             for t in range(trials):
                 start_xy, res = run_trial(spec, cost, 1000 + t, settings, timeout)
-                m = path_metrics(spec, res.path, res.terrains, res.reached, reference_path(spec, start_xy))
+                m = path_metrics(spec, res.path, res.terrains, res.reached, reference_path(spec, start_xy),
+                                 res.collisions)
+                if spec.people or spec.replay is not None:
+                    m |= {"collisions": res.collisions, "min_person_distance_m": res.min_person_distance_m,
+                          "waits": res.waits}
                 per.append(m | {"plan_ms_median": float(np.median(res.plan_ms)) if res.plan_ms else 0.0})
                 if t == 0:
                     paths[method] = res.path[:, :2]
@@ -274,6 +283,9 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
                 "successes": int(sum(p["success"] for p in per)), "trials": trials,
                 "hausdorff_m": float(np.mean([p["hausdorff_m"] for p in per])),
                 "aligned_pct": float(np.mean([p["aligned_pct"] for p in per])), "per_trial": per}
+            if spec.people or spec.replay is not None:
+                entry[method] |= {"collisions": int(sum(p["collisions"] for p in per)),
+                                  "min_person_distance_m": float(min(p["min_person_distance_m"] for p in per))}
         # Hand-made worlds' maps go beside the results; generated ones' beside their world files.
         where = out_path.parent / f"navigation_{spec.name}.png" if world_seed is None else Path(w).with_suffix(".png")
         draw_world_map(spec, where, paths)
@@ -297,8 +309,9 @@ def markdown(r: dict) -> str:
              f"at seed {r.get('training_seed', 0)}.{served}", "",
              "| world | " + " | ".join(methods) + " |", "| --- " * (len(methods) + 1) + "|"]
     for name, w in r["worlds"].items():
-        cells = [f"{w[m]['successes']}/{w[m]['trials']} ({w[m]['aligned_pct']:.1f}%, {w[m]['hausdorff_m']:.2f} m)"
-                 if m in w else "" for m in methods]
+        cells = [f"{w[m]['successes']}/{w[m]['trials']} ({w[m]['aligned_pct']:.1f}%, {w[m]['hausdorff_m']:.2f} m"
+                 + (f"; {w[m]['collisions']} contacts, nearest {w[m]['min_person_distance_m']:.2f} m"
+                    if "collisions" in w[m] else "") + ")" if m in w else "" for m in methods]
         label = f"{name} (seed {w['world_seed']})" if "world_seed" in w else name
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     g = r.get("generated")

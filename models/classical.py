@@ -79,25 +79,33 @@ def inflated_costs(hits: np.ndarray, s: ClassicalSettings) -> np.ndarray:
     return np.where(d < s.robot_radius_m, np.inf, cost)
 
 
-def social_costs(people_base: np.ndarray, s: ClassicalSettings) -> np.ndarray:
-    """float ``[n, n]``: around each person ``(x, y, vx, vy)`` (base frame) an asymmetric Gaussian, its
-    spread ahead of them grown by their speed x social_ahead_s."""
-    n = grid_shape(s)
-    out = np.zeros((n, n))
-    people = np.asarray(people_base, dtype=np.float64).reshape(-1, 4)
-    if len(people) == 0:
-        return out
-    axis = (np.arange(n) + 0.5) * s.resolution_m - s.half_size_m
-    gx, gy = np.meshgrid(axis, axis)  # [row = y, col = x]
-    for x, y, vx, vy in people:
+def person_costs(points: np.ndarray, people: np.ndarray, amplitude: float, sigma_m: float, ahead_s: float
+                 ) -> np.ndarray:
+    """float ``[P]``: the social cost at ``points [P, 2]`` of the people ``(x, y, vx, vy) [N, 4]`` (one frame, m and
+    m/s): around each an asymmetric Gaussian of peak ``amplitude``, spread ``sigma_m`` beside and behind them and
+    ``sigma_m + speed x ahead_s`` ahead of them in the direction they walk; the highest person's cost counts."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    out = np.zeros(len(points))
+    for x, y, vx, vy in np.asarray(people, dtype=np.float64).reshape(-1, 4):
         speed = float(np.hypot(vx, vy))
         heading = np.arctan2(vy, vx) if speed > 0.05 else 0.0
-        dx, dy = gx - x, gy - y
+        dx, dy = points[:, 0] - x, points[:, 1] - y
         along = dx * np.cos(heading) + dy * np.sin(heading)
         across = -dx * np.sin(heading) + dy * np.cos(heading)
-        sigma_along = np.where(along > 0, s.social_sigma_m + speed * s.social_ahead_s, s.social_sigma_m)
-        out = np.maximum(out, s.social_amplitude * np.exp(-0.5 * ((along / sigma_along) ** 2 + (across / s.social_sigma_m) ** 2)))
+        sigma_along = np.where(along > 0, sigma_m + speed * ahead_s, sigma_m)
+        out = np.maximum(out, amplitude * np.exp(-0.5 * ((along / sigma_along) ** 2 + (across / sigma_m) ** 2)))
     return out
+
+
+def social_costs(people_base: np.ndarray, s: ClassicalSettings) -> np.ndarray:
+    """float ``[n, n]``: ``person_costs`` of the people ``(x, y, vx, vy)`` (base frame) at every cell's centre."""
+    n = grid_shape(s)
+    if len(np.asarray(people_base).reshape(-1, 4)) == 0:
+        return np.zeros((n, n))
+    axis = (np.arange(n) + 0.5) * s.resolution_m - s.half_size_m
+    gx, gy = np.meshgrid(axis, axis)  # [row = y, col = x]
+    centres = np.column_stack([gx.ravel(), gy.ravel()])
+    return person_costs(centres, people_base, s.social_amplitude, s.social_sigma_m, s.social_ahead_s).reshape(n, n)
 
 
 def global_plan(cost: np.ndarray, goal_base: np.ndarray, s: ClassicalSettings) -> np.ndarray:

@@ -30,6 +30,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .classical import person_costs
+
+PERSON_POINTS_M = 0.6  # laser points this near a tracked person's centre are that person (bodies up to 0.35 m)
+
 
 @dataclass(frozen=True)
 class PlannerSettings:
@@ -60,6 +64,13 @@ class PlannerSettings:
     rotations: int = 7  # headings (besides the current one) a turn in place may face, evenly round the circle
     rotation_cost_per_rad: float = 0.1  # what turning in place adds to J, per radian turned
     rotate_above: float = 0.6  # a turn in place is considered only when the best arc's J is above this
+    # Among people (``with_people``): a social cost added to the terrain's (the classical planner's layer). Its
+    # peak is below a two-rank world's step from the preferred terrain (cost 0) to the other (1): beside a person
+    # the robot keeps to the preferred terrain, giving what room it has there.
+    people_cost: float = 0.6
+    people_sigma_m: float = 0.45  # the cost's spread beside and behind a person
+    people_ahead_s: float = 1.0  # ahead of a walking person it reaches their speed x this further
+    give_way_m: float = 3.0  # a person this near: the robot stands where it would otherwise turn in place
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -210,6 +221,31 @@ def footprint_costs(points: np.ndarray, curvatures: np.ndarray, cost_at: Callabl
     return np.where(all_nan, np.nan, worst)
 
 
+def with_people(cost_at: Callable[[np.ndarray], np.ndarray] | None, people: np.ndarray, s: PlannerSettings
+                ) -> Callable[[np.ndarray], np.ndarray]:
+    """Step 3 among people: the terrain cost (``cost_at``, None: none known) plus the social cost of the people
+    ``(x, y, vx, vy) [N, 4]`` (base frame) at base-frame points. Unseen ground keeps NaN unless a person's cost
+    reaches it, where it counts at ``unknown_cost`` plus theirs."""
+    def at(points: np.ndarray) -> np.ndarray:
+        terrain = cost_at(points) if cost_at is not None else np.full(len(points), np.nan)
+        social = person_costs(points, people, s.people_cost, s.people_sigma_m, s.people_ahead_s)
+        return np.where(np.isnan(terrain) & (social > 0.01), s.unknown_cost, terrain) + social
+    return at
+
+
+def waits_for_people(pts: np.ndarray, goal_xy: np.ndarray, obstacles_xy: np.ndarray, people_xy: np.ndarray,
+                     s: PlannerSettings, person_radius_m: float) -> bool:
+    """Boxed in (no arc long enough): True where the laser points within ``person_radius_m`` of a person's
+    centre ``people_xy [N, 2]`` are what blocks, so an arc would be free without them: the robot gives way,
+    standing, until they pass, instead of turning away."""
+    if len(people_xy) == 0:
+        return False
+    near = np.min(np.linalg.norm(obstacles_xy[:, None] - people_xy[None], axis=-1), axis=1) < person_radius_m \
+        if len(obstacles_xy) else np.zeros(0, bool)
+    free, _, _ = arc_clearance(pts, obstacles_xy[~near], s)
+    return bool(long_enough(free, goal_xy, s).any())
+
+
 def time_optimal_command(curvature: float, distance_to_goal_m: float, s: PlannerSettings) -> tuple[float, float]:
     """Speed (m/s) that can still stop at the goal with max deceleration, capped by max speed and turn rate."""
     v = min(s.max_speed_mps, np.sqrt(2.0 * s.max_accel_mps2 * max(distance_to_goal_m, 0.0)))
@@ -222,12 +258,15 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
                s: PlannerSettings = PlannerSettings(),
                distance_at: Callable[[np.ndarray], np.ndarray] | None = None,
                previous_curvature: float | None = None, previous_turn: float | None = None,
-               marks_xy: np.ndarray | None = None) -> Plan:
+               marks_xy: np.ndarray | None = None, people_xy: np.ndarray | None = None) -> Plan:
     """Plan one step. goal_xy: goal in the base frame (m); obstacles_xy: laser points ``[M, 2]`` in the base frame;
     cost_at: terrain cost of base-frame points ``[P, 2]`` (NaN unseen), None for geometric-only;
     distance_at: cost-to-go (m) of base-frame points for the progress term, None for the straight line;
     previous_turn: the last plan's turn in place (rad/s, + left), None if it drove: boxed in, it keeps its side;
-    marks_xy: stall marks ``[S, 2]`` in the base frame, where the robot's wheels spun (``score_arcs``)."""
+    marks_xy: stall marks ``[S, 2]`` in the base frame, where the robot's wheels spun (``score_arcs``);
+    people_xy: tracked people's centres ``[N, 2]`` in the base frame (their cost is in ``cost_at``, ``with_people``):
+    boxed in by them (``waits_for_people``), or about to turn in place with one within ``give_way_m``, the robot
+    stands and waits."""
     goal_xy = np.asarray(goal_xy, dtype=float)
     obstacles_xy = np.asarray(obstacles_xy, dtype=float).reshape(-1, 2)
     k, pts = sample_arcs(s)
@@ -242,6 +281,10 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
                     float(np.sign(bearing)) * 0.6 * s.max_omega_rad_s)
     ok = long_enough(free, goal_xy, s)
     total = np.where(ok, total, np.inf)
+    if not ok.any() and people_xy is not None and waits_for_people(pts, goal_xy, obstacles_xy,
+                                                                   np.asarray(people_xy).reshape(-1, 2), s,
+                                                                   PERSON_POINTS_M):
+        return Plan(k, free, pts, j_terrain, progress, clearance, total, int(np.argmin(np.abs(k))), 0.0, 0.0)
     if not ok.any():  # boxed in: turn in place towards the goal's side. (Towards the most open arc, as
         # before, dithered left-right-left facing a wall with the goal behind: which arc is most open flips.)
         # Already turning, the same side until an arc opens: boxed in by stall marks with the goal ahead, the
@@ -251,6 +294,11 @@ def choose_arc(goal_xy: np.ndarray, obstacles_xy: np.ndarray, cost_at: Callable[
         return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0, side * s.max_omega_rad_s * 0.5)
     best = int(np.argmin(total))
     turn = best_rotation(pts, k, goal_xy, obstacles_xy, cost_at, s, distance_at, float(total[best]), marks_xy)
+    if turn is not None and people_xy is not None and len(people_xy) \
+            and np.min(np.linalg.norm(np.asarray(people_xy).reshape(-1, 2), axis=1)) < s.give_way_m:
+        # Turning away because the people near make every way ahead dear: stand for them instead (turned
+        # away, the robot drove off from its goal over cheap ground and the progress term never turned it back).
+        return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0, 0.0)
     if turn is not None:
         return Plan(k, free, pts, j_terrain, progress, clearance, total, best, 0.0,
                     float(np.sign(turn)) * 0.6 * s.max_omega_rad_s)

@@ -28,9 +28,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from alignav.models.costmap import CostmapProjector, CostmapSpec, CostMemory, terrain_cost_grid, to_base, to_world
-from alignav.models.planner import PlannerSettings, choose_arc, clearance_penalty, cost_to_go, scan_to_points
+from alignav.models.planner import PERSON_POINTS_M, PlannerSettings, choose_arc, clearance_penalty, cost_to_go, scan_to_points, with_people
 
 from .base_control import BaseController
+from .people import PEOPLE_HZ, Crowd, nearest_person_m, people_in_view
 from .robot import CHASSIS_SIZE_M, HuskyRobot, laser_angles
 from .scene import Scene
 
@@ -65,6 +66,11 @@ class NavigationResult:
     wall_seconds: float
     plan_ms: list[float] = field(default_factory=list)
     stall_recoveries: int = 0  # times the base stalled and the loop backed off
+    # Among people (a crowd given): separate contacts between the chassis and a person, the nearest approach
+    # to a person's body (m), and the plans that stood to give way
+    collisions: int = 0
+    min_person_distance_m: float = float("inf")
+    waits: int = 0
 
 
 def _cost_to_go_field(memory: CostMemory, goal: np.ndarray, pose: tuple, settings: PlannerSettings,
@@ -124,6 +130,10 @@ class _Recovery:
             self.anchor_xy, self.anchor_s = robot.odom_pose[:2].copy(), robot.time_s
         return robot.time_s - self.anchor_s >= self.r.no_progress_s
 
+    def hold(self, robot: HuskyRobot) -> None:
+        """The robot stands on purpose (giving way to a person): that is not a lack of progress."""
+        self.anchor_s = robot.time_s
+
     def backing_off(self, robot: HuskyRobot, base: BaseController, step: int) -> bool:
         """True while the back-off goes on: not yet ``distance_m`` from its start, nor past its time, nor stalled
         itself. At its end the base's stall count starts afresh (held at the rear, it plans again all the same)."""
@@ -169,12 +179,21 @@ class _Recovery:
 
 def _plan(robot: HuskyRobot, goal: np.ndarray, memory: CostMemory,
           projector: CostmapProjector | None, patch_cost: PatchCost | None, spec: CostmapSpec,
-          settings: PlannerSettings, marks: np.ndarray, previous: tuple[float | None, float | None]):
+          settings: PlannerSettings, marks: np.ndarray, previous: tuple[float | None, float | None],
+          crowd: Crowd | None = None, may_wait: bool = True):
     """One plan from what the robot senses now: laser and stall marks as obstacles, the camera's costmap
-    remembered in ``memory``, the cost-to-go over it. Returns the plan and the odometry pose it was made at."""
+    remembered in ``memory``, the cost-to-go over it. Among people (``crowd``), the people in the laser's range
+    as a tracker gives them: their laser points stay out of the memory (a walker is not a wall), their social
+    cost is added to the terrain's, and where they box the robot in it waits (``may_wait``). Returns the plan
+    and the odometry pose it was made at."""
     pose = tuple(float(v) for v in robot.odom_pose)
     scan_points = scan_to_points(robot.scan(), laser_angles())
-    memory.mark_hits(scan_points, pose)
+    people = people_in_view(crowd, pose) if crowd is not None else np.zeros((0, 4))
+    static = scan_points  # what the memory keeps: a walker's track would stay dear in the cost-to-go otherwise
+    if len(people) and len(scan_points):
+        static = scan_points[np.min(np.linalg.norm(scan_points[:, None] - people[None, :, :2], axis=-1), axis=1)
+                             >= PERSON_POINTS_M]
+    memory.mark_hits(static, pose)
     cost_at = distance_at = None
     if projector is not None:
         grid = terrain_cost_grid(projector, robot.render(), patch_cost)
@@ -183,17 +202,25 @@ def _plan(robot: HuskyRobot, goal: np.ndarray, memory: CostMemory,
         if settings.cost_to_go_weight > 0:
             ctg = _cost_to_go_field(memory, goal, pose, settings)
             distance_at = lambda pts, pose=pose, ctg=ctg: memory.query(pts, pose, ctg)  # noqa: E731
+    if len(people):
+        cost_at = with_people(cost_at, people, settings)
     goal_base = to_base(goal[None], pose)[0]
-    return choose_arc(goal_base, scan_points, cost_at, settings, distance_at, *previous, to_base(marks, pose)), pose
+    return choose_arc(goal_base, scan_points, cost_at, settings, distance_at, *previous, to_base(marks, pose),
+                      people[:, :2] if crowd is not None and may_wait else None), pose
 
 
 def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal_radius_m: float,
              patch_cost: PatchCost | None, settings: PlannerSettings = PlannerSettings(), plan_hz: float = 5.0,
              timeout_s: float = 60.0, spec: CostmapSpec = CostmapSpec(),
              on_plan: Callable[[dict], None] | None = None,
-             recovery: StallRecovery | None = StallRecovery()) -> NavigationResult:
+             recovery: StallRecovery | None = StallRecovery(), crowd: Crowd | None = None,
+             give_way_s: float = 4.0) -> NavigationResult:
     """Drive to ``goal_xy`` (world, m). patch_cost None: geometric only (alpha is forced to 1).
-    recovery None: no stall recovery (the planner's command is held, stalled or not)."""
+    recovery None: no stall recovery (the planner's command is held, stalled or not).
+    crowd: the world's people, stepped at PEOPLE_HZ as the robot drives (they react to it) and planned
+    around (``_plan``); the result counts contacts with them. Boxed in by people, the robot stands for up to
+    ``give_way_s`` at a time; then it plans as if they were the world (turning in place towards its goal's
+    side or another heading): someone standing in its way is not waited for for ever."""
     if patch_cost is None:
         settings = PlannerSettings(**{**settings.to_dict(), "alpha": 1.0})
     projector = CostmapProjector(robot.camera, spec) if patch_cost is not None else None
@@ -204,9 +231,17 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
     sample_every = int(round(1.0 / (20.0 * robot.dt)))
     goal = np.asarray(goal_xy, dtype=float)
     path, terrains, plan_ms = [], [], []
+    steps_per_people = int(round(1.0 / (PEOPLE_HZ * robot.dt)))
+    collisions, touching, min_gap, waits, standing_since = 0, False, float("inf"), 0, float("inf")
     previous = (None, None)  # the last plan's curvature if it drove, its turn rate if it turned in place
     next_plan, wall0, reached = 0, time.perf_counter(), False
     for k in range(int(timeout_s / robot.dt)):
+        if crowd is not None and k % steps_per_people == 0:
+            crowd.step(steps_per_people * robot.dt, np.asarray(robot.true_pose()[:2]))
+            gap = nearest_person_m(robot, crowd)
+            min_gap = min(min_gap, gap)
+            collisions += int(gap <= 0.0 and not touching)
+            touching = gap <= 0.0
         backing_off = stalls.backing_off(robot, base, k)
         stuck = not backing_off and recovery is not None and stalls.no_progress(robot)
         if not backing_off and recovery is not None and (base.stalled or stuck):
@@ -220,8 +255,15 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
                 reached = True
                 break
             t0 = time.perf_counter()
+            may_wait = robot.time_s - standing_since < give_way_s
             plan, pose = _plan(robot, goal, memory, projector, patch_cost, spec, settings,
-                               stalls.marks, previous)
+                               stalls.marks, previous, crowd, may_wait)
+            if crowd is not None and plan.v == 0.0 and plan.omega == 0.0:
+                stalls.hold(robot)
+                waits += 1
+                standing_since = min(standing_since, robot.time_s)
+            elif plan.v > 0:
+                standing_since = float("inf")
             previous = (float(plan.curvatures[plan.chosen]), None) if plan.v > 0 else (None, plan.omega or None)
             plan_ms.append((time.perf_counter() - t0) * 1000)
             base.set(plan.v, plan.omega)
@@ -236,4 +278,4 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
     x, y, _ = robot.true_pose()
     reached = reached and np.hypot(x - goal[0], y - goal[1]) < goal_radius_m + 0.5
     return NavigationResult(np.asarray(path), terrains, bool(reached), len(path) / 20.0,
-                            time.perf_counter() - wall0, plan_ms, stalls.count)
+                            time.perf_counter() - wall0, plan_ms, stalls.count, collisions, min_gap, waits)

@@ -22,10 +22,13 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
+from alignav.models.costmap import to_base
 from alignav.models.errors import WorldSpecError
+from alignav.models.social import SCAN_RANGE_M
 from alignav.models.social_force import CrowdState, SocialForceParams, box_segments, social_force_step
 from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene
 
+from .robot import HuskyRobot
 from .scene import Scene
 from .worlds import Replay, WorldSpec
 
@@ -264,3 +267,27 @@ def _interpolate(grid: np.ndarray, xy: np.ndarray, t_s: float) -> tuple[np.ndarr
     b = np.where(np.isfinite(b), b, a)  # a track's last sample: stand there
     a = np.where(np.isfinite(a), a, b)  # its first: appear there
     return a + w * (b - a), (b - a) / dt
+
+
+def nearest_person_m(robot: HuskyRobot, crowd: Crowd, reach_m: float = 5.0) -> float:
+    """Distance (m) between the chassis and the nearest person's body (pybullet's closest points), inf if none
+    is within ``reach_m``; negative when they overlap."""
+    best = np.inf
+    for i in np.flatnonzero(crowd.present):
+        pts = pybullet.getClosestPoints(robot.body, crowd.bodies[i], reach_m, physicsClientId=robot.client)
+        if pts:
+            best = min(best, min(p[8] for p in pts))
+    return float(best)
+
+
+def people_in_view(crowd: Crowd, pose: tuple[float, float, float], range_m: float = SCAN_RANGE_M) -> np.ndarray:
+    """Present people within the laser's range as ``[M, 4]`` (x, y, vx, vy) in the base frame (odometry pose)."""
+    pos, vel = crowd.positions(), crowd.velocities()
+    ok = np.isfinite(pos[:, 0])
+    pos, vel = pos[ok], vel[ok]
+    near = np.linalg.norm(pos - np.asarray(pose[:2]), axis=1) < range_m
+    if not near.any():
+        return np.zeros((0, 4))
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    rel_v = vel[near] @ np.array([[c, -s], [s, c]])
+    return np.column_stack([to_base(pos[near], pose), rel_v])

@@ -20,7 +20,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet
 
 from alignav.models.classical import ClassicalSettings, classical_step, dwa_command, global_plan, inflated_costs, obstacle_grid
 from alignav.models.costmap import to_base
@@ -31,7 +30,7 @@ from alignav.models.social_features import point_rasters, state_vector
 
 from .base_control import BaseController
 from .navigate import StallRecovery, back_off_distance
-from .people import PEOPLE_HZ, Crowd
+from .people import PEOPLE_HZ, Crowd, nearest_person_m, people_in_view
 from .robot import HuskyRobot, laser_angles
 from .scene import Scene
 
@@ -97,30 +96,6 @@ class ScanHistory:
             points.append(pts)
             poses.append([*to_base(np.array([past[:2]]), pose)[0], past[2] - pose[2]])
         return points, np.array(poses)
-
-
-def nearest_person_m(robot: HuskyRobot, crowd: Crowd, reach_m: float = 5.0) -> float:
-    """Distance (m) between the chassis and the nearest person's body (pybullet's closest points), inf if none
-    is within ``reach_m``; negative when they overlap."""
-    best = np.inf
-    for i in np.flatnonzero(crowd.present):
-        pts = pybullet.getClosestPoints(robot.body, crowd.bodies[i], reach_m, physicsClientId=robot.client)
-        if pts:
-            best = min(best, min(p[8] for p in pts))
-    return float(best)
-
-
-def people_in_view(crowd: Crowd, pose: tuple[float, float, float], range_m: float = SCAN_RANGE_M) -> np.ndarray:
-    """Present people within the laser's range as ``[M, 4]`` (x, y, vx, vy) in the base frame (odometry pose)."""
-    pos, vel = crowd.positions(), crowd.velocities()
-    ok = np.isfinite(pos[:, 0])
-    pos, vel = pos[ok], vel[ok]
-    near = np.linalg.norm(pos - np.asarray(pose[:2]), axis=1) < range_m
-    if not near.any():
-        return np.zeros((0, 4))
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    rel_v = vel[near] @ np.array([[c, -s], [s, c]])
-    return np.column_stack([to_base(pos[near], pose), rel_v])
 
 
 def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: tuple[float, float],

@@ -21,10 +21,9 @@ from alignav.models.costmap import to_base
 from alignav.models.path_policies import PATH_DT_S, PATH_STEPS, PathPolicy, sample_paths
 
 from .base_control import BaseController
-from .people import PEOPLE_HZ, Crowd
+from .people import PEOPLE_HZ, Crowd, nearest_person_m
 from .robot import HuskyRobot
 from .scene import Scene
-from .social_drive import nearest_person_m
 from .worlds import load_world
 
 WORLD = "social_t_junction"

@@ -43,6 +43,8 @@ def test_success_means_reaching_the_goal_on_aligned_terrain_only():
     m = path_metrics(spec, on_ref, [spec.terrain_at(x, y) for x, y in ref], True, ref)
     assert m["success"] and m["aligned_pct"] == 100.0 and m["hausdorff_m"] < 1e-9
     assert not path_metrics(spec, on_ref, [spec.terrain_at(x, y) for x, y in ref], False, ref)["success"]
+    # Among people a contact fails the trial however well it kept to the terrain.
+    assert not path_metrics(spec, on_ref, [spec.terrain_at(x, y) for x, y in ref], True, ref, collisions=1)["success"]
 
 
 def test_the_scripted_operator_places_terrains_a_world_lacks_by_its_general_order():
