@@ -246,6 +246,8 @@ class PlanOut(BaseModel):
                                "reuses the cells it costed already)")
     cells_in_view: int = Field(description="costmap cells the camera sees")
     costmap: CostmapOut | None = None
+    people: list[list[float]] | None = Field(None, description="the tracked people planned around, (x, y, vx, vy) "
+                                             "in the base frame, as the stream's control message gave them")
 
 
 class RobotError(BaseModel):

@@ -15,6 +15,10 @@ its world stands still.
 
 The odometry frame starts at the true start pose, so at the start it is the world frame: ``goal_xy`` and
 the goals an operator sends are world coordinates as long as the odometry has not drifted.
+
+In a world with people (``people:`` or ``replay:``) they walk beside the robot's physics, react to it, and
+the robot sends the ones in its laser's range with every control message as a people tracker would
+(``people``: positions and velocities in its base frame), so the server plans around them and gives way.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ import numpy as np
 from alignav.models.costmap import to_base
 
 from .base_control import BaseController
+from .people import PEOPLE_HZ, Crowd, people_in_view
 from .robot import LASER_RANGE_M, HuskyRobot, laser_angles
 from .scene import Scene
 from .worlds import load_world
@@ -112,6 +117,8 @@ class _Driver:
         x, y, yaw = start_pose(self.world, cfg.seed)
         self.robot = HuskyRobot(self.scene, (x, y), yaw, np.random.default_rng(cfg.seed), physics_hz=cfg.physics_hz)
         w = self.world
+        self.crowd = Crowd(self.scene, np.random.default_rng(cfg.seed)) if w.people or w.replay is not None else None
+        self.steps_per_people = max(1, int(round(1.0 / (PEOPLE_HZ * self.robot.dt))))
         default_goal = cfg.goal_xy or (w.goal.center if w.goal is not None else (x + 5.0, y))
         self.goal = np.asarray(default_goal, dtype=float)
         self.other_end = np.array([x, y])
@@ -194,7 +201,8 @@ class _Driver:
     def run(self, ws) -> None:
         """Drive over ``ws`` until stopped (returns) or the connection fails (raises)."""
         base = BaseController(self.robot)  # the plans' arcs are driven through the base's yaw-rate loop
-        robot, cfg = self.robot, self.cfg
+        robot, cfg, crowd = self.robot, self.cfg, self.crowd
+        k = 0
         while not self.done():
             cycle0 = time.perf_counter()
             self._poll(ws)
@@ -219,6 +227,8 @@ class _Driver:
                 self.seq += 1
                 control["stamp"] = self.seq
                 control["scan"] = _scan_message(robot.scan(), self.angles)
+                if crowd is not None:
+                    control["people"] = np.round(people_in_view(crowd, pose), 3).tolist()
                 ok, jpeg = cv2.imencode(".jpg", robot.render()[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, cfg.jpeg_quality])
                 t_send = time.perf_counter()
                 ws.send(json.dumps(control))
@@ -227,7 +237,10 @@ class _Driver:
             # As on a real robot, the wheels keep turning while the plan is computed: physics runs during the
             # round trip and the new command applies from the next period (one period of command latency).
             for _ in range(self.steps):
+                if crowd is not None and k % self.steps_per_people == 0:
+                    crowd.step(self.steps_per_people * robot.dt, np.asarray(robot.true_pose()[:2]))
                 base.step()
+                k += 1
             if sent:
                 msg = self._await_answer(ws)
                 if msg is None:

@@ -504,19 +504,24 @@ class Service:
 
     def plan_for(self, frame: bytes, profile_name: str, goal_xy: tuple[float, float],
                  obstacles_xy: np.ndarray | None = None, with_costmap: bool = False,
-                 stream: StreamCellCosts | None = None, pose: tuple[float, float, float] | None = None) -> dict:
+                 stream: StreamCellCosts | None = None, pose: tuple[float, float, float] | None = None,
+                 people: np.ndarray | None = None) -> dict:
         """One planning step on a frame: the arcs with their cost terms, the chosen one, the command (v, omega).
         stream and pose: a robot's stream remembers the cells it costed and encodes only new ones (None, or
-        no pose: every cell in view is encoded)."""
+        no pose: every cell in view is encoded). people: the robot's tracked people ``(x, y, vx, vy)``, base
+        frame: planned around with their social cost, and given way to (echoed in the answer)."""
         t0 = time.perf_counter()
         profile, projector = self.projector(profile_name)
         image = decode_frame(frame, profile)  # a bad frame is refused before any model is loaded
         dep, model, cost_model = self.deployed_cost_model()
         obstacles = np.zeros((0, 2)) if obstacles_xy is None else obstacles_xy
         plan, grid, encoded = plan_frame(image, np.asarray(goal_xy, float), obstacles, cost_model, projector,
-                                         PlannerSettings(), stream, pose, owner=(model.id, dep.utility_revision, profile_name))
+                                         PlannerSettings(), stream, pose, owner=(model.id, dep.utility_revision, profile_name),
+                                         people=people)
         out = {"model_id": model.id, "model_version": model.version, **plan.as_json(), "cells_encoded": encoded,
                "cells_in_view": len(projector.visible_index)}
+        if people is not None:
+            out["people"] = np.round(people, 3).tolist()
         if with_costmap:
             out["costmap"] = self._costmap_json(grid, projector.spec, model, profile_name, False)
         out["latency_ms"] = (time.perf_counter() - t0) * 1000

@@ -22,11 +22,13 @@ import time
 from urllib.parse import urlencode
 
 import httpx
+import numpy as np
 import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
 from alignav.bench.live import REPO, TOKENS, Process, auth, free_port
+from alignav.models.planner import PlannerSettings, sample_arcs
 from alignav.server.robots import REPLACED_REASON, RobotRegistry
 from tests.conftest import serve_copy
 
@@ -190,7 +192,9 @@ def test_bad_names_and_non_finite_poses_are_refused_and_nothing_is_recorded(serv
             {"pose": [float("nan"), 0.0, 0.0]}, {"pose": [0.0, float("inf"), 0.0]}, {"pose": [1.0, 2.0]},
             {"pose": ["1", 0, 0]}, {"goal_x": float("nan")},
             {"info": {f"k{i}": i for i in range(9)}}, {"info": {"world": "w" * 65}}, {"info": {"a": {"nested": 1}}},
-            {"info": {"a": float("inf")}}, {"pose": [9.0, 9.0, 0.0], "info": {"ok": "fine", "bad": float("nan")}},
+            {"info": {"a": float("inf")}}, {"people": [[1.0, 0.0, float("nan"), 0.0]]}, {"people": [[1.0, 0.0, 0.0]]},
+            {"people": [[0.0] * 4] * 65}, {"people": [[80.0, 0.0, 0.0, 0.0]]}, {"people": [[1.0, 0.0, 9.0, 0.0]]},
+            {"people": {"x": 1}}, {"pose": [9.0, 9.0, 0.0], "info": {"ok": "fine", "bad": float("nan")}},
         ]
         for control in bad_controls:
             robot.control(**control)
@@ -206,6 +210,43 @@ def test_bad_names_and_non_finite_poses_are_refused_and_nothing_is_recorded(serv
         assert plan["type"] == "plan" and listed(server, "careful.bot_2")["error"] is None
     finally:
         robot.close()
+
+
+def _person_scan(x_m: float, radius_m: float = 0.25) -> dict:
+    """A 181-beam scan over the front half (8 m where nothing is hit) that sees one body at ``(x_m, 0)``."""
+    angles = np.linspace(-math.pi / 2, math.pi / 2, 181)
+    along = x_m * np.cos(angles)
+    inside = radius_m ** 2 - (x_m * np.sin(angles)) ** 2
+    ranges = np.where(inside > 0, along - np.sqrt(np.clip(inside, 0, None)), 8.5)
+    return {"angle_min": -math.pi / 2, "angle_increment": math.pi / 180, "range_max": 8.0,
+            "ranges": np.round(ranges, 3).tolist()}
+
+
+def test_a_robot_that_tracks_people_has_them_planned_round_given_way_to_and_shown(server, frames):
+    robot, viewer = Robot(server, "walker-aware"), watch(server)
+    try:
+        # Someone 1.4 m ahead blocks every arc. Tracked as a person, the robot stands for them; the same laser
+        # points untracked are a post, and it turns in place to go round.
+        scan, person = _person_scan(1.4), [[1.4, 0.0, -0.5, 0.0]]
+        waiting = robot.step(frames[0], goal_x=6.0, goal_y=0.0, scan=scan, people=person, pose=[0.0, 0.0, 0.0])
+        assert waiting["type"] == "plan" and waiting["command"] == {"v": 0.0, "omega": 0.0}
+        assert waiting["people"] == person
+        shown = next_about(viewer, "walker-aware", lambda m: (m.get("plan") or {}).get("people") is not None)
+        assert shown["plan"]["people"] == person  # the live view draws them beside the plan
+        turning = robot.step(frames[0], goal_x=6.0, goal_y=0.0, scan=scan, pose=[0.0, 0.0, 0.0])
+        assert turning["command"]["v"] == 0.0 and turning["command"]["omega"] != 0.0 and turning.get("people") is None
+        # A person standing where the plan would go costs the arcs that pass them: the plan keeps further away.
+        free = robot.step(frames[0], goal_x=6.0, goal_y=0.0, pose=[0.0, 0.0, 0.0])
+        k, points = sample_arcs(PlannerSettings())
+        on_the_way = points[int(np.argmin(np.abs(k - free["arcs"][free["chosen"]]["curvature"]))), 5]  # 2.5 m along
+        near = robot.step(frames[0], goal_x=6.0, goal_y=0.0, people=[[*on_the_way.tolist(), 0.0, 0.0]],
+                          pose=[0.0, 0.0, 0.0])
+        gap = lambda plan: np.min(np.linalg.norm(  # noqa: E731
+            points[int(np.argmin(np.abs(k - plan["arcs"][plan["chosen"]]["curvature"])))] - on_the_way, axis=1))
+        assert gap(free) < 0.05 and gap(near) > 1.0
+    finally:
+        robot.close()
+        viewer.close()
 
 
 def test_streaming_watching_and_goals_follow_the_roles(server):

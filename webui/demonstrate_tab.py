@@ -27,10 +27,8 @@ log = logging.getLogger(__name__)
 
 DEMONSTRATE_ORIGIN = (-40.0, 0.0)  # the scenario's min corner in the scene: apart from the other tabs' grounds
 ROBOT_RGB = (240, 190, 40)
-PERSON_RGB = (200, 70, 70)
 SCAND_TAGS = ("with_traffic", "against_traffic", "sidewalk", "street_crossing", "crowd", "conversational_group",
               "narrow_doorway", "overtaking", "blind_corner", "crossing_a_queue", "stairs", "vehicles")
-MAX_PEOPLE_DRAWN = 64
 
 
 def people_worlds() -> list[str]:
@@ -155,15 +153,7 @@ class DemonstrateTab:
         draw.look_at(self.server, ox + spec.size_m[0] / 2, oy + spec.size_m[1] / 2, max(spec.size_m))
 
     def draw_people(self, people: list[list[float]]) -> None:
-        """Each person present as an upright cylinder; bodies beyond the count now are hidden, not removed."""
-        ox, oy = DEMONSTRATE_ORIGIN
-        for k, (x, y) in enumerate(people[:MAX_PEOPLE_DRAWN]):
-            if k == len(self._people):
-                self._people.append(self.server.scene.add_cylinder(f"/demonstrate/people/{k}", 0.25, 1.7, PERSON_RGB))
-            self._people[k].position = (x + ox, y + oy, 0.85)
-            self._people[k].visible = True
-        for node in self._people[len(people):]:
-            node.visible = False
+        draw.draw_people(self.server, "/demonstrate/people", people, self._people, DEMONSTRATE_ORIGIN)
 
     def stop_process(self) -> None:
         with self._lock:

@@ -150,6 +150,23 @@ def draw_robot(server: viser.ViserServer, name: str, colour: tuple[int, int, int
     return frame
 
 
+PERSON_RGB = (200, 70, 70)
+MAX_PEOPLE_DRAWN = 64
+
+
+def draw_people(server: viser.ViserServer, name: str, people_xy, nodes: list, offset: tuple[float, float] = (0.0, 0.0)
+                ) -> None:
+    """Each person ``(x, y, ...)`` (in ``name``'s frame, plus ``offset``) as an upright body; ``nodes`` keeps the
+    bodies, and those beyond the count now are hidden, not removed (people come and go every update)."""
+    for k, p in enumerate(list(people_xy)[:MAX_PEOPLE_DRAWN]):
+        if k == len(nodes):
+            nodes.append(server.scene.add_cylinder(f"{name}/{k}", 0.25, 1.7, PERSON_RGB))
+        nodes[k].position = (float(p[0]) + offset[0], float(p[1]) + offset[1], 0.85)
+        nodes[k].visible = True
+    for node in nodes[len(people_xy):]:
+        node.visible = False
+
+
 def place(frame: viser.FrameHandle, pose: tuple[float, float, float], offset: tuple[float, float]) -> None:
     x, y, yaw = pose
     frame.position = (x + offset[0], y + offset[1], 0.0)

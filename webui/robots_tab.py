@@ -81,6 +81,7 @@ class RobotView:
     last: dict = field(default_factory=dict)  # the newest watch message
     plan_key: tuple | None = None
     goal: tuple[float, float] | None = None
+    people: list = field(default_factory=list)  # the bodies drawn for the people its last plan went round
 
     @property
     def node(self) -> str:
@@ -281,6 +282,8 @@ class RobotsTab:
                     view.updates.append(time.time())
                 if plan.get("arcs"):
                     draw.draw_arcs(self.server, f"/robots/{view.node}/arcs", plan["arcs"], plan.get("chosen", -1))
+                if plan.get("people") is not None or view.people:  # the robot's tracked people, in its base frame
+                    draw.draw_people(self.server, f"/robots/{view.node}/people", plan.get("people") or [], view.people)
             if pose is not None and len(view.path) % 5 == 1:  # the path grows slowly: every fifth update is enough
                 draw.draw_path(self.server, f"/paths/{view.node}/path", np.asarray(view.path[-2000:]), g.origin,
                                view.colour)

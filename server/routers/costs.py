@@ -92,14 +92,31 @@ def _goal(x) -> float:
     return v
 
 
+MAX_PEOPLE = 64  # tracked people in one control message
+PEOPLE_RANGE_M, PEOPLE_SPEED_MPS = 50.0, 5.0  # a tracked person further or faster than this is refused
+
+
+def _people(value) -> np.ndarray:
+    """``people``: the robot's tracked people, ``[[x, y, vx, vy], ...]`` in its base frame (m, m/s)."""
+    if not isinstance(value, list) or len(value) > MAX_PEOPLE:
+        raise ValueError(f"people is a list of at most {MAX_PEOPLE} [x, y, vx, vy] (base frame, m and m/s)")
+    if not all(isinstance(p, list) and len(p) == 4 for p in value):
+        raise ValueError("each of people is [x, y, vx, vy] (base frame, m and m/s)")
+    out = np.array([[_finite(v) for v in p] for p in value], dtype=np.float64).reshape(-1, 4)
+    if np.any(np.abs(out[:, :2]) > PEOPLE_RANGE_M) or np.any(np.abs(out[:, 2:]) > PEOPLE_SPEED_MPS):
+        raise ValueError(f"a tracked person is within {PEOPLE_RANGE_M:g} m and slower than {PEOPLE_SPEED_MPS:g} m/s")
+    return out
+
+
 def _parse_control(text: str) -> dict:
-    """The client's JSON text message: goal (base frame, m), stamp, optional laser scan, pose (odometry frame)
-    and info. All of it is checked before any of it is used: a bad message changes nothing."""
+    """The client's JSON text message: goal (base frame, m), stamp, optional laser scan, tracked people (base
+    frame), pose (odometry frame) and info. All of it is checked before any of it is used: a bad message
+    changes nothing."""
     msg = json.loads(text)
     if not isinstance(msg, dict):
         raise ValueError("a control message is a JSON object {goal_x, goal_y, stamp}")
     out = {"goal": (_goal(msg["goal_x"]), _goal(msg["goal_y"])), "stamp": msg.get("stamp"), "obstacles": None,
-           "pose": None, "info": None}
+           "pose": None, "info": None, "people": None}
     stamp = out["stamp"]
     if isinstance(stamp, float) and not math.isfinite(stamp):
         raise ValueError("numbers must be finite")
@@ -108,6 +125,8 @@ def _parse_control(text: str) -> dict:
         ranges = np.asarray(scan["ranges"], dtype=float)
         angles = _finite(scan["angle_min"]) + _finite(scan["angle_increment"]) * np.arange(len(ranges))
         out["obstacles"] = scan_to_points(ranges, angles, _finite(scan.get("range_max", 8.0)))  # drops NaN/inf
+    if msg.get("people") is not None:
+        out["people"] = _people(msg["people"])
     if msg.get("pose") is not None:
         out["pose"] = parse_pose(msg["pose"])
     if msg.get("info") is not None:
@@ -117,8 +136,10 @@ def _parse_control(text: str) -> dict:
 
 @router.websocket("/v1/stream")
 async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = False, robot: str | None = None) -> None:
-    """Text ``{goal_x, goal_y, stamp[, scan, pose, info]}`` then a binary JPEG per frame; each planned frame is
-    answered with its plan. Frames that arrive while a plan is computed are dropped but the newest, and counted.
+    """Text ``{goal_x, goal_y, stamp[, scan, people, pose, info]}`` then a binary JPEG per frame; each planned
+    frame is answered with its plan. ``people``: the robot's tracked people ``[[x, y, vx, vy], ...]`` (base
+    frame), planned around with their social cost and given way to (the terrain and people planner).
+    Frames that arrive while a plan is computed are dropped but the newest, and counted.
     With a pose (odometry, the frame's), the ground the stream has costed keeps its cost and only cells newly
     in view, or seen much nearer, are encoded (``cells_encoded`` of ``cells_in_view``).
     ``robot=NAME`` names the robot for viewers (``/v1/robots``); an operator's goal comes as ``{"type": "goal"}``."""
@@ -194,7 +215,8 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
                 continue
             try:
                 result = await run_inference(ws.app, service.plan_for, frame, profile, control["goal"],
-                                             control["obstacles"], costmap, cells, control["pose"], sheddable=False)
+                                             control["obstacles"], costmap, cells, control["pose"], control["people"],
+                                             sheddable=False)
             except AlignavError as err:
                 await error(status_of(err), str(err), seq=seq, dropped=dropped)
                 continue
