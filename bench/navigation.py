@@ -263,7 +263,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
         timeout = 3.0 * route_m / 0.9 + 20.0
         results["worlds"][spec.name] = entry = {} if world_seed is None else {"world_seed": world_seed,
                                                                               "world_file": str(w)}
-        paths = {"reference": ref}
+        paths, people = {"reference": ref}, None
         for method in [m for m in NAV_METHODS if m in methods]:
             cost = models.cost_function(method, spec)
             per = []
@@ -277,6 +277,8 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
                 per.append(m | {"plan_ms_median": float(np.median(res.plan_ms)) if res.plan_ms else 0.0})
                 if t == 0:
                     paths[method] = res.path[:, :2]
+                    if res.people is not None:  # the people as the last method's first trial met them
+                        people = (f"people ({method}, trial 0)", res.people)
                 log.info("%-18s %-10s trial %d: success %s  reached %s  aligned %.1f%%  hausdorff %.2f m", spec.name,
                          method, t, m["success"], m["reached"], m["aligned_pct"], m["hausdorff_m"])
             entry[method] = {
@@ -288,7 +290,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
                                   "min_person_distance_m": float(min(p["min_person_distance_m"] for p in per))}
         # Hand-made worlds' maps go beside the results; generated ones' beside their world files.
         where = out_path.parent / f"navigation_{spec.name}.png" if world_seed is None else Path(w).with_suffix(".png")
-        draw_world_map(spec, where, paths)
+        draw_world_map(spec, where, paths, people)
     if generated:
         results["generated"] = {"count": generated, "first_seed": generated_seed, "methods": {
             m: {"successes": sum(w[m]["successes"] for w in results["worlds"].values() if "world_seed" in w and m in w),

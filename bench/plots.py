@@ -15,8 +15,10 @@ from alignav.sim.scene import draw_ground_texture  # noqa: E402
 from alignav.sim.worlds import WorldSpec  # noqa: E402
 
 
-def draw_world_map(spec: WorldSpec, out: str | Path, paths: dict[str, np.ndarray] | None = None) -> None:
-    """Top-down picture of a world: its ground texture, region labels, obstacles, start, goal and paths."""
+def draw_world_map(spec: WorldSpec, out: str | Path, paths: dict[str, np.ndarray] | None = None,
+                   people: tuple[str, np.ndarray] | None = None) -> None:
+    """Top-down picture of a world: its ground texture, region labels, obstacles, start, goal and paths;
+    ``people``: (a label, their tracks ``[T, N, 2]``, NaN where absent), dotted, each ending in a dot."""
     tex = draw_ground_texture(spec, np.random.default_rng(0), px_per_m=32)
     sx, sy = spec.size_m
     fig, ax = plt.subplots(figsize=(min(16, 2 + sx * 0.6), min(12, 1.5 + sy * 0.6)))
@@ -41,7 +43,14 @@ def draw_world_map(spec: WorldSpec, out: str | Path, paths: dict[str, np.ndarray
         ax.text(*spec.goal.center, "goal", color="magenta", fontsize=9, ha="center", va="bottom")
     for name, xy in (paths or {}).items():
         ax.plot(xy[:, 0], xy[:, 1], lw=2, label=name)
-    if paths:
+    if people is not None:
+        label, tracks = people
+        for n in range(tracks.shape[1]):
+            seen = tracks[np.isfinite(tracks[:, n, 0]), n]
+            if len(seen):
+                ax.plot(seen[:, 0], seen[:, 1], ls=":", lw=1.5, color="white", label=label if n == 0 else None)
+                ax.plot(*seen[-1], "o", color="white", ms=4)
+    if paths or people is not None:
         ax.legend(loc="upper right", fontsize=8)
     ax.set_xlim(0, sx)
     ax.set_ylim(0, sy)

@@ -370,6 +370,7 @@ class RobotRegistry:
                 "goal_requested": list(s.goal_requested) if s.goal_requested is not None else None,
                 "info": dict(s.info), "rate_hz": self._rate(s.costmap_times, s), "plan_hz": self._rate(s.plan_times, s),
                 "model_version": plan.get("model_version"), "latency_ms": plan.get("latency_ms"),
+                "people": len(plan["people"]) if plan.get("people") is not None else None,
                 "plans": s.plans, "dropped": s.dropped, "error": s.error}
 
     def robots(self) -> list[dict]:

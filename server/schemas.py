@@ -269,6 +269,7 @@ class RobotOut(BaseModel):
     plan_hz: float = Field(0.0, description="plans per second over the last 5 s")
     model_version: int | None
     latency_ms: float | None = Field(description="server-side time of its newest plan")
+    people: int | None = Field(None, description="the tracked people its newest plan went round (None: it sends none)")
     plans: int = 0
     dropped: int = Field(0, description="frames dropped (a newer one arrived while one was planned)")
     error: RobotError | None = Field(description="the last error answered to it since its last plan")

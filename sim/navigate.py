@@ -71,6 +71,7 @@ class NavigationResult:
     collisions: int = 0
     min_person_distance_m: float = float("inf")
     waits: int = 0
+    people: np.ndarray | None = None  # [T, N, 2] their positions at each path sample (NaN where absent)
 
 
 def _cost_to_go_field(memory: CostMemory, goal: np.ndarray, pose: tuple, settings: PlannerSettings,
@@ -230,7 +231,7 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
     steps_per_plan = int(round(1.0 / (plan_hz * robot.dt)))
     sample_every = int(round(1.0 / (20.0 * robot.dt)))
     goal = np.asarray(goal_xy, dtype=float)
-    path, terrains, plan_ms = [], [], []
+    path, terrains, plan_ms, people = [], [], [], []
     steps_per_people = int(round(1.0 / (PEOPLE_HZ * robot.dt)))
     collisions, touching, min_gap, waits, standing_since = 0, False, float("inf"), 0, float("inf")
     previous = (None, None)  # the last plan's curvature if it drove, its turn rate if it turned in place
@@ -274,8 +275,11 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
             x, y, yaw = robot.true_pose()
             path.append((x, y, yaw))
             terrains.append(scene.terrain_name_at(x, y))
+            if crowd is not None:
+                people.append(crowd.positions())
     robot.command(0.0, 0.0)
     x, y, _ = robot.true_pose()
     reached = reached and np.hypot(x - goal[0], y - goal[1]) < goal_radius_m + 0.5
     return NavigationResult(np.asarray(path), terrains, bool(reached), len(path) / 20.0,
-                            time.perf_counter() - wall0, plan_ms, stalls.count, collisions, min_gap, waits)
+                            time.perf_counter() - wall0, plan_ms, stalls.count, collisions, min_gap, waits,
+                            np.asarray(people).reshape(len(people), len(crowd), 2) if crowd is not None else None)

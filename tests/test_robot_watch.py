@@ -383,7 +383,8 @@ def test_the_registry_keeps_one_slot_per_robot_per_viewer_and_forgets_a_gone_rob
 @pytest.mark.slow
 def test_sim_drive_is_a_robot_process_that_reconnects_obeys_goals_and_stops_on_sigterm(deployed_data, tmp_path):
     """``alignav sim drive`` started before its server is up: it connects once the server is, streams with
-    rate_hz > 0, drives to an operator's goal, reconnects after the server restarts, and exits 0 at SIGTERM."""
+    rate_hz > 0 and the people of its world, drives to an operator's goal, reconnects after the server
+    restarts, and exits 0 at SIGTERM."""
     data = tmp_path / "data"
     shutil.copytree(deployed_data[0], data)
     port = free_port()
@@ -410,7 +411,7 @@ def test_sim_drive_is_a_robot_process_that_reconnects_obeys_goals_and_stops_on_s
     log = tmp_path / "drive.log"
     with open(log, "wb") as out:
         drive = subprocess.Popen([sys.executable, "-m", "alignav", "sim", "drive", "--server", url, "--token",
-                                  TOKENS["robot"], "--world", "marble_detour", "--name", "sim-1", "--seed", "2",
+                                  TOKENS["robot"], "--world", "sidewalk_people", "--name", "sim-1", "--seed", "2",
                                   "--renderer", "tiny", "--physics-hz", "100", "--no-patrol"], cwd=REPO, stdout=out,
                                  stderr=subprocess.STDOUT)
     srv = None
@@ -418,7 +419,9 @@ def test_sim_drive_is_a_robot_process_that_reconnects_obeys_goals_and_stops_on_s
         time.sleep(1.0)  # it starts with nothing to connect to
         srv = serve(1)
         row = wait_for(lambda r: r["rate_hz"] > 0, "streaming")
-        assert row["connected"] and row["info"]["world"] == "marble_detour" and isinstance(row["info"]["terrain"], str)
+        assert row["connected"] and row["info"]["world"] == "sidewalk_people" and isinstance(row["info"]["terrain"], str)
+        # A world with people: the robot tracks them (the first walks into its laser's range within seconds).
+        assert wait_for(lambda r: (r["people"] or 0) > 0, "tracking people")["people"] <= 3
         assert len(row["pose"]) == 3 and row["model_version"] == deployed_data[1]["model"]["version"]
         # An operator's goal: its control messages then aim there (the goal they imply, in odometry, is it).
         x, y = row["pose"][0] + 6.0, row["pose"][1] + 6.0

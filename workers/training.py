@@ -55,6 +55,16 @@ def _atomic_save(obj, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def _view_pair_batches(ds: Dataset, idx: np.ndarray, rng: np.random.Generator, config: TrainConfig,
+                       steps_per_epoch: int):
+    """One epoch's batches of ``idx`` in a fresh random order, each with the two views paired per sample
+    (``view_pairs``): (batch, first views' rows, second views' rows)."""
+    order = rng.permutation(idx)
+    for s in range(steps_per_epoch):
+        batch = order[s * config.batch_size:(s + 1) * config.batch_size]
+        yield batch, *view_pairs(ds.offsets, batch, rng, config.view_gap)
+
+
 def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, progress: bool = True,
                 samples: np.ndarray | None = None, stop_after_epochs: int | None = None,
                 on_epoch: Callable[[int, int, float], None] | None = None) -> Path:
@@ -105,11 +115,8 @@ def train_model(dataset_dir: str | Path, out: str | Path, config: TrainConfig, p
     model.train()
     for epoch in range(start_epoch, config.epochs):
         t0 = time.perf_counter()
-        order = rng.permutation(idx)
         losses = []
-        for s in range(steps_per_epoch):
-            batch = order[s * config.batch_size:(s + 1) * config.batch_size]
-            r1, r2 = view_pairs(ds.offsets, batch, rng, config.view_gap)
+        for batch, r1, r2 in _view_pair_batches(ds, idx, rng, config, steps_per_epoch):
             v1, v2 = prepare_patches(ds.views[r1]), prepare_patches(ds.views[r2])
             terms = training_loss(model, v1, v2, ipt_all[batch], config, gen)
             opt.zero_grad()
@@ -175,11 +182,8 @@ def distill_visual(teacher: torch.nn.Module, ds: Dataset, idx: np.ndarray, confi
     student.train()
     for epoch in range(start, n_epochs):
         t0 = time.perf_counter()
-        order = rng.permutation(idx)
         losses = []
-        for s in range(steps_per_epoch):
-            batch = order[s * config.batch_size:(s + 1) * config.batch_size]
-            r1, r2 = view_pairs(ds.offsets, batch, rng, config.view_gap)
+        for _, r1, r2 in _view_pair_batches(ds, idx, rng, config, steps_per_epoch):
             loss = distillation_step_loss(student, teacher, prepare_patches(ds.views[np.concatenate([r1, r2])]),
                                           config.augment, gen)
             opt.zero_grad()
