@@ -64,30 +64,33 @@ def grid_lookup(grid: np.ndarray, spec: CostmapSpec):
 
 
 def plan_on_grid(grid: np.ndarray, goal_base_xy: np.ndarray, obstacles_xy: np.ndarray, spec: CostmapSpec,
-                 settings: PlannerSettings = PlannerSettings(), people: np.ndarray | None = None) -> Plan:
+                 settings: PlannerSettings = PlannerSettings(), people: np.ndarray | None = None,
+                 may_wait: bool = True) -> Plan:
     """The arcs scored on a base-frame cost grid (NaN = unseen), the goal and the laser's points; ``people``
-    (a tracker's ``(x, y, vx, vy) [N, 4]``, base frame; None: none tracked) add their cost and give way."""
+    (a tracker's ``(x, y, vx, vy) [N, 4]``, base frame; None: none tracked) add their cost, and the robot
+    stands for them unless ``may_wait`` is False (``GiveWay``)."""
     cost_at = grid_lookup(grid, spec)
     if people is None:
         return choose_arc(np.asarray(goal_base_xy, float), obstacles_xy, cost_at, settings)
     people = np.asarray(people, dtype=np.float64).reshape(-1, 4)
     return choose_arc(np.asarray(goal_base_xy, float), obstacles_xy, with_people(cost_at, people, settings), settings,
-                      people_xy=people[:, :2])
+                      people_xy=people[:, :2] if may_wait else None)
 
 
 def plan_frame(image: np.ndarray, goal_base_xy: np.ndarray, obstacles_xy: np.ndarray, model: TerrainCostModel,
                projector: CostmapProjector, settings: PlannerSettings = PlannerSettings(),
                stream: StreamCellCosts | None = None, pose: tuple[float, float, float] | None = None,
-               owner: object = None, people: np.ndarray | None = None) -> tuple[Plan, np.ndarray, int]:
+               owner: object = None, people: np.ndarray | None = None, may_wait: bool = True
+               ) -> tuple[Plan, np.ndarray, int]:
     """One planning step on an RGB frame; returns the plan, the float cost grid (NaN = unseen) and how many
-    cells' patches were encoded; ``people`` as for ``plan_on_grid``.
+    cells' patches were encoded; ``people`` and ``may_wait`` as for ``plan_on_grid``.
     stream and pose (odometry, of this frame): encode only the cells the stream has not costed yet, under
     ``owner`` (what made the costs: the stream forgets them when it changes)."""
     if stream is not None and pose is not None:
         grid, encoded = stream.cost_grid(projector, image, pose, model.patch_cost, owner)
     else:
         grid, encoded = terrain_cost_grid(projector, image, model.patch_cost), len(projector.visible_index)
-    return plan_on_grid(grid, goal_base_xy, obstacles_xy, projector.spec, settings, people), grid, encoded
+    return plan_on_grid(grid, goal_base_xy, obstacles_xy, projector.spec, settings, people, may_wait), grid, encoded
 
 
 def costmap_message(grid: np.ndarray, spec: CostmapSpec) -> dict:

@@ -97,6 +97,27 @@ class Plan:
                 "chosen": int(self.chosen), "command": {"v": self.v, "omega": self.omega}}
 
 
+@dataclass
+class GiveWay:
+    """How long a robot has stood for people. It may stand for them (``choose_arc``'s ``people_xy``) for up to
+    ``limit_s`` at a time; past that it plans as if they were the world (a turn in place is allowed again)
+    until it drives on: someone standing in its way is not waited for for ever."""
+    limit_s: float = 4.0
+    since_s: float = float("inf")  # when the current stand began (inf: driving)
+
+    def may_wait(self, now_s: float) -> bool:
+        return now_s - self.since_s < self.limit_s
+
+    def planned(self, v: float, omega: float, now_s: float) -> bool:
+        """Note the command planned at ``now_s``; True where it stands (v = omega = 0)."""
+        standing = v == 0.0 and omega == 0.0
+        if standing:
+            self.since_s = min(self.since_s, now_s)
+        elif v > 0:
+            self.since_s = float("inf")
+        return standing
+
+
 def sample_arcs(s: PlannerSettings) -> tuple[np.ndarray, np.ndarray]:
     """Curvatures ``[K]`` and points ``[K, N+1, 2]`` of arcs from the origin heading +x, s from 0 to the horizon."""
     k = np.linspace(-s.max_curvature_per_m, s.max_curvature_per_m, s.n_arcs)

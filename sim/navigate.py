@@ -28,7 +28,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from alignav.models.costmap import CostmapProjector, CostmapSpec, CostMemory, terrain_cost_grid, to_base, to_world
-from alignav.models.planner import PERSON_POINTS_M, PlannerSettings, choose_arc, clearance_penalty, cost_to_go, scan_to_points, with_people
+from alignav.models.planner import (
+    PERSON_POINTS_M,
+    GiveWay,
+    PlannerSettings,
+    choose_arc,
+    clearance_penalty,
+    cost_to_go,
+    scan_to_points,
+    with_people,
+)
 
 from .base_control import BaseController
 from .people import PEOPLE_HZ, Crowd, nearest_person_m, people_in_view
@@ -215,13 +224,12 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
              timeout_s: float = 60.0, spec: CostmapSpec = CostmapSpec(),
              on_plan: Callable[[dict], None] | None = None,
              recovery: StallRecovery | None = StallRecovery(), crowd: Crowd | None = None,
-             give_way_s: float = 4.0) -> NavigationResult:
+             give_way: GiveWay | None = None) -> NavigationResult:
     """Drive to ``goal_xy`` (world, m). patch_cost None: geometric only (alpha is forced to 1).
     recovery None: no stall recovery (the planner's command is held, stalled or not).
     crowd: the world's people, stepped at PEOPLE_HZ as the robot drives (they react to it) and planned
-    around (``_plan``); the result counts contacts with them. Boxed in by people, the robot stands for up to
-    ``give_way_s`` at a time; then it plans as if they were the world (turning in place towards its goal's
-    side or another heading): someone standing in its way is not waited for for ever."""
+    around (``_plan``); the result counts contacts with them. Boxed in by people, the robot stands for them
+    as long as ``give_way`` allows at a time (default ``GiveWay()``, 4 s)."""
     if patch_cost is None:
         settings = PlannerSettings(**{**settings.to_dict(), "alpha": 1.0})
     projector = CostmapProjector(robot.camera, spec) if patch_cost is not None else None
@@ -233,7 +241,8 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
     goal = np.asarray(goal_xy, dtype=float)
     path, terrains, plan_ms, people = [], [], [], []
     steps_per_people = int(round(1.0 / (PEOPLE_HZ * robot.dt)))
-    collisions, touching, min_gap, waits, standing_since = 0, False, float("inf"), 0, float("inf")
+    collisions, touching, min_gap, waits = 0, False, float("inf"), 0
+    give_way = give_way or GiveWay()
     previous = (None, None)  # the last plan's curvature if it drove, its turn rate if it turned in place
     next_plan, wall0, reached = 0, time.perf_counter(), False
     for k in range(int(timeout_s / robot.dt)):
@@ -256,15 +265,11 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
                 reached = True
                 break
             t0 = time.perf_counter()
-            may_wait = robot.time_s - standing_since < give_way_s
             plan, pose = _plan(robot, goal, memory, projector, patch_cost, spec, settings,
-                               stalls.marks, previous, crowd, may_wait)
-            if crowd is not None and plan.v == 0.0 and plan.omega == 0.0:
+                               stalls.marks, previous, crowd, give_way.may_wait(robot.time_s))
+            if give_way.planned(plan.v, plan.omega, robot.time_s) and crowd is not None:
                 stalls.hold(robot)
                 waits += 1
-                standing_since = min(standing_since, robot.time_s)
-            elif plan.v > 0:
-                standing_since = float("inf")
             previous = (float(plan.curvatures[plan.chosen]), None) if plan.v > 0 else (None, plan.omega or None)
             plan_ms.append((time.perf_counter() - t0) * 1000)
             base.set(plan.v, plan.omega)

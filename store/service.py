@@ -29,7 +29,7 @@ from alignav.models.config import TRAINED_METHODS, PaternConfig, TrainConfig
 from alignav.models.costmap import CostmapProjector, CostmapSpec, StreamCellCosts, terrain_cost_grid
 from alignav.models.costmodel import TerrainCostModel, costmap_message, plan_frame
 from alignav.models.errors import AlignavError, BagError, ProfileError
-from alignav.models.planner import PlannerSettings
+from alignav.models.planner import GiveWay, PlannerSettings
 from alignav.models.profile import RobotProfile
 from alignav.models.serving import SpeedTable
 from alignav.models.utility import RankingError, validate_ranking
@@ -505,11 +505,12 @@ class Service:
     def plan_for(self, frame: bytes, profile_name: str, goal_xy: tuple[float, float],
                  obstacles_xy: np.ndarray | None = None, with_costmap: bool = False,
                  stream: StreamCellCosts | None = None, pose: tuple[float, float, float] | None = None,
-                 people: np.ndarray | None = None) -> dict:
+                 people: np.ndarray | None = None, give_way: GiveWay | None = None) -> dict:
         """One planning step on a frame: the arcs with their cost terms, the chosen one, the command (v, omega).
         stream and pose: a robot's stream remembers the cells it costed and encodes only new ones (None, or
         no pose: every cell in view is encoded). people: the robot's tracked people ``(x, y, vx, vy)``, base
-        frame: planned around with their social cost, and given way to (echoed in the answer)."""
+        frame: planned around with their social cost, and given way to for as long as the stream's
+        ``give_way`` allows at a time (echoed in the answer)."""
         t0 = time.perf_counter()
         profile, projector = self.projector(profile_name)
         image = decode_frame(frame, profile)  # a bad frame is refused before any model is loaded
@@ -517,7 +518,9 @@ class Service:
         obstacles = np.zeros((0, 2)) if obstacles_xy is None else obstacles_xy
         plan, grid, encoded = plan_frame(image, np.asarray(goal_xy, float), obstacles, cost_model, projector,
                                          PlannerSettings(), stream, pose, owner=(model.id, dep.utility_revision, profile_name),
-                                         people=people)
+                                         people=people, may_wait=give_way is None or give_way.may_wait(time.monotonic()))
+        if give_way is not None:
+            give_way.planned(plan.v, plan.omega, time.monotonic())
         out = {"model_id": model.id, "model_version": model.version, **plan.as_json(), "cells_encoded": encoded,
                "cells_in_view": len(projector.visible_index)}
         if people is not None:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from alignav.models.classical import ClassicalSettings, person_costs, social_costs
-from alignav.models.planner import PlannerSettings, choose_arc, with_people
+from alignav.models.planner import GiveWay, PlannerSettings, choose_arc, with_people
 from alignav.sim.navigate import navigate
 from alignav.sim.people import Crowd
 from alignav.sim.robot import HuskyRobot
@@ -65,6 +65,15 @@ def test_boxed_in_by_a_person_it_stands_and_waits_but_by_a_wall_it_turns():
     open_field = choose_arc(goal, body, with_people(None, np.array([[3.0, 0.0, 0.0, 0.0]]), PlannerSettings()),
                             PlannerSettings(), people_xy=person_far)
     assert open_field.v > 0 and abs(open_field.curvatures[open_field.chosen]) > 0.1
+
+
+def test_a_robot_stands_for_people_only_so_long_at_a_time():
+    g = GiveWay(limit_s=4.0)
+    assert g.may_wait(0.0)
+    assert g.planned(0.0, 0.0, 1.0) and g.may_wait(4.9)  # standing since t = 1 s
+    assert g.planned(0.0, 0.0, 3.0) and not g.may_wait(5.0)  # 4 s of it: it may no longer
+    assert not g.planned(0.0, 0.7, 5.2) and not g.may_wait(5.4)  # turning in place is still no way on
+    assert not g.planned(0.5, 0.1, 6.0) and g.may_wait(6.1)  # driving on ends the stand
 
 
 def _greenness_cost(patches: np.ndarray) -> np.ndarray:

@@ -233,6 +233,10 @@ def test_a_robot_that_tracks_people_has_them_planned_round_given_way_to_and_show
         assert waiting["people"] == person
         shown = next_about(viewer, "walker-aware", lambda m: (m.get("plan") or {}).get("people") is not None)
         assert shown["plan"]["people"] == person  # the live view draws them beside the plan
+        # Someone who stays in the way is waited for 4 s at a time; then the robot goes round after all.
+        time.sleep(4.2)
+        impatient = robot.step(frames[0], goal_x=6.0, goal_y=0.0, scan=scan, people=person, pose=[0.0, 0.0, 0.0])
+        assert impatient["command"]["v"] == 0.0 and impatient["command"]["omega"] != 0.0
         turning = robot.step(frames[0], goal_x=6.0, goal_y=0.0, scan=scan, pose=[0.0, 0.0, 0.0])
         assert turning["command"]["v"] == 0.0 and turning["command"]["omega"] != 0.0 and turning.get("people") is None
         # A person standing where the plan would go costs the arcs that pass them: the plan keeps further away.

@@ -12,7 +12,7 @@ from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
 
 from alignav.models.costmap import StreamCellCosts
 from alignav.models.errors import AlignavError
-from alignav.models.planner import scan_to_points
+from alignav.models.planner import GiveWay, scan_to_points
 from alignav.store.errors import InvalidRequest
 
 from ..auth import websocket_role
@@ -159,6 +159,7 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
     latest: dict = {"control": None}  # the newest control message; each frame is planned with the one before it
     frames = NewestInput()  # (frame, its control): the newest frame wins
     cells = StreamCellCosts()  # the cells this robot's frames have costed: with a pose, only new ones are encoded
+    give_way = GiveWay()  # how long it has stood for its tracked people
     session, _ = registry.connect(name, frames.ready)  # a connection it replaced is woken and closes itself
 
     async def error(status: int, detail: str, **extra) -> None:
@@ -216,7 +217,7 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
             try:
                 result = await run_inference(ws.app, service.plan_for, frame, profile, control["goal"],
                                              control["obstacles"], costmap, cells, control["pose"], control["people"],
-                                             sheddable=False)
+                                             give_way, sheddable=False)
             except AlignavError as err:
                 await error(status_of(err), str(err), seq=seq, dropped=dropped)
                 continue
