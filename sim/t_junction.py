@@ -134,14 +134,20 @@ def drive_junction(trial: int, driver, timeout_s: float = 25.0) -> JunctionRun:
 
 def demonstrations(trials: int, seed: int = 0, on_run: Callable[[str], None] | None = None
                    ) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Scripted demonstrations, half of each mode: observations ``[N, OBS_SIZE]``, the paths that followed
-    ``[N, PATH_STEPS, 2]`` and each run's mode (as it came out); ``on_run(mode)`` after each run."""
+    """Scripted demonstrations in pairs, one of each mode from the same start (the same seed: robot and person
+    start alike, so the two ways part from one state, as at a real junction): observations ``[N, OBS_SIZE]``,
+    the paths that followed ``[N, PATH_STEPS, 2]`` and each run's mode (as it came out); ``on_run(mode)``
+    after each run. (Each run from a start of its own let a network tell the ways apart by the start alone:
+    the diffusion policy's denoiser learned to ignore its noise and drew one path per state.)"""
     obs, paths, modes = [], [], []
     rng = np.random.default_rng(seed)
     goal = np.asarray(load_world(WORLD).goal.center, dtype=float)
+    start_seed = 0
     for t in range(trials):
         mode = "yield" if t % 2 == 0 else "pass"
-        run = drive_junction(int(rng.integers(1 << 30)), lambda pose, vel, o, mode=mode: expert_command(
+        if t % 2 == 0:
+            start_seed = int(rng.integers(1 << 30))
+        run = drive_junction(start_seed, lambda pose, vel, o, mode=mode: expert_command(
             mode, pose, goal, _person_from_obs(o, pose)))
         every = int(round(PATH_DT_S * PEOPLE_HZ))
         per_plan = int(round(PEOPLE_HZ / PLAN_HZ))

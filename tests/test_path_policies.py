@@ -93,3 +93,15 @@ def test_the_yielding_demonstrator_stops_short_lets_the_person_by_and_goes_on():
     assert run.mode == "yield" and run.collisions == 0 and run.reached
     waited = run.robot[np.argmin(np.abs(run.person[:, 1] - CROSSING[1])), 0]  # where it was as they crossed
     assert waited < CROSSING[0] - YIELD_GAP_M + 0.2
+
+
+@pytest.mark.slow  # two runs in the simulator
+def test_the_junction_demonstrations_part_two_ways_from_one_start():
+    # Each pair is one start, demonstrated both ways: the two ways part from the same state, so a policy
+    # cannot tell them apart by where it started (it must model both).
+    from alignav.sim.t_junction import demonstrations
+    obs, paths, modes = demonstrations(2)
+    assert modes == ["yield", "pass"]
+    assert int(np.all(obs == obs[0], axis=1).sum()) == 2  # the first state of each run, and only those
+    firsts = np.flatnonzero(np.all(obs == obs[0], axis=1))
+    assert paths[firsts[0], -1, 0] < paths[firsts[1], -1, 0] - 0.5  # from it, the yielding run goes less far
