@@ -20,6 +20,9 @@ Steps, each a function below:
 6. ``time_optimal_command``: the 1-D time-optimal speed along the chosen arc (accelerate, cruise,
    brake to stop at the goal) and omega = v * curvature; close to a goal that lies far off the heading
    the robot turns in place instead (no arc is tight enough, and it would orbit the goal).
+7. Among people (a tracker's positions and velocities): ``with_people`` adds their social cost to the
+   terrain's, and ``choose_arc`` stands for them where they box it in (``waits_for_people``) or where it
+   would turn away with one near; ``GiveWay`` bounds how long it stands at a time.
 Units: metres, seconds, radians; costs in [0, 1].
 """
 
