@@ -264,3 +264,23 @@ def test_the_watch_hands_on_each_robots_newest_state_and_reconnects():
     assert last_r1 and all(m["i"] % 2 == 1 for m in last_r1)
     assert max(m["i"] for m in last_r1) == 199  # the newest state always gets through
     assert any("watching" in s for s in states) and any("reconnecting" in s for s in states)
+
+
+def test_the_people_a_plan_went_round_are_drawn_and_those_gone_are_hidden():
+    import viser
+
+    from alignav.bench.live import free_port
+    from alignav.webui.draw import draw_people
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        bodies: list = []
+        draw_people(server, "/robots/r0/people", [[1.0, 2.0, 0.5, 0.0], [3.0, -1.0, 0.0, 0.0]], bodies)
+        assert len(bodies) == 2 and all(b.visible for b in bodies)
+        assert tuple(bodies[1].position) == pytest.approx((3.0, -1.0, 0.85))  # upright, standing on the ground
+        draw_people(server, "/robots/r0/people", [[5.0, 6.0, 0.0, 0.0]], bodies)
+        assert len(bodies) == 2 and bodies[0].visible and not bodies[1].visible  # kept for the next, hidden
+        assert tuple(bodies[0].position) == pytest.approx((5.0, 6.0, 0.85))
+        draw_people(server, "/demonstrate/people", [[1.0, 1.0]], (kept := []), offset=(-40.0, 0.0))
+        assert tuple(kept[0].position) == pytest.approx((-39.0, 1.0, 0.85))  # a tab's ground offset
+    finally:
+        server.stop()
