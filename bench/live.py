@@ -135,7 +135,7 @@ def _expect(r: httpx.Response, status: int, what: str) -> dict:
     return r.json()
 
 
-def run_pipeline(server: Server, bag_file: Path, epochs: int = 3) -> dict:
+def run_pipeline(server: Server, bag_file: Path, epochs: int = 3, config: dict | None = None) -> dict:
     """Everything through the API, as its users do it: upload a bag (robot), build its dataset and train and
     cluster a model (admin), rank the clusters in id order (operator) and deploy. Returns every answer."""
     c, out = server.client, {}
@@ -146,7 +146,7 @@ def run_pipeline(server: Server, bag_file: Path, epochs: int = 3) -> dict:
                        headers=auth("admin")), 202, "dataset")
     out["dataset_job"] = server.wait_job(r["job_id"])
     out["dataset"] = _expect(c.get(f"/v1/datasets/{r['id']}", headers=auth("admin")), 200, "dataset")
-    r = _expect(c.post("/v1/models", json={"dataset_id": r["id"], "method": "sterling", "config": {"epochs": epochs}},
+    r = _expect(c.post("/v1/models", json={"dataset_id": r["id"], "method": "sterling", "config": {"epochs": epochs} | (config or {})},
                        headers=auth("admin")), 202, "model")
     out["model_job"] = server.wait_job(r["job_id"])
     model_id = r["id"]

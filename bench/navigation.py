@@ -28,6 +28,7 @@ from scipy.spatial.distance import directed_hausdorff
 
 from alignav.bench.report import save
 from alignav.bench.representation import dataset_for, recordings
+from alignav.bench.representation import model_dir as cached_model_dir
 from alignav.models.clustering import majority_tags, select_k
 from alignav.models.config import SERVE_ARCH, VISUAL_ARCH, TrainConfig
 from alignav.models.costmodel import TerrainCostModel
@@ -143,8 +144,7 @@ class CostModels:
         # Distilled into serve_arch as a user's model is (None: the trained encoder serves)
         config = TrainConfig(epochs=epochs, seed=seed, visual_arch=VISUAL_ARCH, serve_arch=serve_arch)
         self.visual_arch = config.deployed_arch
-        served = f"-to-{self.visual_arch}" if config.distills else ""
-        model_dir = cache / "models" / f"{self.ds.root.name}-sterling-{VISUAL_ARCH}{served}-e{epochs}-s{seed}"
+        model_dir = cached_model_dir(cache, self.ds, config)
         if not model_dir.exists():
             from alignav.workers.training import train_model
             train_model(self.ds.root, model_dir, config)
@@ -222,7 +222,7 @@ def run_trial(spec: WorldSpec, method_cost, seed: int, settings: PlannerSettings
     with Scene(spec, seed=seed, renderer="auto") as scene:
         xy, yaw = start_pose(spec, rng)
         robot = HuskyRobot(scene, xy, yaw, rng)
-        crowd = Crowd(scene, rng) if spec.people or spec.replay is not None else None
+        crowd = Crowd(scene, rng) if spec.has_people else None
         result = navigate(scene, robot, spec.goal.center, spec.goal.radius_m, method_cost, settings,
                           timeout_s=timeout_s, crowd=crowd)
     return xy, result
@@ -271,7 +271,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
                 start_xy, res = run_trial(spec, cost, 1000 + t, settings, timeout)
                 m = path_metrics(spec, res.path, res.terrains, res.reached, reference_path(spec, start_xy),
                                  res.collisions)
-                if spec.people or spec.replay is not None:
+                if spec.has_people:
                     m |= {"collisions": res.collisions, "min_person_distance_m": res.min_person_distance_m,
                           "waits": res.waits}
                 per.append(m | {"plan_ms_median": float(np.median(res.plan_ms)) if res.plan_ms else 0.0})
@@ -285,7 +285,7 @@ def main(out: str, worlds: list[str], trials: int, cache: str, epochs: int, meth
                 "successes": int(sum(p["success"] for p in per)), "trials": trials,
                 "hausdorff_m": float(np.mean([p["hausdorff_m"] for p in per])),
                 "aligned_pct": float(np.mean([p["aligned_pct"] for p in per])), "per_trial": per}
-            if spec.people or spec.replay is not None:
+            if spec.has_people:
                 entry[method] |= {"collisions": int(sum(p["collisions"] for p in per)),
                                   "min_person_distance_m": float(min(p["min_person_distance_m"] for p in per))}
         # Hand-made worlds' maps go beside the results; generated ones' beside their world files.

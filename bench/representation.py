@@ -139,6 +139,14 @@ def utility_check(z_train: np.ndarray, tags_train: np.ndarray, z_test: np.ndarra
     return {"k": clusters.k, "ranking": groups, "clusters": per, "order_violations": violations}
 
 
+def model_dir(cache_dir: Path, train_ds, config: TrainConfig) -> Path:
+    """Where the benchmarks keep a model trained on ``train_ds`` with ``config`` (its method, architecture, the
+    encoder it is distilled into, epochs and seed name it)."""
+    served = f"-to-{config.deployed_arch}" if config.distills else ""
+    return (cache_dir / "models" /
+            f"{train_ds.root.name}-{config.method}-{config.visual_arch}{served}-e{config.epochs}-s{config.seed}")
+
+
 def method_entry(method: str, train_ds, test_views: np.ndarray, test_tags: np.ndarray, epochs: int, seed: int,
                  arch: str, cache_dir: Path, preference: dict[str, int], serve_arch: str | None = SERVE_ARCH) -> dict:
     """One method trained (or reused from the cache) at one training seed, scored on the held-out views:
@@ -150,15 +158,14 @@ def method_entry(method: str, train_ds, test_views: np.ndarray, test_tags: np.nd
         z = scaler.transform(pixel_features(test_views))
         return evaluate(z, test_tags, seed) | {"train_seconds": time.perf_counter() - t0}
     config = TrainConfig(method=method, epochs=epochs, seed=seed, visual_arch=arch, serve_arch=serve_arch)
-    served_arch = f"-to-{config.deployed_arch}" if config.distills else ""
-    model_dir = cache_dir / "models" / f"{train_ds.root.name}-{method}-{arch}{served_arch}-e{epochs}-s{seed}"
-    if not model_dir.exists():
-        train_model(train_ds.root, model_dir, config)
-    metrics = json.loads((model_dir / "metrics.json").read_text())
-    visual = load_model(model_dir).visual
+    where = model_dir(cache_dir, train_ds, config)
+    if not where.exists():
+        train_model(train_ds.root, where, config)
+    metrics = json.loads((where / "metrics.json").read_text())
+    visual = load_model(where).visual
     z = encode_patches(visual, test_views)
     entry = evaluate(z, test_tags, seed) | {"train_seconds": metrics["train_seconds"]}
-    teacher = load_teacher_visual(model_dir)
+    teacher = load_teacher_visual(where)
     if teacher is not None:
         z_teacher = encode_patches(teacher, test_views)
         cosine = np.sum(z * z_teacher, axis=1)  # both unit vectors
@@ -172,7 +179,7 @@ def method_entry(method: str, train_ds, test_views: np.ndarray, test_tags: np.nd
         entry["utility_check"] = utility_check(z_train, np.array(train_ds.tags), z, test_tags, preference, seed)
         # The same held-out views through the encoder as the server would serve it (calibrated on the model's
         # own views, chosen by measurement on this machine): the figure must not move with the serving path.
-        encoder, report = choose_serving(visual, np.load(model_dir / "calibration_views.npy"))
+        encoder, report = choose_serving(visual, np.load(where / "calibration_views.npy"))
         served = evaluate(encode_with(encoder, test_views), test_tags, seed)
         entry["served"] = {"path": report.chosen, "kmeans_accuracy": served["kmeans_accuracy"],
                            "nmi": served["nmi"], "accuracy_change": served["kmeans_accuracy"] - entry["kmeans_accuracy"]}

@@ -146,7 +146,10 @@ def main(out: str, seconds: float = 60.0, clients: int = 8, rate_hz: float = 10.
         server = Server(tmp / "data", workers=1)
         try:
             print("deploying a model through the API (upload, dataset, 3 epochs, ranking, deployment)")
-            run_pipeline(server, tmp / "run.mcap", epochs=3)
+            # The distilled encoder serves, as after a full training: 3 epochs distil short of the 0.98 cosine
+            # a kept student needs, and the model would serve the 3.5 times dearer trained encoder instead.
+            # (Speed does not depend on what the weights learned.)
+            run_pipeline(server, tmp / "run.mcap", epochs=3, config={"distill_min_cosine": -1.0})
             result = {"single": single_client(server, frames, requests),
                       "concurrent": concurrent_clients(server, frames, clients, rate_hz, seconds, poses),
                       "concurrent_without_pose": concurrent_clients(server, frames, clients, rate_hz, seconds),

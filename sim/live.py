@@ -117,7 +117,7 @@ class _Driver:
         x, y, yaw = start_pose(self.world, cfg.seed)
         self.robot = HuskyRobot(self.scene, (x, y), yaw, np.random.default_rng(cfg.seed), physics_hz=cfg.physics_hz)
         w = self.world
-        self.crowd = Crowd(self.scene, np.random.default_rng(cfg.seed)) if w.people or w.replay is not None else None
+        self.crowd = Crowd(self.scene, np.random.default_rng(cfg.seed)) if w.has_people else None
         self.steps_per_people = max(1, int(round(1.0 / (PEOPLE_HZ * self.robot.dt))))
         default_goal = cfg.goal_xy or (w.goal.center if w.goal is not None else (x + 5.0, y))
         self.goal = np.asarray(default_goal, dtype=float)

@@ -40,7 +40,7 @@ from alignav.models.planner import (
 )
 
 from .base_control import BaseController
-from .people import PEOPLE_HZ, Crowd, nearest_person_m, people_in_view
+from .people import PEOPLE_HZ, Contacts, Crowd, people_in_view
 from .robot import CHASSIS_SIZE_M, HuskyRobot, laser_angles
 from .scene import Scene
 
@@ -241,17 +241,14 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
     goal = np.asarray(goal_xy, dtype=float)
     path, terrains, plan_ms, people = [], [], [], []
     steps_per_people = int(round(1.0 / (PEOPLE_HZ * robot.dt)))
-    collisions, touching, min_gap, waits = 0, False, float("inf"), 0
+    contacts, waits = Contacts(), 0
     give_way = give_way or GiveWay()
     previous = (None, None)  # the last plan's curvature if it drove, its turn rate if it turned in place
     next_plan, wall0, reached = 0, time.perf_counter(), False
     for k in range(int(timeout_s / robot.dt)):
         if crowd is not None and k % steps_per_people == 0:
             crowd.step(steps_per_people * robot.dt, np.asarray(robot.true_pose()[:2]))
-            gap = nearest_person_m(robot, crowd)
-            min_gap = min(min_gap, gap)
-            collisions += int(gap <= 0.0 and not touching)
-            touching = gap <= 0.0
+            contacts.update(robot, crowd)
         backing_off = stalls.backing_off(robot, base, k)
         stuck = not backing_off and recovery is not None and stalls.no_progress(robot)
         if not backing_off and recovery is not None and (base.stalled or stuck):
@@ -286,5 +283,5 @@ def navigate(scene: Scene, robot: HuskyRobot, goal_xy: tuple[float, float], goal
     x, y, _ = robot.true_pose()
     reached = reached and np.hypot(x - goal[0], y - goal[1]) < goal_radius_m + 0.5
     return NavigationResult(np.asarray(path), terrains, bool(reached), len(path) / 20.0,
-                            time.perf_counter() - wall0, plan_ms, stalls.count, collisions, min_gap, waits,
+                            time.perf_counter() - wall0, plan_ms, stalls.count, contacts.count, contacts.nearest_m, waits,
                             np.asarray(people).reshape(len(people), len(crowd), 2) if crowd is not None else None)

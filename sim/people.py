@@ -291,3 +291,19 @@ def people_in_view(crowd: Crowd, pose: tuple[float, float, float], range_m: floa
     c, s = np.cos(pose[2]), np.sin(pose[2])
     rel_v = vel[near] @ np.array([[c, -s], [s, c]])
     return np.column_stack([to_base(pos[near], pose), rel_v])
+
+
+class Contacts:
+    """A run's contacts with people, updated at each people step: separate contacts (a touch that lasts counts
+    once) and the nearest approach of the chassis to a body (m)."""
+
+    def __init__(self) -> None:
+        self.count, self.nearest_m, self._touching = 0, float("inf"), False
+
+    def update(self, robot: HuskyRobot, crowd: Crowd) -> float:
+        """The gap now (``nearest_person_m``), counted."""
+        gap = nearest_person_m(robot, crowd)
+        self.nearest_m = min(self.nearest_m, gap)
+        self.count += int(gap <= 0.0 and not self._touching)
+        self._touching = gap <= 0.0
+        return gap

@@ -30,7 +30,7 @@ from alignav.models.social_features import point_rasters, state_vector
 
 from .base_control import BaseController
 from .navigate import StallRecovery, back_off_distance
-from .people import PEOPLE_HZ, Crowd, nearest_person_m, people_in_view
+from .people import PEOPLE_HZ, Contacts, Crowd, people_in_view
 from .robot import HuskyRobot, laser_angles
 from .scene import Scene
 
@@ -121,19 +121,15 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
     dt_people = steps_per_people * robot.dt
     goal = np.asarray(goal_xy, dtype=float)
     path, people, plan_ms = [], [], []
-    collisions, touching, min_gap, close_s = 0, False, np.inf, 0.0
+    contacts, close_s = Contacts(), 0.0
     wall0, reached, reached_at = time.perf_counter(), False, float("nan")
     blocked_since, backing_until, backing_from = np.inf, -np.inf, np.zeros(2)
     for k in range(int(timeout_s / robot.dt)):
         if k % steps_per_people == 0:
             x, y, yaw = robot.true_pose()
             crowd.step(dt_people, np.array([x, y]))
-            gap = nearest_person_m(robot, crowd)
-            min_gap = min(min_gap, gap)
+            gap = contacts.update(robot, crowd)
             close_s += dt_people if gap < PERSONAL_SPACE_M else 0.0
-            if gap <= 0.0 and not touching:
-                collisions += 1
-            touching = gap <= 0.0
             path.append((x, y, yaw))
             people.append(crowd.positions())
         if k % steps_per_plan == 0:
@@ -185,5 +181,5 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
             break
         crowd.step(dt_people, None)
     delay, extra = crowd.delays()
-    return SocialRun(np.asarray(path), np.asarray(people).reshape(len(people), len(crowd), 2), reached, collisions,
-                     float(min_gap), close_s, delay, extra, reached_at, plan_ms, time.perf_counter() - wall0, branches)
+    return SocialRun(np.asarray(path), np.asarray(people).reshape(len(people), len(crowd), 2), reached, contacts.count,
+                     contacts.nearest_m, close_s, delay, extra, reached_at, plan_ms, time.perf_counter() - wall0, branches)

@@ -21,7 +21,7 @@ from alignav.models.costmap import to_base
 from alignav.models.path_policies import PATH_DT_S, PATH_STEPS, PathPolicy, sample_paths
 
 from .base_control import BaseController
-from .people import PEOPLE_HZ, Crowd, nearest_person_m
+from .people import PEOPLE_HZ, Contacts, Crowd
 from .robot import HuskyRobot
 from .scene import Scene
 from .worlds import load_world
@@ -95,7 +95,7 @@ def drive_junction(trial: int, driver, timeout_s: float = 25.0) -> JunctionRun:
     rng = np.random.default_rng(trial)
     goal = np.asarray(spec.goal.center, dtype=float)
     robot_path, person_path, observations = [], [], []
-    collisions, touching, min_gap, reached = 0, False, np.inf, False
+    contacts, reached = Contacts(), False
     with Scene(spec, seed=trial, renderer="tiny", photos=False) as scene:
         start = np.asarray(spec.start.center) + rng.uniform(-spec.start.radius_m, spec.start.radius_m, 2)
         robot = HuskyRobot(scene, tuple(start), np.radians(spec.start.yaw_deg), rng)
@@ -107,10 +107,7 @@ def drive_junction(trial: int, driver, timeout_s: float = 25.0) -> JunctionRun:
             if k % every_people == 0:
                 pose = np.array(robot.true_pose())
                 crowd.step(every_people * robot.dt, pose[:2])
-                gap = nearest_person_m(robot, crowd)
-                min_gap = min(min_gap, gap)
-                collisions += int(gap <= 0.0 and not touching)
-                touching = gap <= 0.0
+                contacts.update(robot, crowd)
                 robot_path.append(pose)
                 person_path.append(crowd.positions()[0])
             if k % every_plan == 0:
@@ -128,7 +125,7 @@ def drive_junction(trial: int, driver, timeout_s: float = 25.0) -> JunctionRun:
     person = np.array(person_path)
     person = np.where(np.isfinite(person), person, np.array([CROSSING[0], -20.0]))
     robot_xy = np.array(robot_path)
-    return JunctionRun(run_mode(robot_xy[:, :2], person), collisions, reached, float(min_gap), robot_xy, person,
+    return JunctionRun(run_mode(robot_xy[:, :2], person), contacts.count, reached, contacts.nearest_m, robot_xy, person,
                        np.array(observations))
 
 

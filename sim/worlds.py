@@ -217,6 +217,11 @@ class WorldSpec:
         people = f"\n{self.people!r}\n{self.replay!r}" if self.people or self.replay else ""
         return hashlib.sha1(f"{layout}\n{terrains}\n{digests}{people}".encode()).hexdigest()[:12]
 
+    @property
+    def has_people(self) -> bool:
+        """Whether people walk in it (its own, or a replayed crowd)."""
+        return bool(self.people) or self.replay is not None
+
     def preference_rank(self) -> dict[str, int]:
         """Terrain -> rank (0 best) from the evaluation-only preference order."""
         return {t: i for i, group in enumerate(self.preference) for t in group}

@@ -143,3 +143,17 @@ def test_the_representation_table_puts_the_trained_encoder_beside_the_distilled_
                      "visual_arch": "stride2-4stage", "serve_arch": "strided-4stage", "methods": {"sterling": entry}})
     assert "distilled into strided-4stage" in text
     assert "| sterling | stride2-4stage | 0.860 +- 0.040 | 0.850 +- 0.050 | 0.9960 |" in text
+
+
+def test_the_benchmarks_name_a_cached_model_by_what_made_it(tmp_path):
+    # The representation and navigation benchmarks share their models through these names: a model distilled
+    # for serving is never taken for one that serves its trained encoder, nor another seed's or length's.
+    from types import SimpleNamespace
+
+    from alignav.bench.representation import model_dir
+    ds = SimpleNamespace(root=tmp_path / "collection-train-4x60s")
+    assert model_dir(tmp_path, ds, TrainConfig(epochs=50, seed=1)).name == \
+        "collection-train-4x60s-sterling-stride2-4stage-to-strided-4stage-e50-s1"
+    assert model_dir(tmp_path, ds, TrainConfig(epochs=50, seed=1, serve_arch=None)).name == \
+        "collection-train-4x60s-sterling-stride2-4stage-e50-s1"
+    assert model_dir(tmp_path, ds, TrainConfig(epochs=50, seed=1)).parent == tmp_path / "models"

@@ -33,7 +33,7 @@ SCAND_TAGS = ("with_traffic", "against_traffic", "sidewalk", "street_crossing", 
 
 def people_worlds() -> list[str]:
     """Built-in worlds with people (their own or a replayed crowd), the doorway first."""
-    names = [n for n in builtin_worlds() if (w := load_world(n)).people or w.replay is not None]
+    names = [n for n in builtin_worlds() if load_world(n).has_people]
     return sorted(names, key=lambda n: (n != "social_doorway", n))
 
 
