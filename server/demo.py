@@ -105,7 +105,9 @@ def first_model(api: ApiClient, work: Path, duration_s: float, epochs: int, seed
     rec = api.upload_recording(f"demo-{seed}", mcap.read_bytes())
     ds = api.create_dataset([rec["id"]])
     follow_job(api, ds["job_id"], "dataset")
-    model = api.create_model(ds["id"], {"epochs": epochs, "seed": seed})
+    # The trained encoder serves: a demo's few epochs distil short of the 0.98 cosine a kept student needs
+    # (15 epochs: 0.62, measured), so distilling would cost it 8 epochs for a student it then drops.
+    model = api.create_model(ds["id"], {"epochs": epochs, "seed": seed, "serve_arch": None})
     follow_job(api, model["job_id"], f"STERLING training ({epochs} epochs) + clustering")
     snap = api.snapshot(model["id"])
     ranking = scripted_ranking(snap.clusters, world.preference)
