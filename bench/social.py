@@ -224,6 +224,7 @@ def summarise(trials: list[dict]) -> dict:
         return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
     return {"trials": len(trials), "successes": sum(bool(t["reached"]) and t["collisions"] == 0 for t in trials),
             "classical_share": mean("classical_share") if all("classical_share" in t for t in trials) else 1.0,
+            "vetoed_share": mean("vetoed_share") if all("vetoed_share" in t for t in trials) else 0.0,
             "collisions": sum(int(t["collisions"]) for t in trials),
             "min_person_distance_m": float(min(t["min_person_distance_m"] for t in trials)),
             "personal_space_s": mean("personal_space_s"), "person_delay_s": mean("person_delay_s"),
@@ -326,12 +327,13 @@ def markdown(r: dict) -> str:
     if "closed_loop" in r:
         lines += ["Closed loop in the simulator (Husky, people by social force).", "",
                   "| scenario | method | successes | collisions | min distance (m) | personal space (s) | "
-                  "person delay (s) | time to goal (s) | C planned |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+                  "person delay (s) | time to goal (s) | C planned | L vetoed |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for sc, by_method in r["closed_loop"].items():
             for m, s in by_method.items():
                 lines.append(f"| {sc} | {m} | {s['successes']}/{s['trials']} | {s['collisions']} | "
                              f"{s['min_person_distance_m']:.2f} | {s['personal_space_s']:.2f} | {s['person_delay_s']:.2f} | "
-                             f"{s['time_to_goal_s']:.1f} | {s.get('classical_share', 1.0):.2f} |")
+                             f"{s['time_to_goal_s']:.1f} | {s.get('classical_share', 1.0):.2f} | {s.get('vetoed_share', 0.0):.2f} |")
         lines.append("")
     if "t_junction" in r:
         j = r["t_junction"]
@@ -347,16 +349,26 @@ def markdown(r: dict) -> str:
         lines.append("")
     if "learned" in r:
         t = r["learned"]["training"]
-        lines += ["Learned planners: training on this CPU.", "", "| network | states | train (s) | loss first -> last |",
-                  "| --- | --- | --- | --- |"]
+        lines += ["Learned planners: training on this CPU (epoch kept: the lowest validation loss).", "",
+                  "| network | states | train (s) | loss first -> last | epoch kept | validation loss kept |",
+                  "| --- | --- | --- | --- | --- | --- |"]
         for name in ("bc", "bc_dn", "gate", "medirl"):
             if name in t:
+                val = t[name].get("validation_loss") or []
+                kept = f"{t[name]['kept_epoch']}" if "kept_epoch" in t[name] else "last"
                 lines.append(f"| {name} | {t[name]['states']} | {t[name]['train_seconds']:.0f} | "
-                             f"{t[name].get('first_loss', float('nan')):.3f} -> {t[name]['final_loss']:.3f} |")
+                             f"{t[name].get('first_loss', float('nan')):.3f} -> {t[name]['final_loss']:.3f} | {kept} | "
+                             f"{(min(val) if val else float('nan')):.3f} |")
         lines.append("")
         if "gate" in r["learned"]:
+            gate_t = t.get("gate", {})
+            chosen = (f" F takes C where M's probability reaches {gate_t['threshold']:.2f}, the threshold at which F "
+                      f"was compliant on the most of {gate_t['validation_states']} validation states (training people "
+                      f"held back): alpha(1.0) there {gate_t['validation_alpha']['hybrid']:.2f} (at 0.5: "
+                      f"{gate_t['validation_alpha']['hybrid_at_0.5']:.2f}; C {gate_t['validation_alpha']['classical']:.2f}, "
+                      f"bc_dn {gate_t['validation_alpha']['bc_dn']:.2f}).") if "validation_alpha" in gate_t else ""
             lines += ["The hybrid's gate M: accuracy against C's compliance (d <= 1 m) and the share of states each "
-                      "branch planned.", "", "| split / scene | states | accuracy | C runs | L runs | C compliant |",
+                      "branch planned." + chosen, "", "| split / scene | states | accuracy | C runs | L runs | C compliant |",
                       "| --- | --- | --- | --- | --- | --- |"]
             g = r["learned"]["gate"]
             rows = [(k, v) for k, v in g.items() if k != "per_scene"] + [(f"scene {k}", v) for k, v in

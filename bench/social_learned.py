@@ -8,6 +8,10 @@ COMPLIANT_EPSILON_M of the person; D^N is the states where it was not.
 - ``bc``: L_theta trained on all training states; ``bc_dn``: on D^N only (the thesis's L);
 - ``hybrid``: F = C where the gate M_phi (trained on all states and their labels) says compliant, else bc_dn.
 
+A seeded VALIDATION_SHARE of the training people (whole tracks) is held back from all three: each keeps the
+epoch best on them, and the gate's threshold is the one at which F is compliant on the most of them
+(``models.social_bc.choose_threshold``, from the gate's probabilities and bc_dn's plans there).
+
 Trained networks are cached under ``--cache`` keyed by the training data, the code and the settings.
 """
 
@@ -29,6 +33,7 @@ from alignav.models.social_bc import (
     COMPLIANT_EPSILON_M,
     SocialNet,
     SocialPlanners,
+    choose_threshold,
     compliant_labels,
     compliant_probability,
     hybrid_choice,
@@ -45,6 +50,7 @@ log = logging.getLogger(__name__)
 LEARNED_METHODS = ("bc", "bc_dn", "hybrid", "medirl")
 MEDIRL_STATES = 3000  # MEDIRL trains on this many of the training states (drawn, seeded): its value iteration is dear
 TRAIN_STRIDE = 1
+VALIDATION_SHARE = 0.15  # of the training people, held back to choose epochs and the gate's threshold
 # The code each trained network depends on (its cache key): a change to MEDIRL does not retrain the others.
 LEARN_SOURCES = {"bc": ("models/social_bc.py", "models/social_features.py", "models/social_config.py"),
                  "medirl": ("models/medirl.py", "models/social_features.py", "models/classical.py",
@@ -52,9 +58,10 @@ LEARN_SOURCES = {"bc": ("models/social_bc.py", "models/social_features.py", "mod
 NETWORKS = ("bc", "bc_dn", "gate", "medirl")
 
 
-def train_learned(train: StateSet | None, cache: Path, key: str, config: NetTraining) -> tuple[dict[str, SocialNet], dict]:
-    """bc, bc_dn and the gate, trained on ``train`` (or loaded from the cache: ``train`` None), with their
-    training times."""
+def train_learned(train: StateSet | None, cache: Path, key: str, config: NetTraining,
+                  validation: StateSet | None = None) -> tuple[dict[str, torch.nn.Module], dict]:
+    """bc, bc_dn, the gate and MEDIRL trained on ``train`` (each keeping its best epoch on ``validation``), or
+    loaded from the cache (``train`` None), with their training figures and the gate's threshold."""
     nets: dict[str, torch.nn.Module] = {}
     info: dict = {}
     for name in NETWORKS:
@@ -68,25 +75,22 @@ def train_learned(train: StateSet | None, cache: Path, key: str, config: NetTrai
             continue
         if train is None:
             raise FileNotFoundError(f"{path} is not in the cache and no training states were given")
-        labels = compliant_labels(train.classical_d)
-        non_compliant = np.flatnonzero(labels == 0)
         bar = tqdm(total=config.epochs, desc=f"training {name}", unit="epoch", leave=False)
         step = lambda e, n, loss, bar=bar: (bar.update(1), bar.set_postfix(loss=f"{loss:.4f}"))  # noqa: E731
         t0 = time.perf_counter()
+        extra: dict = {}
         if name == "medirl":
             bar.total = MEDIRL_TRAINING.epochs
             net, history, states = _train_medirl(train, step)
-        elif name == "gate":
-            net, history = train_gate(train.rasters, train.vectors, labels, config, on_epoch=step)
-            states = len(train)
+            extra = {"final_loss": history[-1], "first_loss": history[0]}
         else:
-            rows = non_compliant if name == "bc_dn" else np.arange(len(train))
-            part = train.select(rows)
-            net, history = train_bc(part.rasters, part.vectors, part.paths, part.commands, config, on_epoch=step)
-            states = len(part)
+            net, record, states = _train_social_net(name, train, validation, config, step)
+            extra = {"final_loss": record.loss[-1], "first_loss": record.loss[0], "kept_epoch": record.kept_epoch,
+                     "validation_loss": record.validation_loss}
+            if name == "gate":
+                extra |= _gate_threshold(net, nets["bc_dn"], validation)
         bar.close()
-        info[name] = {"states": int(states), "train_seconds": time.perf_counter() - t0, "final_loss": history[-1],
-                      "first_loss": history[0],
+        info[name] = {"states": int(states), "train_seconds": time.perf_counter() - t0, **extra,
                       "config": MEDIRL_TRAINING.to_dict() if name == "medirl" else config.to_dict()}
         path.parent.mkdir(parents=True, exist_ok=True)
         shape = {"width": MEDIRL_TRAINING.width} if name == "medirl" else {"outputs": net.head[-1].out_features}
@@ -95,10 +99,52 @@ def train_learned(train: StateSet | None, cache: Path, key: str, config: NetTrai
         nets[name] = net
         log.info("trained %s on %d states in %.0f s", name, states, info[name]["train_seconds"])
     info["training_states"] = info["bc"]["states"]
+    info["validation_states"] = info["gate"].get("validation_states", 0)
     info["medirl_states"] = info["medirl"]["states"]
     info["non_compliant_states"] = info["bc_dn"]["states"]
     info["epsilon_m"] = COMPLIANT_EPSILON_M
     return nets, info
+
+
+def _train_social_net(name: str, train: StateSet, validation: StateSet | None, config: NetTraining, step):
+    """bc (all states), bc_dn (D^N) or the gate (all states, their labels), validated on the same kind of
+    held-out states."""
+    def rows_of(states: StateSet) -> np.ndarray:
+        return np.flatnonzero(compliant_labels(states.classical_d) == 0) if name == "bc_dn" else np.arange(len(states))
+    part = train.select(rows_of(train))
+    held = validation.select(rows_of(validation)) if validation is not None and len(validation) else None
+    if held is not None and len(held) == 0:
+        held = None
+    if name == "gate":
+        val = None if held is None else (held.rasters, held.vectors, compliant_labels(held.classical_d))
+        net, record = train_gate(part.rasters, part.vectors, compliant_labels(part.classical_d), config, on_epoch=step,
+                                 validation=val)
+    else:
+        val = None if held is None else (held.rasters, held.vectors, held.paths, held.commands)
+        net, record = train_bc(part.rasters, part.vectors, part.paths, part.commands, config, on_epoch=step,
+                               validation=val)
+    return net, record, len(part)
+
+
+def _gate_threshold(gate: SocialNet, bc_dn: torch.nn.Module, validation: StateSet | None) -> dict:
+    """The threshold at which F (C where the gate says so, bc_dn elsewhere) is compliant on the most validation
+    states, and F's, C's and bc_dn's compliance there; 0.5 without validation states."""
+    from alignav.models.drive import hausdorff_m
+    from alignav.models.social import densify
+    if validation is None or len(validation) == 0:
+        return {"threshold": 0.5, "validation_states": 0}
+    assert isinstance(bc_dn, SocialNet)
+    offsets, _ = split_bc_output(torch.from_numpy(predict(bc_dn, validation.rasters, validation.vectors)))
+    l_d = np.array([hausdorff_m(densify(path_from_output(o.numpy(), g)), densify(path_from_output(t, g)))
+                    for o, t, g in zip(offsets, validation.paths, validation.goals)])
+    c_ok = compliant_labels(validation.classical_d).astype(bool)
+    l_ok = l_d <= COMPLIANT_EPSILON_M
+    p = compliant_probability(gate, validation.rasters, validation.vectors)
+    threshold = choose_threshold(p, c_ok, l_ok)
+    return {"threshold": threshold, "validation_states": len(validation),
+            "validation_alpha": {"hybrid": float(np.where(hybrid_choice(p, threshold), c_ok, l_ok).mean()),
+                                 "hybrid_at_0.5": float(np.where(hybrid_choice(p), c_ok, l_ok).mean()),
+                                 "classical": float(c_ok.mean()), "bc_dn": float(l_ok.mean())}}
 
 
 def _train_medirl(train: StateSet, step) -> tuple[CostNet, list[float], int]:
@@ -145,7 +191,7 @@ def learned_scores(demos: SocialDemos, rows: np.ndarray, states: StateSet, class
                 d[i] = hausdorff_m(densify(medirl_plan(cost, demos.goal[i])), densify(demos.path_of(i)))
         out["medirl"] = {"d": d, "l2": np.full(len(demos), np.nan)}  # a global planner: no commands of its own
     assert nets.gate is not None
-    use_c = hybrid_choice(compliant_probability(nets.gate, states.rasters, states.vectors))
+    use_c = hybrid_choice(compliant_probability(nets.gate, states.rasters, states.vectors), nets.gate_threshold)
     branch = np.zeros(len(demos), bool)
     branch[rows] = use_c
     label = np.zeros(len(demos), bool)
@@ -180,19 +226,33 @@ def trained_planners(data: Path, cache: Path, config: NetTraining) -> tuple[Soci
     digest = hashlib.sha1(b"".join(p.read_bytes() for p in scene_files(data).values())).hexdigest()[:8] + \
         source_digest(*OFFLINE_SOURCES)
     key = hashlib.sha1(json.dumps(config.to_dict(), sort_keys=True).encode() + digest.encode()).hexdigest()[:8]
-    parts = []
+    parts, people = [], []
     if not all((cache / "social" / f"learned-{network_key(key, n, config)}-{n}.pt").exists() for n in NETWORKS):
         for name, path in files.items():
             every, duration = scene_demos(path, TRAIN_STRIDE)
             early = every.select(_split(every, duration)[0])
             c_out = classical_outputs(early, "classical", cache, f"{name}-{digest}-s{TRAIN_STRIDE}-early")
             parts.append(state_set(early, c_out["plan"], c_out["d"]))
-    train = StateSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in StateSet.__dataclass_fields__)) \
-        if parts else None
-    nets, info = train_learned(train, cache, key, config)
+            people += [f"{name}/{p}" for p in early.person]
+    train = validation = None
+    if parts:
+        every_state = StateSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in StateSet.__dataclass_fields__))
+        held = validation_people(np.array(people))
+        train, validation = every_state.select(np.flatnonzero(~held)), every_state.select(np.flatnonzero(held))
+    nets, info = train_learned(train, cache, key, config, validation)
     # The closed-loop trials' key: the training data and the networks' code (a retrained network drives anew).
     drove = hashlib.sha1("".join(network_key(key, n, config) for n in NETWORKS).encode()).hexdigest()[:8]
-    return SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"], nets["medirl"]), info | {"key": f"{key}{drove}"}
+    planners = SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"], nets["medirl"],
+                              gate_threshold=float(info["gate"].get("threshold", 0.5)))
+    return planners, info | {"key": f"{key}{drove}"}
+
+
+def validation_people(people: np.ndarray, share: float = VALIDATION_SHARE, seed: int = 0) -> np.ndarray:
+    """bool per state: True where its person (a scene/person name) is among a seeded ``share`` of the people."""
+    names = np.unique(people)
+    count = max(1, int(round(share * len(names)))) if len(names) >= 2 else 0  # one at least, where two can be parted
+    held = np.random.default_rng(seed).permutation(len(names))[:count]
+    return np.isin(people, names[held])
 
 
 def network_key(data_key: str, name: str, config: NetTraining) -> str:

@@ -7,20 +7,27 @@ and the hybrid F that chooses between L and the classical planner C.
   (v, omega); ``bc_loss`` = MSE of the path + MSE of the commands (the thesis sums the two).
 - M_phi = ``SocialNet(1)``: the logit of "C's plan is within epsilon of what the person did";
   ``gate_loss`` = binary cross-entropy against ``compliant_labels``.
-- F: ``hybrid_choice`` runs C where M says compliant (p >= 0.5), L elsewhere.
+- F: ``hybrid_choice`` runs C where M's probability that C is compliant reaches a threshold, L elsewhere.
+  ``choose_threshold`` picks it on held-out (validation) states: where L is compliant more often than C a
+  coin-flip threshold of 0.5 hands L's better plans to C, so the threshold is where F's own compliance on
+  the validation states is highest (ties go to C, the safe backbone).
 
-Training (``train_bc``, ``train_gate``) is seeded and takes arrays; nothing here reads files.
+Training (``train_bc``, ``train_gate``) is seeded and takes arrays; nothing here reads files. Given
+validation states, training keeps the epoch whose validation loss is lowest (the gate memorises its
+training states within a few epochs: its training loss reaches 0.000).
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from torch import Tensor, nn
 
+from .classical import ClassicalSettings
 from .social_config import BC_TRAINING, NetTraining
 from .social_features import CHANNELS, COMMAND_STEPS, PATH_POINTS, RASTER_CELLS, VECTOR_SIZE
 
@@ -83,17 +90,49 @@ def _check_inputs(rasters: np.ndarray, vectors: np.ndarray) -> None:
         raise ValueError("state vectors hold NaN or inf: a state without a velocity, goal or plan")
 
 
+@dataclass
+class TrainingRecord:
+    """Per epoch the training loss and (with validation states) the validation loss; the epoch kept (1-based)."""
+    loss: list[float] = field(default_factory=list)
+    validation_loss: list[float] = field(default_factory=list)
+    kept_epoch: int = 0
+
+
+def _batches(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, batch_size: int):
+    for i in range(0, len(rasters), batch_size):
+        yield i, net(torch.from_numpy(np.ascontiguousarray(rasters[i:i + batch_size])).float(),
+                     torch.from_numpy(np.ascontiguousarray(vectors[i:i + batch_size], dtype=np.float32)))
+
+
+@torch.no_grad()
+def _validation_loss(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, targets: tuple[np.ndarray, ...],
+                     loss: Callable[..., Tensor], batch_size: int) -> float:
+    """``loss`` over the validation states, weighted by batch size."""
+    net.eval()
+    total = 0.0
+    for i, out in _batches(net, rasters, vectors, batch_size):
+        ys = [torch.from_numpy(np.ascontiguousarray(t[i:i + batch_size], dtype=np.float32)) for t in targets]
+        total += float(loss(out, *ys)) * len(out)
+    net.train()
+    return total / len(rasters)
+
+
 def _train(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, targets: tuple[np.ndarray, ...],
            loss: Callable[..., Tensor], config: NetTraining,
-           on_epoch: Callable[[int, int, float], None] | None) -> list[float]:
+           on_epoch: Callable[[int, int, float], None] | None,
+           validation: tuple[np.ndarray, ...] | None = None) -> TrainingRecord:
     _check_inputs(rasters, vectors)
+    if validation is not None:
+        _check_inputs(validation[0], validation[1])
+        if len(validation) != 2 + len(targets) or any(len(v) != len(validation[0]) for v in validation):
+            raise ValueError(f"validation must be (rasters, vectors, {len(targets)} target arrays) of one length")
     rng = np.random.default_rng(config.seed)
     opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(config.epochs, 1))
     x_r = torch.from_numpy(np.ascontiguousarray(rasters))
     x_v = torch.from_numpy(np.ascontiguousarray(vectors, dtype=np.float32))
     ys = [torch.from_numpy(np.ascontiguousarray(t, dtype=np.float32)) for t in targets]
-    history = []
+    record, best = TrainingRecord(), None
     net.train()
     for epoch in range(config.epochs):
         order = torch.from_numpy(rng.permutation(len(rasters)))
@@ -108,33 +147,51 @@ def _train(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, targets: tu
             opt.step()
             total, batches = total + float(value.detach()), batches + 1
         sched.step()
-        history.append(total / max(batches, 1))
+        record.loss.append(total / max(batches, 1))
+        if validation is not None:
+            record.validation_loss.append(_validation_loss(net, validation[0], validation[1], validation[2:], loss,
+                                                           512))
+            if record.validation_loss[-1] <= min(record.validation_loss):
+                best, record.kept_epoch = copy.deepcopy(net.state_dict()), epoch + 1
         if on_epoch is not None:
-            on_epoch(epoch + 1, config.epochs, history[-1])
+            on_epoch(epoch + 1, config.epochs, record.validation_loss[-1] if validation is not None else record.loss[-1])
+    if best is not None:
+        net.load_state_dict(best)
+    else:
+        record.kept_epoch = config.epochs
     net.eval()
-    return history
+    return record
 
 
 def train_bc(rasters: np.ndarray, vectors: np.ndarray, paths: np.ndarray, commands: np.ndarray,
              config: NetTraining = BC_TRAINING,
-             on_epoch: Callable[[int, int, float], None] | None = None) -> tuple[SocialNet, list[float]]:
-    """L_theta on states (``path_target`` paths ``[N, PATH_POINTS, 2]``, commands ``[N, COMMAND_STEPS, 2]``)."""
+             on_epoch: Callable[[int, int, float], None] | None = None,
+             validation: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+             ) -> tuple[SocialNet, TrainingRecord]:
+    """L_theta on states (``path_target`` paths ``[N, PATH_POINTS, 2]``, commands ``[N, COMMAND_STEPS, 2]``);
+    ``validation`` = (rasters, vectors, paths, commands) of held-out states: the best epoch on them is kept."""
     if paths.shape != (len(rasters), PATH_POINTS, 2) or commands.shape != (len(rasters), COMMAND_STEPS, 2):
         raise ValueError(f"paths must be [N, {PATH_POINTS}, 2] and commands [N, {COMMAND_STEPS}, 2], got {paths.shape} "
                          f"and {commands.shape}")
     torch.manual_seed(config.seed)
     net = SocialNet(BC_OUTPUTS, config.width)
-    return net, _train(net, rasters, vectors, (paths, commands), bc_loss, config, on_epoch)
+    return net, _train(net, rasters, vectors, (paths, commands), bc_loss, config, on_epoch, validation)
 
 
 def train_gate(rasters: np.ndarray, vectors: np.ndarray, compliant: np.ndarray, config: NetTraining = BC_TRAINING,
-               on_epoch: Callable[[int, int, float], None] | None = None) -> tuple[SocialNet, list[float]]:
-    """M_phi on states and their ``compliant_labels``."""
-    if compliant.shape != (len(rasters),) or not np.isin(compliant, (0.0, 1.0)).all():
+               on_epoch: Callable[[int, int, float], None] | None = None,
+               validation: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+               ) -> tuple[SocialNet, TrainingRecord]:
+    """M_phi on states and their ``compliant_labels``; ``validation`` = (rasters, vectors, labels) of held-out
+    states: the best epoch on them is kept."""
+    for labels in (compliant, *(() if validation is None else (validation[2],))):
+        if labels.ndim != 1 or not np.isin(labels, (0.0, 1.0)).all():
+            raise ValueError("compliant must hold one 0/1 label per state")
+    if len(compliant) != len(rasters):
         raise ValueError("compliant must hold one 0/1 label per state")
     torch.manual_seed(config.seed)
     net = SocialNet(1, config.width)
-    return net, _train(net, rasters, vectors, (compliant,), gate_loss, config, on_epoch)
+    return net, _train(net, rasters, vectors, (compliant,), gate_loss, config, on_epoch, validation)
 
 
 @torch.no_grad()
@@ -157,20 +214,61 @@ def hybrid_choice(p_compliant: np.ndarray, threshold: float = 0.5) -> np.ndarray
     return np.asarray(p_compliant) >= threshold
 
 
+def choose_threshold(p_compliant: np.ndarray, c_compliant: np.ndarray, l_compliant: np.ndarray) -> float:
+    """The gate threshold at which F is compliant on the most of these (held-out) states: F takes C's plan where
+    ``p_compliant`` reaches it and L's elsewhere; ``c_compliant`` and ``l_compliant`` say per state whose plan
+    was within epsilon. Of equally good thresholds the lowest (C the most often) is taken."""
+    p = np.asarray(p_compliant, dtype=np.float64)
+    c, lo = np.asarray(c_compliant, dtype=bool), np.asarray(l_compliant, dtype=bool)
+    if p.ndim != 1 or c.shape != p.shape or lo.shape != p.shape:
+        raise ValueError(f"p_compliant, c_compliant and l_compliant must be [N] alike, got {p.shape}, {c.shape}, {lo.shape}")
+    if len(p) == 0 or not np.isfinite(p).all():
+        raise ValueError("choose_threshold needs held-out states with finite probabilities")
+    candidates = np.concatenate([[0.0], np.unique(p), [np.nextafter(1.0, 2.0)]])
+    scores = [float(np.where(p >= t, c, lo).mean()) for t in candidates]
+    return float(candidates[int(np.argmax(scores))])
+
+
 @dataclass
 class SocialPlanners:
     """The trained networks a learned method needs: ``bc`` (L on all states), ``bc_dn`` (L on D^N), ``gate`` (M),
-    ``medirl`` (the residual costmap, ``models.medirl.CostNet``)."""
+    ``medirl`` (the residual costmap, ``models.medirl.CostNet``), and the gate's threshold (``choose_threshold``)."""
     bc: SocialNet | None = None
     bc_dn: SocialNet | None = None
     gate: SocialNet | None = None
     medirl: nn.Module | None = None
+    gate_threshold: float = 0.5
 
     def needed_for(self, method: str) -> list[str]:
         need = {"bc": ["bc"], "bc_dn": ["bc_dn"], "hybrid": ["bc_dn", "gate"], "medirl": ["medirl"]}.get(method)
         if need is None:
             raise ValueError(f"{method!r} is not a learned method (bc, bc_dn, hybrid, medirl)")
         return [n for n in need if getattr(self, n) is None]
+
+
+def path_is_safe(path: np.ndarray, cost: np.ndarray, people_base: np.ndarray, s: ClassicalSettings,
+                 ahead_m: float = 3.0, person_gap_m: float = 1.0, person_ahead_s: float = 1.0) -> bool:
+    """Whether a learned path's first ``ahead_m`` (m, base frame ``[K, 2]``) keeps off C's lethal cells (``cost``
+    inf: a laser hit within the robot's radius) and at least ``person_gap_m`` from every tracked person
+    (``(x, y, vx, vy)`` base frame), where they are and where they walk to within ``person_ahead_s``. The hybrid
+    follows C where L's path fails this: L learnt where people walk, not that it must never touch one."""
+    from .classical import to_cell
+    path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    if len(path) < 2 or not np.isfinite(path).all():
+        return False
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    near = path[along <= ahead_m]
+    rc = to_cell(near, s)
+    n = cost.shape[0]
+    inside = (rc >= 0).all(1) & (rc < n).all(1)
+    if not np.isfinite(cost[rc[inside, 0], rc[inside, 1]]).all():
+        return False
+    people = np.asarray(people_base, dtype=np.float64).reshape(-1, 4)
+    if len(people) == 0:
+        return True
+    where = np.concatenate([people[:, :2] + people[:, 2:] * t for t in np.linspace(0.0, person_ahead_s, 3)])
+    gap = np.linalg.norm(near[:, None] - where[None], axis=2).min()
+    return bool(gap >= person_gap_m)
 
 
 def choose_plan(method: str, planners: SocialPlanners, rasters: np.ndarray, vector: np.ndarray, goal: np.ndarray,
@@ -192,7 +290,7 @@ def choose_plan(method: str, planners: SocialPlanners, rasters: np.ndarray, vect
     if method == "hybrid":
         assert planners.gate is not None
         p = float(compliant_probability(planners.gate, r, v)[0])
-        if hybrid_choice(np.array([p]))[0] and len(classical_plan) >= 2:
+        if hybrid_choice(np.array([p]), planners.gate_threshold)[0] and len(classical_plan) >= 2:
             return classical_plan, True, p
     net = planners.bc if method == "bc" else planners.bc_dn
     assert net is not None

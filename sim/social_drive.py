@@ -21,11 +21,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from alignav.models.classical import ClassicalSettings, classical_step, dwa_command, global_plan, inflated_costs, obstacle_grid
+from alignav.models.classical import (
+    ClassicalSettings,
+    classical_step,
+    dwa_command,
+    global_plan,
+    inflated_costs,
+    obstacle_grid,
+    social_costs,
+)
 from alignav.models.costmap import to_base
 from alignav.models.planner import scan_to_points
 from alignav.models.social import HISTORY_S, PERSONAL_SPACE_M, SCAN_RANGE_M
-from alignav.models.social_bc import SocialPlanners, choose_plan
+from alignav.models.social_bc import SocialPlanners, choose_plan, path_is_safe
 from alignav.models.social_features import point_rasters, state_vector
 
 from .base_control import BaseController
@@ -67,12 +75,14 @@ class SocialRun:
     plan_ms: list[float] = field(default_factory=list)
     wall_seconds: float = 0.0
     classical_branch: list[bool] = field(default_factory=list)  # per plan: True where C's plan was followed
+    vetoed: int = 0  # plans where L was chosen but its path was not safe (``path_is_safe``), so C's was followed
 
     def measures(self) -> dict:
         return {"reached": self.reached, "collisions": self.collisions, "min_person_distance_m": self.min_person_distance_m,
                 "personal_space_s": self.personal_space_s, "person_delay_s": self.person_delay_s,
                 "person_extra_m": self.person_extra_m, "time_to_goal_s": self.time_to_goal_s,
-                "classical_share": float(np.mean(self.classical_branch)) if self.classical_branch else 1.0}
+                "classical_share": float(np.mean(self.classical_branch)) if self.classical_branch else 1.0,
+                "vetoed_share": self.vetoed / len(self.classical_branch) if self.classical_branch else 0.0}
 
 
 class ScanHistory:
@@ -106,7 +116,9 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
     """Drive to ``goal_xy`` (world, m) with C among the crowd; stops within the goal radius or at the timeout,
     then lets the people walk on for up to ``settle_s`` (no physics) so that their delays are complete.
     A learned method (``planners`` holds its networks) follows its own path, or C's where the hybrid's gate
-    says C is compliant, with C's dynamic window on C's costmap (so it keeps off what the laser sees)."""
+    says C is compliant or where its own path runs into what the laser sees or close by a tracked person
+    (``path_is_safe``), with C's dynamic window on C's costmap and the social layer of the people in view (so it
+    keeps off what the laser sees and off the people, whichever branch planned)."""
     if method not in SOCIAL_METHODS:
         raise ValueError(f"method must be one of {SOCIAL_METHODS}, got {method!r}")
     if method in LEARNED_METHODS:
@@ -115,6 +127,7 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
             raise ValueError(f"{method} needs the trained {', '.join(missing)}")
     history = ScanHistory()
     branches: list[bool] = []
+    vetoed = 0
     base = BaseController(robot)
     steps_per_plan = int(round(1.0 / (plan_hz * robot.dt)))
     steps_per_people = int(round(1.0 / (PEOPLE_HZ * robot.dt)))
@@ -149,7 +162,12 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
                 rasters = point_rasters(points, *history.before(robot.time_s, pose))
                 plan, used_c, _ = choose_plan(method, planners, rasters, state_vector(velocity, goal_base, c_plan),
                                               goal_base, c_plan)
-                command, _ = dwa_command(cost, plan, velocity, settings)
+                seen = people_in_view(crowd, pose)
+                if not used_c and len(c_plan) >= 2 and not path_is_safe(plan, cost, seen, settings):
+                    plan, used_c = c_plan, True
+                    vetoed += 1
+                # Whichever branch planned, the local controller keeps off the people the robot tracks.
+                command, _ = dwa_command(np.maximum(cost, social_costs(seen, settings)), plan, velocity, settings)
                 branches.append(used_c)
             else:
                 seen = people_in_view(crowd, pose) if method == "classical_social" else None
@@ -182,4 +200,5 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
         crowd.step(dt_people, None)
     delay, extra = crowd.delays()
     return SocialRun(np.asarray(path), np.asarray(people).reshape(len(people), len(crowd), 2), reached, contacts.count,
-                     contacts.nearest_m, close_s, delay, extra, reached_at, plan_ms, time.perf_counter() - wall0, branches)
+                     contacts.nearest_m, close_s, delay, extra, reached_at, plan_ms, time.perf_counter() - wall0, branches,
+                     vetoed)

@@ -12,6 +12,7 @@ from alignav.models.social import HISTORY_S, circle_scan
 from alignav.models.social_bc import (
     BC_OUTPUTS,
     bc_loss,
+    choose_threshold,
     compliant_labels,
     gate_loss,
     hybrid_choice,
@@ -122,8 +123,8 @@ def _states(n: int, seed: int):
 
 def test_the_bc_planner_learns_to_pass_on_the_far_side_of_people_it_has_not_seen():
     rasters, vectors, paths, cmds, _ = _states(256, seed=0)
-    net, history = train_bc(rasters, vectors, paths, cmds, NetTraining(epochs=24, batch_size=32, width=8))
-    assert history[-1] < history[0] / 3
+    net, record = train_bc(rasters, vectors, paths, cmds, NetTraining(epochs=24, batch_size=32, width=8))
+    assert record.loss[-1] < record.loss[0] / 3 and record.kept_epoch == 24 and not record.validation_loss
     t_r, t_v, _, _, side = _states(64, seed=1)  # held-out states: other people, other offsets
     offsets, changes = split_bc_output(torch.from_numpy(predict(net, t_r, t_v)))
     turn = np.array([commands_from_output(c.numpy(), np.array([1.0, 0.0]))[0, 1] for c in changes])
@@ -149,6 +150,43 @@ def test_training_refuses_inputs_it_cannot_use():
         train_gate(rasters, vectors, np.full(8, 0.5, np.float32), small)
     gate, _ = train_gate(rasters, vectors, (np.arange(8) % 2).astype(np.float32), small)
     assert predict(gate, rasters, vectors).shape == (8, 1)
+    with pytest.raises(ValueError, match="validation must be"):
+        train_bc(rasters, vectors, paths, cmds, small, validation=(rasters, vectors, paths))
+    with pytest.raises(ValueError, match="0/1 label"):
+        train_gate(rasters, vectors, np.ones(8, np.float32), small, validation=(rasters, vectors, np.full(8, 2.0)))
+
+
+def test_training_keeps_the_epoch_best_on_held_out_states():
+    """A gate asked to learn labels that are noise memorises its training states; on held-out states its loss
+    then rises, and the kept network is the epoch where the held-out loss was lowest, not the last."""
+    rasters, vectors, _, _, _ = _states(96, seed=0)
+    noise = np.random.default_rng(3).integers(0, 2, 96).astype(np.float32)
+    v_r, v_v, _, _, _ = _states(64, seed=1)
+    v_labels = np.random.default_rng(4).integers(0, 2, 64).astype(np.float32)
+    config = NetTraining(epochs=12, batch_size=16, width=8, lr=3e-3)
+    gate, record = train_gate(rasters, vectors, noise, config, validation=(v_r, v_v, v_labels))
+    assert len(record.validation_loss) == 12 and record.loss[-1] < record.loss[0]
+    best = int(np.argmin(record.validation_loss))
+    assert record.kept_epoch == best + 1 and record.validation_loss[-1] > record.validation_loss[best]
+    kept = gate_loss(torch.from_numpy(predict(gate, v_r, v_v)), torch.from_numpy(v_labels))
+    assert float(kept) == pytest.approx(record.validation_loss[best], rel=1e-4)
+
+
+def test_the_threshold_hands_each_state_to_the_branch_that_was_compliant_there():
+    # C was compliant on the states the gate is sure of, L on the rest: the best threshold splits them.
+    p = np.array([0.95, 0.9, 0.8, 0.6, 0.55, 0.3, 0.1])
+    c_ok = np.array([1, 1, 1, 0, 0, 0, 0], bool)
+    l_ok = np.array([0, 1, 0, 1, 1, 1, 0], bool)
+    t = choose_threshold(p, c_ok, l_ok)
+    assert 0.6 < t <= 0.8
+    assert np.where(hybrid_choice(p, t), c_ok, l_ok).mean() == pytest.approx(6 / 7)
+    # L compliant everywhere C is: the threshold rises above every probability (L always), ties to C otherwise.
+    assert choose_threshold(p, np.zeros(7, bool), np.ones(7, bool)) > 1.0
+    assert choose_threshold(p, np.ones(7, bool), np.ones(7, bool)) == 0.0
+    with pytest.raises(ValueError, match="finite"):
+        choose_threshold(np.array([np.nan]), np.ones(1, bool), np.ones(1, bool))
+    with pytest.raises(ValueError, match="alike"):
+        choose_threshold(p, c_ok[:3], l_ok)
 
 
 def test_the_hybrid_drives_the_simulated_robot_and_records_which_branch_planned():
@@ -176,3 +214,22 @@ def test_the_hybrid_drives_the_simulated_robot_and_records_which_branch_planned(
     assert len(run.classical_branch) >= 50 and len(run.plan_ms) == len(run.classical_branch)
     assert 0.0 <= run.measures()["classical_share"] <= 1.0
     assert run.collisions == 0 and np.linalg.norm(run.path[-1, :2] - run.path[0, :2]) > 2.0  # it drove
+
+
+def test_a_learned_path_through_a_wall_or_beside_a_person_is_not_safe():
+    from alignav.models.classical import ClassicalSettings, inflated_costs, obstacle_grid
+    from alignav.models.social_bc import path_is_safe
+    s = ClassicalSettings(robot_radius_m=0.5)
+    straight = np.column_stack([np.linspace(0, 6, 31), np.zeros(31)])
+    open_ground = inflated_costs(obstacle_grid(np.zeros((0, 2)), s), s)
+    assert path_is_safe(straight, open_ground, np.zeros((0, 4)), s)
+    wall = inflated_costs(obstacle_grid(np.column_stack([np.full(21, 2.0), np.linspace(-1, 1, 21)]), s), s)
+    assert not path_is_safe(straight, wall, np.zeros((0, 4)), s)
+    far_wall = inflated_costs(obstacle_grid(np.column_stack([np.full(21, 5.0), np.linspace(-1, 1, 21)]), s), s)
+    assert path_is_safe(straight, far_wall, np.zeros((0, 4)), s)  # beyond the 3 m it checks: the next plan's
+    standing = np.array([[2.0, 0.6, 0.0, 0.0]])
+    assert not path_is_safe(straight, open_ground, standing, s)
+    assert path_is_safe(straight, open_ground, np.array([[2.0, 1.5, 0.0, 0.0]]), s)
+    walking_in = np.array([[2.0, 1.5, 0.0, -1.0]])  # 1.5 m aside now, on the path within the second
+    assert not path_is_safe(straight, open_ground, walking_in, s)
+    assert not path_is_safe(np.zeros((1, 2)), open_ground, np.zeros((0, 4)), s)

@@ -132,9 +132,11 @@ def test_bench_social_offline_reports_alpha_per_split_and_scene(tmp_path):
     data.mkdir()
     for name, dy in (("crowds_zara01", 0.0), ("uni_examples", 0.3)):
         rows = []
-        for f in range(0, 400, 10):  # two people crossing a plaza for 16 s
+        for f in range(0, 400, 10):  # four people crossing a plaza for 16 s
             rows.append(f"{f}\t1.0\t{1.0 + 0.05 * f}\t{5.0 + dy}")
             rows.append(f"{f}\t2.0\t{8.0}\t{0.5 + 0.03 * f}")
+            rows.append(f"{f}\t4.0\t{20.0 - 0.05 * f}\t{5.5 + dy}")
+            rows.append(f"{f}\t5.0\t{9.0}\t{12.0 - 0.03 * f}")
         for f in range(2000, 2400, 10):  # one who comes in the scene's last fifth: the held-out tracks
             rows.append(f"{f}\t3.0\t{0.5 + 0.05 * (f - 2000)}\t{3.0}")
         (data / f"{name}.txt").write_text("\n".join(rows) + "\n")
@@ -155,4 +157,10 @@ def test_bench_social_offline_reports_alpha_per_split_and_scene(tmp_path):
     gate = result["learned"]["gate"]["out_of_distribution"]
     assert 0.0 <= gate["accuracy"] <= 1.0 and gate["classical_share"] + gate["learned_share"] == 1.0
     assert {"bc", "bc_dn", "gate", "medirl"} <= set(result["learned"]["training"])
+    # One of the training scene's four early people is held back: the epochs kept and the gate's threshold are
+    # chosen on them.
+    gate_training = result["learned"]["training"]["gate"]
+    assert gate_training["validation_states"] > 0 and 0.0 <= gate_training["threshold"] <= 1.0 + 1e-9
+    assert 1 <= gate_training["kept_epoch"] <= 2 and len(gate_training["validation_loss"]) == 2
+    assert "validation states" in out.with_suffix(".md").read_text()
     assert (tmp_path / "social_alpha.png").stat().st_size > 10_000 and out.with_suffix(".md").exists()
