@@ -32,12 +32,13 @@ import numpy as np
 from tqdm import tqdm
 
 from alignav.bench.report import save
-from alignav.models.classical import ClassicalSettings, classical_step
+from alignav.models.classical import ClassicalSettings
 from alignav.models.drive import hausdorff_m
-from alignav.models.social import SocialDemos, alpha, alpha_curve, demonstrations_from_tracks, densify, scan_points
+from alignav.models.social import SocialDemos, alpha, alpha_curve, demonstrations_from_tracks, densify
 from alignav.models.social_bc import SocialPlanners
 from alignav.models.social_config import BC_TRAINING, NetTraining
 from alignav.models.social_features import PLAN_POINTS, resample_path
+from alignav.models.social_training import PERSON_PLANNING, classical_in_place
 from alignav.store.pedestrians import OBSERVATION_DT_S, read_scene, scene_files
 
 log = logging.getLogger(__name__)
@@ -50,8 +51,6 @@ SCENARIOS = ("social_frontal", "social_intersection", "social_doorway", "social_
              "social_against_traffic", "social_group", "social_queue", "social_blind_corner", "social_replay_zara")
 TRAIN_SCENES = ("biwi_hotel", "crowds_zara01", "crowds_zara02", "students001")  # the rest are held out whole
 HELD_OUT_SHARE = 0.2  # of a training scene's time: its last fifth is the in-distribution test split
-# A planner in a walking person's place: a person's size (a body 0.25 m round) and a walker's top speed.
-PERSON_PLANNING = ClassicalSettings(robot_radius_m=0.25, inflation_m=0.55, max_speed_mps=1.6)
 COMMAND_HORIZON = 5  # the person's next 2 s of (v, omega), 0.4 s apart
 
 
@@ -70,14 +69,11 @@ def evaluate_state(demos: SocialDemos, i: int, method: str, settings: ClassicalS
     command."""
     if method == "straight":  # the reference: the line to the goal at the present velocity
         plan, command = np.array([[0.0, 0.0], demos.goal[i]]), np.asarray(demos.velocity[i], dtype=float)
+        d = hausdorff_m(densify(plan), densify(demos.path_of(i)))
+        plan = resample_path(plan, PLAN_POINTS)
     else:
-        points = scan_points(demos.scan[i])
-        people = demos.people_of(i) if method == "classical_social" else None
-        plan, command, _ = classical_step(points, demos.goal[i],
-                                          tuple(np.clip(demos.velocity[i], [0.0, -1.5], [1.6, 1.5])), settings, people)
-    d = hausdorff_m(densify(plan), densify(demos.path_of(i))) if len(plan) else float("inf")
-    return d, command_l2(demos, i, np.repeat(np.asarray(command)[None], COMMAND_HORIZON, 0)), \
-        resample_path(plan, PLAN_POINTS) if len(plan) >= 2 else np.full((PLAN_POINTS, 2), np.nan), np.asarray(command)
+        d, plan, command = classical_in_place(demos, i, settings, with_people=method == "classical_social")
+    return d, command_l2(demos, i, np.repeat(np.asarray(command)[None], COMMAND_HORIZON, 0)), plan, command
 
 
 def command_l2(demos: SocialDemos, i: int, commands: np.ndarray) -> float:
@@ -121,7 +117,8 @@ def _split(demos: SocialDemos, duration_s: float) -> tuple[np.ndarray, np.ndarra
 
 
 # The code a cached per-state score or trial depends on: another planner or measure is not served old figures.
-OFFLINE_SOURCES = ("models/classical.py", "models/social.py", "models/drive.py", "models/planner.py", "store/pedestrians.py")
+OFFLINE_SOURCES = ("models/classical.py", "models/social.py", "models/drive.py", "models/planner.py", "store/pedestrians.py",
+                   "models/social_training.py")
 TRIAL_SOURCES = (*OFFLINE_SOURCES, "models/social_force.py", "sim")
 # Simulator code a social trial never runs (another experiment's, or a tool's): a change there keeps the trials.
 TRIAL_SOURCES_EXCLUDED = ("sim/t_junction.py", "sim/teleop.py", "sim/scand_bag.py")

@@ -8,7 +8,7 @@ COMPLIANT_EPSILON_M of the person; D^N is the states where it was not.
 - ``bc``: L_theta trained on all training states; ``bc_dn``: on D^N only (the thesis's L);
 - ``hybrid``: F = C where the gate M_phi (trained on all states and their labels) says compliant, else bc_dn.
 
-A seeded VALIDATION_SHARE of the training people (whole tracks) is held back from all three: each keeps the
+A seeded ``models.social_training.VALIDATION_SHARE`` of the training people (whole tracks) is held back from all three: each keeps the
 epoch best on them, and the gate's threshold is the one at which F is compliant on the most of them
 (``models.social_bc.choose_threshold``, from the gate's probabilities and bc_dn's plans there).
 
@@ -33,26 +33,24 @@ from alignav.models.social_bc import (
     COMPLIANT_EPSILON_M,
     SocialNet,
     SocialPlanners,
-    choose_threshold,
     compliant_labels,
     compliant_probability,
     hybrid_choice,
     predict,
     split_bc_output,
-    train_bc,
-    train_gate,
 )
 from alignav.models.social_config import MEDIRL_TRAINING, NetTraining
 from alignav.models.social_features import StateSet, commands_from_output, path_from_output, state_set
+from alignav.models.social_training import gate_threshold, train_social_net, validation_people
 
 log = logging.getLogger(__name__)
 
 LEARNED_METHODS = ("bc", "bc_dn", "hybrid", "medirl")
 MEDIRL_STATES = 3000  # MEDIRL trains on this many of the training states (drawn, seeded): its value iteration is dear
 TRAIN_STRIDE = 1
-VALIDATION_SHARE = 0.15  # of the training people, held back to choose epochs and the gate's threshold
 # The code each trained network depends on (its cache key): a change to MEDIRL does not retrain the others.
-LEARN_SOURCES = {"bc": ("models/social_bc.py", "models/social_features.py", "models/social_config.py"),
+LEARN_SOURCES = {"bc": ("models/social_bc.py", "models/social_features.py", "models/social_config.py",
+                        "models/social_training.py"),
                  "medirl": ("models/medirl.py", "models/social_features.py", "models/classical.py",
                             "models/social_config.py")}
 NETWORKS = ("bc", "bc_dn", "gate", "medirl")
@@ -84,11 +82,11 @@ def train_learned(train: StateSet | None, cache: Path, key: str, config: NetTrai
             net, history, states = _train_medirl(train, step)
             extra = {"final_loss": history[-1], "first_loss": history[0]}
         else:
-            net, record, states = _train_social_net(name, train, validation, config, step)
+            net, record, states = train_social_net(name, train, validation, config, step)
             extra = {"final_loss": record.loss[-1], "first_loss": record.loss[0], "kept_epoch": record.kept_epoch,
                      "validation_loss": record.validation_loss}
             if name == "gate":
-                extra |= _gate_threshold(net, nets["bc_dn"], validation)
+                extra |= gate_threshold(net, nets["bc_dn"], validation)
         bar.close()
         info[name] = {"states": int(states), "train_seconds": time.perf_counter() - t0, **extra,
                       "config": MEDIRL_TRAINING.to_dict() if name == "medirl" else config.to_dict()}
@@ -104,47 +102,6 @@ def train_learned(train: StateSet | None, cache: Path, key: str, config: NetTrai
     info["non_compliant_states"] = info["bc_dn"]["states"]
     info["epsilon_m"] = COMPLIANT_EPSILON_M
     return nets, info
-
-
-def _train_social_net(name: str, train: StateSet, validation: StateSet | None, config: NetTraining, step):
-    """bc (all states), bc_dn (D^N) or the gate (all states, their labels), validated on the same kind of
-    held-out states."""
-    def rows_of(states: StateSet) -> np.ndarray:
-        return np.flatnonzero(compliant_labels(states.classical_d) == 0) if name == "bc_dn" else np.arange(len(states))
-    part = train.select(rows_of(train))
-    held = validation.select(rows_of(validation)) if validation is not None and len(validation) else None
-    if held is not None and len(held) == 0:
-        held = None
-    if name == "gate":
-        val = None if held is None else (held.rasters, held.vectors, compliant_labels(held.classical_d))
-        net, record = train_gate(part.rasters, part.vectors, compliant_labels(part.classical_d), config, on_epoch=step,
-                                 validation=val)
-    else:
-        val = None if held is None else (held.rasters, held.vectors, held.paths, held.commands)
-        net, record = train_bc(part.rasters, part.vectors, part.paths, part.commands, config, on_epoch=step,
-                               validation=val)
-    return net, record, len(part)
-
-
-def _gate_threshold(gate: SocialNet, bc_dn: torch.nn.Module, validation: StateSet | None) -> dict:
-    """The threshold at which F (C where the gate says so, bc_dn elsewhere) is compliant on the most validation
-    states, and F's, C's and bc_dn's compliance there; 0.5 without validation states."""
-    from alignav.models.drive import hausdorff_m
-    from alignav.models.social import densify
-    if validation is None or len(validation) == 0:
-        return {"threshold": 0.5, "validation_states": 0}
-    assert isinstance(bc_dn, SocialNet)
-    offsets, _ = split_bc_output(torch.from_numpy(predict(bc_dn, validation.rasters, validation.vectors)))
-    l_d = np.array([hausdorff_m(densify(path_from_output(o.numpy(), g)), densify(path_from_output(t, g)))
-                    for o, t, g in zip(offsets, validation.paths, validation.goals)])
-    c_ok = compliant_labels(validation.classical_d).astype(bool)
-    l_ok = l_d <= COMPLIANT_EPSILON_M
-    p = compliant_probability(gate, validation.rasters, validation.vectors)
-    threshold = choose_threshold(p, c_ok, l_ok)
-    return {"threshold": threshold, "validation_states": len(validation),
-            "validation_alpha": {"hybrid": float(np.where(hybrid_choice(p, threshold), c_ok, l_ok).mean()),
-                                 "hybrid_at_0.5": float(np.where(hybrid_choice(p), c_ok, l_ok).mean()),
-                                 "classical": float(c_ok.mean()), "bc_dn": float(l_ok.mean())}}
 
 
 def _train_medirl(train: StateSet, step) -> tuple[CostNet, list[float], int]:
@@ -245,14 +202,6 @@ def trained_planners(data: Path, cache: Path, config: NetTraining) -> tuple[Soci
     planners = SocialPlanners(nets["bc"], nets["bc_dn"], nets["gate"], nets["medirl"],
                               gate_threshold=float(info["gate"].get("threshold", 0.5)))
     return planners, info | {"key": f"{key}{drove}"}
-
-
-def validation_people(people: np.ndarray, share: float = VALIDATION_SHARE, seed: int = 0) -> np.ndarray:
-    """bool per state: True where its person (a scene/person name) is among a seeded ``share`` of the people."""
-    names = np.unique(people)
-    count = max(1, int(round(share * len(names)))) if len(names) >= 2 else 0  # one at least, where two can be parted
-    held = np.random.default_rng(seed).permutation(len(names))[:count]
-    return np.isin(people, names[held])
 
 
 def network_key(data_key: str, name: str, config: NetTraining) -> str:

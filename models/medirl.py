@@ -49,7 +49,7 @@ RESIDUAL_FLOOR = 1.5
 MIN_STEP_COST = STEP_COST - RESIDUAL_FLOOR  # above log 8
 LETHAL_STEP_COST = 20.0 * STEP_COST  # into a laser hit (a finite stand-in for infinity: the recursion stays finite)
 UNREACHED = -1e4  # V of a cell the iterations have not yet connected to the goal
-# Inflation on the coarse grid: a person's body and inflation radius (bench.social.PERSON_PLANNING's).
+# Inflation on the coarse grid: a person's body and inflation radius (models.social_training.PERSON_PLANNING's).
 COARSE_INFLATION = ClassicalSettings(robot_radius_m=0.25, inflation_m=0.55, resolution_m=CELL_M, cost_scaling_per_m=4.0)
 
 

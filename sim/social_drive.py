@@ -32,9 +32,10 @@ from alignav.models.classical import (
 )
 from alignav.models.costmap import to_base
 from alignav.models.planner import scan_to_points
-from alignav.models.social import HISTORY_S, PERSONAL_SPACE_M, SCAN_RANGE_M
+from alignav.models.social import PERSONAL_SPACE_M, SCAN_RANGE_M
 from alignav.models.social_bc import SocialPlanners, choose_plan, path_is_safe
 from alignav.models.social_features import point_rasters, state_vector
+from alignav.models.social_training import ScanHistory, hybrid_step
 
 from .base_control import BaseController
 from .navigate import StallRecovery, back_off_distance
@@ -83,29 +84,6 @@ class SocialRun:
                 "person_extra_m": self.person_extra_m, "time_to_goal_s": self.time_to_goal_s,
                 "classical_share": float(np.mean(self.classical_branch)) if self.classical_branch else 1.0,
                 "vetoed_share": self.vetoed / len(self.classical_branch) if self.classical_branch else 0.0}
-
-
-class ScanHistory:
-    """The scans a learned planner looks back on: each plan's hits (base frame) and odometry pose, and the
-    ones HISTORY_S before now (the earliest kept where the run is younger)."""
-
-    def __init__(self, keep_s: float = max(HISTORY_S) + 0.5):
-        self.keep_s = keep_s
-        self.frames: list[tuple[float, np.ndarray, tuple[float, float, float]]] = []
-
-    def add(self, t_s: float, points: np.ndarray, pose: tuple[float, float, float]) -> None:
-        self.frames.append((t_s, points, pose))
-        while self.frames and self.frames[0][0] < t_s - self.keep_s:
-            self.frames.pop(0)
-
-    def before(self, t_s: float, pose: tuple[float, float, float]) -> tuple[list[np.ndarray], np.ndarray]:
-        times = np.array([f[0] for f in self.frames])
-        points, poses = [], []
-        for back in HISTORY_S:
-            _, pts, past = self.frames[int(np.argmin(np.abs(times - max(t_s - back, times[0]))))]
-            points.append(pts)
-            poses.append([*to_base(np.array([past[:2]]), pose)[0], past[2] - pose[2]])
-        return points, np.array(poses)
 
 
 def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: tuple[float, float],
@@ -157,15 +135,21 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
             if method in LEARNED_METHODS:
                 assert planners is not None
                 history.add(robot.time_s, points, pose)
-                cost = inflated_costs(obstacle_grid(points, settings), settings)
-                c_plan = global_plan(cost, goal_base, settings)
-                rasters = point_rasters(points, *history.before(robot.time_s, pose))
-                plan, used_c, _ = choose_plan(method, planners, rasters, state_vector(velocity, goal_base, c_plan),
-                                              goal_base, c_plan)
                 seen = people_in_view(crowd, pose)
-                if not used_c and len(c_plan) >= 2 and not path_is_safe(plan, cost, seen, settings):
-                    plan, used_c = c_plan, True
-                    vetoed += 1
+                past_points, past_poses = history.before(robot.time_s, pose)
+                if method == "hybrid":
+                    step = hybrid_step(planners, points, past_points, past_poses, velocity, goal_base, settings, seen)
+                    plan, used_c, cost = step.plan, step.branch == "classical", step.cost
+                    vetoed += step.vetoed
+                else:
+                    cost = inflated_costs(obstacle_grid(points, settings), settings)
+                    c_plan = global_plan(cost, goal_base, settings)
+                    rasters = point_rasters(points, past_points, past_poses)
+                    plan, used_c, _ = choose_plan(method, planners, rasters, state_vector(velocity, goal_base, c_plan),
+                                                  goal_base, c_plan)
+                    if not used_c and len(c_plan) >= 2 and not path_is_safe(plan, cost, seen, settings):
+                        plan, used_c = c_plan, True
+                        vetoed += 1
                 # Whichever branch planned, the local controller keeps off the people the robot tracks.
                 command, _ = dwa_command(np.maximum(cost, social_costs(seen, settings)), plan, velocity, settings)
                 branches.append(used_c)
