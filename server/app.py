@@ -19,7 +19,20 @@ from .guard import RequestGuard
 from .inference import InferencePool
 from .metrics import LatencyMiddleware, Metrics
 from .robots import RobotCells, RobotRegistry
-from .routers import costs, datasets, demonstrations, deployments, frames, health, jobs, models, policies, recordings, robots
+from .routers import (
+    costs,
+    datasets,
+    demonstrations,
+    deployments,
+    frames,
+    health,
+    jobs,
+    models,
+    policies,
+    recordings,
+    robots,
+    social,
+)
 from .settings import Settings
 
 API_DESCRIPTION = """Preference-aligned navigation as a service (STERLING, chapter 4 of Karnan's dissertation).
@@ -66,6 +79,7 @@ def create_app(settings: Settings, consumers: int | None = None) -> FastAPI:
     app.add_middleware(LatencyMiddleware, metrics=app.state.metrics)  # outside the guard: it counts its 408s and 413s
     app.add_exception_handler(AlignavError, alignav_error_handler)
     app.add_exception_handler(RequestValidationError, validation_error_handler)
-    for r in (health, recordings, frames, datasets, models, jobs, deployments, costs, robots, demonstrations, policies):
+    for r in (health, recordings, frames, datasets, models, jobs, deployments, costs, robots, demonstrations, policies,
+              social):
         app.include_router(r.router)
     return app

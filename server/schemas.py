@@ -7,6 +7,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from alignav.models.config import TRAINED_METHODS, VISUAL_ARCHS, TrainConfig
+from alignav.models.social import SCAN_BEAMS
+from alignav.models.social_bc import COMPLIANT_EPSILON_M
+from alignav.models.social_config import BC_TRAINING
 from alignav.models.voila_config import VoilaConfig
 
 TRAIN = TrainConfig()
@@ -393,4 +396,98 @@ class ActOut(BaseModel):
     throttle: float = Field(description="the throttle it holds, a fraction of full speed")
     action: list[float] = Field(description="the policy's action: the changes of steering and throttle")
     step: int = Field(description="frames this robot's drive has had since it started or reset")
+    latency_ms: float
+
+
+# ---------------------------------------------------------------------------------------------- social planners
+class SocialDatasetOut(BaseModel):
+    id: str
+    name: str
+    source: Literal["npz", "bag", "scenes"] = Field(description="an alignav social .npz, a ROS bag (or MCAP), an "
+                                                                "ETH/UCY scene file")
+    sha256: str
+    size_bytes: int
+    states: int = Field(description="demonstration states read from it")
+    demonstrators: int = Field(description="the people (or robot runs) who demonstrated")
+    tags: list[str]
+    created_at: float
+
+
+class SocialTrainingIn(BaseModel):
+    """The networks' training settings a client may set; the defaults are the hybrid's (``BC_TRAINING``)."""
+    model_config = Finite
+    epochs: int = Field(BC_TRAINING.epochs, ge=1, le=1000)
+    batch_size: int = Field(BC_TRAINING.batch_size, ge=1, le=4096)
+    lr: float = Field(BC_TRAINING.lr, gt=0, le=1)
+    weight_decay: float = Field(BC_TRAINING.weight_decay, ge=0, le=1)
+    width: int = Field(BC_TRAINING.width, ge=1, le=256, description="the networks' channels / hidden units")
+    seed: int = Field(BC_TRAINING.seed, ge=0, le=2**31 - 1)
+
+
+class SocialPlannerIn(BaseModel):
+    model_config = Finite
+    dataset_ids: list[str] = Field(min_length=1, max_length=100)
+    epsilon_m: float = Field(COMPLIANT_EPSILON_M, gt=0, le=5,
+                             description="C's plan within this Hausdorff distance of a demonstration is compliant")
+    config: SocialTrainingIn = SocialTrainingIn()
+
+
+class SocialPlannerOut(BaseModel):
+    id: str
+    version: int
+    dataset_ids: list[str]
+    epsilon_m: float
+    config: dict
+    state: Literal["pending", "ready", "failed"]
+    metrics: dict | None = Field(description="what training measured (states, D^N share, losses, the gate's "
+                                             "threshold, held-out alpha); {error} when it failed")
+    job_id: str | None
+    lineage: dict = Field(description="the datasets (id, name, source, sha256), epsilon_m and the settings")
+    created_at: float
+
+
+class SocialPlannerDeploymentIn(BaseModel):
+    model_config = Finite
+    planner_id: str = Field(max_length=40)
+
+
+class SocialPlannerDeploymentOut(BaseModel):
+    seq: int
+    planner_id: str
+    action: Literal["deploy", "rollback"]
+    previous_seq: int | None
+    created_at: float
+
+
+class SocialPlanIn(BaseModel):
+    """One planning cycle among people; the numbers are checked by the service (a NaN range is a 422)."""
+    model_config = ConfigDict(extra="forbid")
+    robot: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$", description="the robot planning: its scan history is its own")
+    scan: list[float | None] = Field(max_length=4096, description=(
+        f"{SCAN_BEAMS} ranges, m, counter-clockwise from straight behind; null (or Infinity) where no return"))
+    goal: list[float] = Field(max_length=8, description="(x, y) in the robot's base frame, m")
+    velocity: list[float] = Field([0.0, 0.0], max_length=8, description="(v m/s, omega rad/s)")
+    pose: list[float] = Field(max_length=8, description="(x, y, yaw): odometry, for the scan history")
+    people: list[list[float]] | None = Field(None, max_length=1000, description=(
+        "tracked people [[x, y, vx, vy], ...], base frame (at most 64)"))
+    t_s: float | None = Field(None, description="the scan's time, s (the server's clock when left out)")
+
+
+class SocialCommand(BaseModel):
+    v: float = Field(description="forward speed, m/s")
+    omega: float = Field(description="turn rate, rad/s")
+
+
+class SocialPlanOut(BaseModel):
+    planner_id: str
+    planner_version: int
+    robot: str
+    branch: Literal["classical", "learned"] = Field(description="which branch's path is followed")
+    p_compliant: float = Field(description="the gate's probability that C's plan is compliant here")
+    threshold: float = Field(description="the gate's threshold: C plans where p_compliant is at least this")
+    vetoed: bool = Field(description="L was chosen but its path was unsafe, so C's is followed")
+    plan: list[list[float]] = Field(description="the path followed, base frame, m")
+    classical_plan: list[list[float]] = Field(description="C's plan, base frame, m")
+    command: SocialCommand
+    people: list[list[float]]
     latency_ms: float

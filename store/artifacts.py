@@ -1,8 +1,8 @@
 """The artifact store: immutable directories, each written under a temporary name and renamed when whole.
 
 Layout under the root: ``recordings/ID/``, ``datasets/ID/``, ``models/ID/``, ``utilities/MODEL/rREV/``,
-``demonstrations/ID/``, ``policies/ID/`` (VOILA), and ``work/`` for what is not an artifact yet (uploads being
-received, a training run's checkpoints).
+``demonstrations/ID/``, ``policies/ID/`` (VOILA), ``social_datasets/ID/``, ``social_planners/ID/``, and ``work/``
+for what is not an artifact yet (uploads being received, a training run's checkpoints).
 A reader never sees a half-written artifact: the rename is the commit. Several machines may share the
 root (NFS or any POSIX file system with atomic rename).
 """
@@ -21,7 +21,8 @@ from pathlib import Path
 
 log = logging.getLogger(__name__)
 
-KINDS = ("recordings", "datasets", "models", "utilities", "demonstrations", "policies")
+KINDS = ("recordings", "datasets", "models", "utilities", "demonstrations", "policies", "social_datasets",
+         "social_planners")
 FOREIGN_UPLOAD_MAX_AGE_S = 24 * 3600.0  # another machine's upload file this old is gone with its process
 RECORDING_WRITE_MAX_S = 600.0  # storing an uploaded recording takes less (it is copied and indexed once)
 

@@ -1,5 +1,6 @@
 """The metadata database: SQLAlchemy tables for recordings, datasets, models, jobs and deployments, and for
-VOILA's demonstrations, policies and policy deployments.
+VOILA's demonstrations, policies and policy deployments, and for the social planners' datasets, planners and
+their deployments.
 
 SQLite in WAL mode by default (readers never wait for the one writer; several processes share the
 file), any SQLAlchemy URL otherwise (``postgresql+psycopg://...``). Rows only describe artifacts; the
@@ -142,6 +143,45 @@ class PolicyDeployment(Base):
     __tablename__ = "policy_deployments"
     seq: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     policy_id: Mapped[str] = mapped_column(ForeignKey("policies.id"))
+    action: Mapped[str] = mapped_column(String(16))  # deploy | rollback
+    previous_seq: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    created_at: Mapped[float] = mapped_column(Float, default=now)
+
+
+class SocialDataset(Base):
+    """Demonstrations of walking among people (an alignav social ``.npz``, a ROS bag, an ETH/UCY scene file):
+    what the social planners learn from."""
+    __tablename__ = "social_datasets"
+    id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    name: Mapped[str] = mapped_column(String(255))
+    source: Mapped[str] = mapped_column(String(16))  # npz | bag | scenes
+    sha256: Mapped[str] = mapped_column(String(64), index=True)
+    size_bytes: Mapped[int] = mapped_column(Integer)
+    states: Mapped[int] = mapped_column(Integer)
+    demonstrators: Mapped[int] = mapped_column(Integer)
+    tags: Mapped[list] = mapped_column(JSON)
+    created_at: Mapped[float] = mapped_column(Float, default=now)
+
+
+class SocialPlanner(Base):
+    """A hybrid social planner (bc_dn, the gate and its threshold) learned from social datasets."""
+    __tablename__ = "social_planners"
+    id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    version: Mapped[int] = mapped_column(Integer, unique=True)
+    dataset_ids: Mapped[list] = mapped_column(JSON)
+    epsilon_m: Mapped[float] = mapped_column(Float)
+    config: Mapped[dict] = mapped_column(JSON)
+    state: Mapped[str] = mapped_column(String(16), default="pending")  # pending | ready | failed
+    metrics: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    job_id: Mapped[str | None] = mapped_column(String(40), nullable=True)
+    created_at: Mapped[float] = mapped_column(Float, default=now)
+
+
+class SocialPlannerDeployment(Base):
+    """Which social planner robots plan with: append-only like ``deployments``."""
+    __tablename__ = "social_planner_deployments"
+    seq: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    planner_id: Mapped[str] = mapped_column(ForeignKey("social_planners.id"))
     action: Mapped[str] = mapped_column(String(16))  # deploy | rollback
     previous_seq: Mapped[int | None] = mapped_column(Integer, nullable=True)
     created_at: Mapped[float] = mapped_column(Float, default=now)

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from .db import Dataset, Job, Model, Policy, new_id, now
+from .db import Dataset, Job, Model, Policy, SocialPlanner, new_id, now
 from .errors import Conflict, JobCancelled, JobLost, NotFound, QueueUnavailable
 
 if TYPE_CHECKING:
@@ -184,6 +184,9 @@ class JobLedger:
             s.execute(update(Model).where(Model.id == job.target_id, Model.state == "pending").values(state="failed"))
         elif job.kind == "train_policy":
             s.execute(update(Policy).where(Policy.id == job.target_id, Policy.state == "pending").values(state="failed"))
+        elif job.kind == "train_social_planner":
+            s.execute(update(SocialPlanner).where(SocialPlanner.id == job.target_id, SocialPlanner.state == "pending")
+                      .values(state="failed"))
         if job.kind == "adapt_model":  # its adaptation dataset was being built by the same job
             s.execute(update(Dataset).where(Dataset.id == job.params.get("dataset_id"), Dataset.state == "pending")
                       .values(state="failed"))

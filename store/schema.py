@@ -76,10 +76,37 @@ def _v3_voila_tables(conn: Connection) -> None:
         meta.tables[name].create(conn)
 
 
+def _v4_social_planner_tables(conn: Connection) -> None:
+    """The social planners' tables as version 4 made them, written out here (not store/db.py's classes)."""
+    from sqlalchemy import JSON, Column, Float, ForeignKey, Integer, MetaData, String, Table
+    meta = MetaData()
+    Table("social_datasets", meta,
+          Column("id", String(40), primary_key=True), Column("name", String(255), nullable=False),
+          Column("source", String(16), nullable=False), Column("sha256", String(64), nullable=False, index=True),
+          Column("size_bytes", Integer, nullable=False), Column("states", Integer, nullable=False),
+          Column("demonstrators", Integer, nullable=False), Column("tags", JSON, nullable=False),
+          Column("created_at", Float, nullable=False))
+    Table("social_planners", meta,
+          Column("id", String(40), primary_key=True), Column("version", Integer, nullable=False, unique=True),
+          Column("dataset_ids", JSON, nullable=False), Column("epsilon_m", Float, nullable=False),
+          Column("config", JSON, nullable=False), Column("state", String(16), nullable=False),
+          Column("metrics", JSON, nullable=True), Column("job_id", String(40), nullable=True),
+          Column("created_at", Float, nullable=False))
+    Table("social_planner_deployments", meta,
+          Column("seq", Integer, primary_key=True, autoincrement=True),
+          Column("planner_id", String(40), ForeignKey("social_planners.id"), nullable=False),
+          Column("action", String(16), nullable=False), Column("previous_seq", Integer, nullable=True),
+          Column("created_at", Float, nullable=False))
+    for name in ("social_datasets", "social_planners", "social_planner_deployments"):
+        meta.tables[name].create(conn)
+
+
 MIGRATIONS: tuple[Migration, ...] = (
     Migration(2, "schema_info; indexes on recordings.sha256 (uploads) and jobs.state (job counts, the reaper)",
               _v2_indexes),
     Migration(3, "VOILA: demonstrations, policies, policy_deployments", _v3_voila_tables),
+    Migration(4, "social planners: social_datasets, social_planners, social_planner_deployments",
+              _v4_social_planner_tables),
 )
 SCHEMA_VERSION = MIGRATIONS[-1].version
 

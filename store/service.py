@@ -47,6 +47,7 @@ from .machine import describe_machine, machine_fingerprint
 from .policies import PolicyStore
 from .profiles import builtin_profiles, load_profile
 from .schema import upgrade
+from .social_planners import SocialPlannerStore
 
 log = logging.getLogger(__name__)
 
@@ -122,6 +123,7 @@ class Service:
         self._active: tuple[float, Deployment] | None = None  # (monotonic time read, the active deployment)
         self._profiles: dict[str, RobotProfile] = {}
         self.policies = PolicyStore(self)  # VOILA: demonstrations, policies, driving (store/policies.py)
+        self.social = SocialPlannerStore(self)  # social datasets, planners, planning (store/social_planners.py)
 
     # ------------------------------------------------------------------ helpers
     def public_message(self, message: str) -> str:

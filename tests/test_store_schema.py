@@ -182,7 +182,8 @@ def test_a_new_and_an_upgraded_database_have_the_same_tables(db, tmp_path):
             c.execute(text(f"DROP DATABASE {name} WITH (FORCE)"))
         admin.dispose()
     assert fresh == upgraded
-    assert "schema_info" in fresh and "policy_deployments" in fresh and len(fresh) == 9
+    assert "schema_info" in fresh and "policy_deployments" in fresh and "social_planner_deployments" in fresh
+    assert len(fresh) == 12
 
 
 def test_this_releases_data_directory_upgrades_under_the_next_and_is_then_refused_here(tmp_path):
@@ -326,6 +327,38 @@ def test_processes_starting_together_upgrade_once(tmp_path, caplog):
             t.join(60)
     assert not failures and opened == [SCHEMA_VERSION] * 4, failures
     assert len([r for r in caplog.records if "upgraded to schema version 2" in r.message]) == 1
+
+
+def test_a_version_3_data_directory_gets_the_social_planner_tables_and_keeps_its_voila_rows(db):
+    """A data directory of the release before the social planners (schema 3, with a VOILA policy deployed) is
+    upgraded by step 4 alone; its rows stay, and the new tables take a dataset, a planner and a deployment."""
+    data, url = db
+    make_v1(url)
+    engine = make_engine(url)
+    assert upgrade(engine, MIGRATIONS[:2]) == 3
+    with engine.begin() as c:
+        c.execute(text("INSERT INTO demonstrations VALUES ('demo_1', 'walk', 'video', 10, 'cd34', 20, 320, 240, NULL, "
+                       "NULL, FALSE, 6.0)"))
+        c.execute(text("INSERT INTO policies VALUES ('pol_1', 1, 'demo_1', 'grass_bush', 'voila', '{}', 'ready', NULL, "
+                       "NULL, 7.0)"))
+        c.execute(text("INSERT INTO policy_deployments (policy_id, action, previous_seq, created_at) "
+                       "VALUES ('pol_1', 'deploy', NULL, 8.0)"))
+    engine.dispose()
+    assert version_of(url) == 3 and "social_planners" not in shape(url)
+    service = Service(data, url)
+    assert service.schema_version == SCHEMA_VERSION == version_of(url) == 4
+    assert service.policies.active().policy_id == "pol_1" and service.policies.get_policy("pol_1").world == "grass_bush"
+    assert service.get_model("mdl_1").version == 1
+    from alignav.store.db import SocialDataset, SocialPlanner
+    with service.sessions.begin() as s:
+        s.add(SocialDataset(id="sds_1", name="zara", source="scenes", sha256="ef56", size_bytes=99, states=31,
+                            demonstrators=14, tags=[]))
+        s.add(SocialPlanner(id="spl_1", version=1, dataset_ids=["sds_1"], epsilon_m=0.5, config={}, state="ready"))
+    assert service.social.deploy("spl_1").planner_id == "spl_1"
+    assert [d.planner_id for d in service.social.deployment_history()] == ["spl_1"]
+    ix = {i["name"] for i in inspect(service.engine).get_indexes("social_datasets")}
+    assert ix == {"ix_social_datasets_sha256"}
+    service.engine.dispose()
 
 
 def test_the_migration_steps_go_up_one_version_at_a_time():

@@ -27,6 +27,7 @@ from .adaptation import adapt_model_job
 from .clustering import cluster, fit_ranking_utility
 from .demonstrations import record_demonstration_job
 from .policies import train_policy_job
+from .social_planners import train_social_planner_job
 from .training import train_model
 
 log = logging.getLogger(__name__)
@@ -101,6 +102,7 @@ JOB_KINDS: dict[str, Callable[[Service, Job, Callable[[float, str], None]], str]
     "adapt_model": adapt_model_job,
     "record_demonstration": record_demonstration_job,
     "train_policy": train_policy_job,
+    "train_social_planner": train_social_planner_job,
 }
 
 
@@ -168,6 +170,6 @@ def run_job(service: Service, job_id: str, worker: str | None = None) -> str | N
 
 def _discard_work(service: Service, job: Job) -> None:
     kind = {"build_dataset": "datasets", "train_model": "models", "adapt_model": "models", "train_policy": "policies",
-            "record_demonstration": "demonstrations"}.get(job.kind)
+            "record_demonstration": "demonstrations", "train_social_planner": "social_planners"}.get(job.kind)
     if kind is not None:
         shutil.rmtree(service.artifacts.work_dir(kind, job.target_id), ignore_errors=True)
