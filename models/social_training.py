@@ -142,6 +142,10 @@ def train_hybrid(demos: SocialDemos, epsilon_m: float = COMPLIANT_EPSILON_M, con
     def report(stage: str, done: int, total: int) -> None:
         if on_progress is not None:
             on_progress(stage, done, total)
+    bad = ~np.isfinite(demos.velocity).all(1) | ~np.isfinite(demos.goal).all(1)
+    if bad.any():
+        raise ValueError(f"{int(bad.sum())} demonstration states have a NaN or inf velocity or goal (the first: "
+                         f"state {int(np.flatnonzero(bad)[0])})")
     states = demo_states(demos, settings, lambda k, n: report("classical", k, n))
     people = np.array([f"{s}/{p}" for s, p in zip(demos.scene, demos.person)])
     held = validation_people(people)

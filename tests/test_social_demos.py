@@ -135,8 +135,9 @@ def test_bench_social_offline_reports_alpha_per_split_and_scene(tmp_path):
         for f in range(0, 400, 10):  # four people crossing a plaza for 16 s
             rows.append(f"{f}\t1.0\t{1.0 + 0.05 * f}\t{5.0 + dy}")
             rows.append(f"{f}\t2.0\t{8.0}\t{0.5 + 0.03 * f}")
-            rows.append(f"{f}\t4.0\t{20.0 - 0.05 * f}\t{5.5 + dy}")
-            rows.append(f"{f}\t5.0\t{9.0}\t{12.0 - 0.03 * f}")
+            if f < 240:  # two more, briefly: one of the four is held back to validate on
+                rows.append(f"{f}\t4.0\t{20.0 - 0.05 * f}\t{5.5 + dy}")
+                rows.append(f"{f}\t5.0\t{9.0}\t{12.0 - 0.03 * f}")
         for f in range(2000, 2400, 10):  # one who comes in the scene's last fifth: the held-out tracks
             rows.append(f"{f}\t3.0\t{0.5 + 0.05 * (f - 2000)}\t{3.0}")
         (data / f"{name}.txt").write_text("\n".join(rows) + "\n")

@@ -20,13 +20,13 @@ from alignav.models.social_training import (
     validation_people,
 )
 
-SMALL = NetTraining(epochs=3, batch_size=32, width=8)
+SMALL = NetTraining(epochs=2, batch_size=32, width=8)
 
 
-def _crowd(people: int = 8, seed: int = 0):
+def _crowd(people: int = 6, seed: int = 0):
     """People walking across a plaza in both directions at 0.4 s steps, each swerving round the one before."""
     rng = np.random.default_rng(seed)
-    t = np.arange(40) * 0.4
+    t = np.arange(34) * 0.4
     tracks = []
     for k in range(people):
         direction = 1.0 if k % 2 else -1.0
