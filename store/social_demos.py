@@ -17,6 +17,7 @@ Every refusal is a DatasetError (a BagError for an unreadable bag) that names th
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -72,7 +73,7 @@ def load_demos(path: str | Path) -> tuple[SocialDemos, dict]:
                 raise DatasetError(f"{path}: missing arrays {missing}")
             demos = SocialDemos.from_arrays({k: f[k] for k in SocialDemos.__dataclass_fields__})
             meta = json.loads(str(f["meta"]))
-    except (OSError, ValueError, EOFError) as err:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
         raise DatasetError(f"{path}: not a readable .npz demonstration file ({err.__class__.__name__})") from None
     if demos.path_start[-1] != len(demos.path) or demos.people_start[-1] != len(demos.people):
         raise DatasetError(f"{path}: its path or people offsets do not match their arrays")
