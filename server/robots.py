@@ -283,7 +283,7 @@ class RobotRegistry:
         now, mono = time.time(), time.monotonic()
         state.last_seen = now
         state.plan = strict({k: result.get(k) for k in ("arcs", "chosen", "command", "latency_ms", "model_version",
-                                                        "model_id", "people")})
+                                                        "model_id", "people", "social")})
         state.plan.update(seq=seq, stamp=stamp, pose=list(pose) if pose is not None else None, t=now)
         state.plans += 1
         state.dropped += dropped

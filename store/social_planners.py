@@ -268,10 +268,10 @@ class SocialPlannerStore:
         (v, omega), ``pose`` (x, y, yaw; odometry), ``people`` ``[[x, y, vx, vy], ...]`` (base frame), ``t_s``
         the scan's time (s; the server's clock when left out)."""
         t0 = time.perf_counter()
-        ranges = _scan(scan)
-        goal_base = _numbers(goal, 2, "goal", "(x, y), base frame, m", GOAL_LIMIT_M)
-        vel = _numbers(velocity, 2, "velocity", "(v m/s, omega rad/s)", 100.0)
-        pose_t = tuple(float(v) for v in _numbers(pose, 3, "pose", "(x, y, yaw), odometry frame", POSE_LIMIT_M))
+        ranges = parse_scan(scan)
+        goal_base = parse_numbers(goal, 2, "goal", "(x, y), base frame, m", GOAL_LIMIT_M)
+        vel = parse_numbers(velocity, 2, "velocity", "(v m/s, omega rad/s)", 100.0)
+        pose_t = tuple(float(v) for v in parse_numbers(pose, 3, "pose", "(x, y, yaw), odometry frame", POSE_LIMIT_M))
         seen = _people(people)
         if t_s is None:
             t_s = time.time()
@@ -356,7 +356,8 @@ def _demonstrators(demos: SocialDemos) -> int:
     return len({(s, p) for s, p in zip(np.asarray(demos.scene).tolist(), np.asarray(demos.person).tolist())})
 
 
-def _scan(scan) -> np.ndarray:
+def parse_scan(scan) -> np.ndarray:
+    """SCAN_BEAMS ranges, inf where no return (null, or beyond SCAN_RANGE_M); InvalidRequest for NaN or < 0."""
     if not isinstance(scan, (list, tuple)) or len(scan) != SCAN_BEAMS:
         n = len(scan) if isinstance(scan, (list, tuple)) else type(scan).__name__
         raise InvalidRequest(f"scan is {SCAN_BEAMS} ranges (m, counter-clockwise from straight behind), got {n}")
@@ -373,7 +374,8 @@ def _scan(scan) -> np.ndarray:
     return ranges
 
 
-def _numbers(value, n: int, what: str, means: str, limit: float) -> np.ndarray:
+def parse_numbers(value, n: int, what: str, means: str, limit: float) -> np.ndarray:
+    """``n`` finite numbers within +-``limit``; InvalidRequest naming ``what`` otherwise."""
     if not isinstance(value, (list, tuple)) or len(value) != n or any(
             isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
         raise InvalidRequest(f"{what} is {n} numbers {means}, got {str(value)[:80]}")
@@ -388,7 +390,7 @@ def _people(people) -> np.ndarray:
         return np.zeros((0, 4))
     if not isinstance(people, (list, tuple)) or len(people) > MAX_PEOPLE:
         raise InvalidRequest(f"people is a list of at most {MAX_PEOPLE} [x, y, vx, vy] (base frame, m and m/s)")
-    rows = [_numbers(p, 4, "each of people", "[x, y, vx, vy] (base frame, m and m/s)", 1e3) for p in people]
+    rows = [parse_numbers(p, 4, "each of people", "[x, y, vx, vy] (base frame, m and m/s)", 1e3) for p in people]
     return np.array(rows, dtype=np.float64).reshape(-1, 4)
 
 

@@ -251,6 +251,26 @@ def test_bad_plan_requests_are_refused_and_name_what_is_wrong(server):
     assert server.client.post("/v1/social-plan", json=body | {"pose": [0, 0, 0]}, headers=OPERATOR).status_code == 403
 
 
+def test_a_stream_message_asking_for_the_social_planner_is_checked_before_anything_is_used(server):
+    """The terrain stream's control message may carry ``social`` (the scan and velocity): a bad one is refused
+    at once, as a bad control message is, and the robot's stream goes on."""
+    from websockets.sync.client import connect
+
+    from alignav.bench.live import TOKENS
+    good = {"goal_x": 8.0, "goal_y": 0.5, "stamp": 1.0, "pose": [0.0, 0.0, 0.0]}
+    with connect(f"ws://127.0.0.1:{server.port}/v1/stream?robot=s1&token={TOKENS['robot']}") as ws:
+        for social, says in (({"scan": _scan()[:10], "velocity": [0.5, 0.0]}, f"scan is {SCAN_BEAMS} ranges"),
+                             ({"scan": [-1.0] + _scan()[1:]}, "negative range"),
+                             ({"scan": _scan(), "velocity": [0.5]}, "social.velocity is 2 numbers"),
+                             ({"scan": _scan(), "cmd": 1}, "social is {scan")):
+            ws.send(json.dumps(good | {"social": social}))
+            msg = json.loads(ws.recv(timeout=10))
+            assert msg["type"] == "error" and msg["status"] == 422 and says in msg["detail"], msg
+        ws.send(json.dumps({k: v for k, v in good.items() if k != "pose"} | {"social": {"scan": _scan()}}))
+        msg = json.loads(ws.recv(timeout=10))
+        assert msg["status"] == 422 and "needs the message's pose" in msg["detail"], msg
+
+
 def test_the_service_plans_with_the_simulated_robots_settings():
     from alignav.sim.social_drive import HUSKY_PLANNING
     from alignav.store.social_planners import ROBOT_PLANNING

@@ -284,3 +284,28 @@ def test_the_people_a_plan_went_round_are_drawn_and_those_gone_are_hidden():
         assert tuple(kept[0].position) == pytest.approx((-39.0, 1.0, 0.85))  # a tab's ground offset
     finally:
         server.stop()
+
+
+def test_the_social_plan_is_drawn_in_its_branchs_colour_with_a_label_of_the_gates_choice():
+    import viser
+
+    from alignav.bench.live import free_port
+    from alignav.webui.draw import SOCIAL_BRANCH_RGB, SOCIAL_CLASSICAL_RGB, draw_social_plan
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    learned = {"branch": "learned", "p_compliant": 0.21, "threshold": 0.47, "vetoed": False,
+               "plan": [[0.0, 0.0], [1.0, 0.5], [2.0, 1.0]], "classical_plan": [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]}
+    try:
+        nodes = draw_social_plan(server, "/robots/r0/social", learned)
+        assert nodes["label"].text == "social: learned (p_compliant 0.21, threshold 0.47)"
+        assert nodes["plan"].points.shape == (2, 2, 3) and (nodes["plan"].colors == SOCIAL_BRANCH_RGB["learned"]).all()
+        np.testing.assert_allclose(nodes["plan"].points[1, 1, :2], [2.0, 1.0])
+        assert (nodes["classical"].colors == SOCIAL_CLASSICAL_RGB).all()  # C's own plan beside the one followed
+        vetoed = learned | {"branch": "classical", "p_compliant": 0.3, "vetoed": True, "plan": learned["classical_plan"]}
+        nodes = draw_social_plan(server, "/robots/r0/social", vetoed)
+        assert (nodes["plan"].colors == SOCIAL_BRANCH_RGB["classical"]).all() and "classical" not in nodes
+        assert nodes["label"].text.endswith(", learned path vetoed")
+        nodes = draw_social_plan(server, "/robots/r0/social", {"error": {"status": 409, "detail": "no social planner "
+                                                                                                  "is deployed yet"}})
+        assert set(nodes) == {"label"} and nodes["label"].text == "social planner: no social planner is deployed yet"
+    finally:
+        server.stop()

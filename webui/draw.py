@@ -1,6 +1,6 @@
 """What the 3-D view shows, one ``draw_*`` function per thing: the ground (a world's terrain or a plain one),
 a robot, its path, its costmap as a textured plane in its base frame, the candidate arcs coloured by cost,
-the goal.
+the goal, the people it tracks, and the social planner's plan coloured by the branch that chose it.
 
 Poses are in a robot's odometry frame (x, y in m, yaw in rad; for a simulated robot that is its world's
 frame); ``offset`` shifts a ground so several fit side by side. Costmaps follow the DESIGN.md contract
@@ -250,3 +250,45 @@ def set_camera(server: viser.ViserServer, position: tuple[float, float, float], 
     server.initial_camera.position, server.initial_camera.look_at = position, target
     for client in server.get_clients().values():
         client.camera.position, client.camera.look_at = position, target
+
+
+SOCIAL_BRANCH_RGB = {"classical": (255, 150, 30), "learned": (170, 60, 230)}  # orange: C planned; violet: L did
+SOCIAL_CLASSICAL_RGB = (150, 150, 150)  # C's own plan, beside the learned one that was followed
+SOCIAL_Z_M = 0.1
+
+
+def social_label(social: dict) -> str:
+    """What the gate chose, in words: the branch, p_compliant against the threshold, a veto; or the error."""
+    if social.get("error"):
+        return f"social planner: {str(social['error'].get('detail', ''))[:80]}"
+    text = f"social: {social['branch']} (p_compliant {social['p_compliant']:.2f}, threshold {social['threshold']:.2f})"
+    return text + ", learned path vetoed" if social.get("vetoed") else text
+
+
+def _polyline(points, z: float) -> np.ndarray:
+    p = np.asarray(points, dtype=np.float32).reshape(-1, 2)
+    p3 = np.column_stack([p, np.full(len(p), z, dtype=np.float32)])
+    return np.stack([p3[:-1], p3[1:]], axis=1) if len(p3) >= 2 else np.zeros((0, 2, 3), np.float32)
+
+
+def draw_social_plan(server: viser.ViserServer, name: str, social: dict) -> dict:
+    """The social planner's answer under ``name`` (in the robot's base frame): the plan followed, coloured by the
+    branch that chose it (``SOCIAL_BRANCH_RGB``), C's own plan in grey where the learned one was followed, and
+    a label saying which branch and p_compliant. Returns the nodes drawn (``plan``, ``classical``, ``label``)."""
+    nodes: dict = {}
+    server.scene.remove_by_name(f"{name}/classical")  # only there while the learned branch plans
+    if not social.get("error"):
+        plan = _polyline(social.get("plan") or [], SOCIAL_Z_M)
+        colour = SOCIAL_BRANCH_RGB.get(social.get("branch", ""), SOCIAL_CLASSICAL_RGB)
+        if len(plan):
+            nodes["plan"] = server.scene.add_line_segments(f"{name}/plan", plan, colour, thickness=0.08)
+        else:
+            server.scene.remove_by_name(f"{name}/plan")
+        classical = _polyline(social.get("classical_plan") or [], SOCIAL_Z_M - 0.02)
+        if social.get("branch") == "learned" and len(classical):
+            nodes["classical"] = server.scene.add_line_segments(f"{name}/classical", classical, SOCIAL_CLASSICAL_RGB,
+                                                                thickness=0.03)
+    else:
+        server.scene.remove_by_name(f"{name}/plan")
+    nodes["label"] = server.scene.add_label(f"{name}/label", social_label(social), position=(0.0, 0.0, 1.2))
+    return nodes

@@ -82,6 +82,7 @@ class RobotView:
     plan_key: tuple | None = None
     goal: tuple[float, float] | None = None
     people: list = field(default_factory=list)  # the bodies drawn for the people its last plan went round
+    social: bool = False  # its last plan carried the social planner's answer (drawn under /robots/NODE/social)
 
     @property
     def node(self) -> str:
@@ -284,6 +285,12 @@ class RobotsTab:
                     draw.draw_arcs(self.server, f"/robots/{view.node}/arcs", plan["arcs"], plan.get("chosen", -1))
                 if plan.get("people") is not None or view.people:  # the robot's tracked people, in its base frame
                     draw.draw_people(self.server, f"/robots/{view.node}/people", plan.get("people") or [], view.people)
+                if plan.get("social") is not None:  # the social planner's plan and the gate's choice, beside it
+                    draw.draw_social_plan(self.server, f"/robots/{view.node}/social", plan["social"])
+                    view.social = True
+                elif view.social:
+                    self.server.scene.remove_by_name(f"/robots/{view.node}/social")
+                    view.social = False
             if pose is not None and len(view.path) % 5 == 1:  # the path grows slowly: every fifth update is enough
                 draw.draw_path(self.server, f"/paths/{view.node}/path", np.asarray(view.path[-2000:]), g.origin,
                                view.colour)

@@ -14,6 +14,7 @@ from alignav.models.costmap import StreamCellCosts
 from alignav.models.errors import AlignavError
 from alignav.models.planner import GiveWay, scan_to_points
 from alignav.store.errors import InvalidRequest
+from alignav.store.social_planners import parse_numbers, parse_scan
 
 from ..auth import websocket_role
 from ..deps import ReaderRole, RobotRole, ServiceDep, read_body_limited, run_inference
@@ -116,7 +117,7 @@ def _parse_control(text: str) -> dict:
     if not isinstance(msg, dict):
         raise ValueError("a control message is a JSON object {goal_x, goal_y, stamp}")
     out = {"goal": (_goal(msg["goal_x"]), _goal(msg["goal_y"])), "stamp": msg.get("stamp"), "obstacles": None,
-           "pose": None, "info": None, "people": None}
+           "pose": None, "info": None, "people": None, "social": None}
     stamp = out["stamp"]
     if isinstance(stamp, float) and not math.isfinite(stamp):
         raise ValueError("numbers must be finite")
@@ -131,7 +132,36 @@ def _parse_control(text: str) -> dict:
         out["pose"] = parse_pose(msg["pose"])
     if msg.get("info") is not None:
         out["info"] = parse_info(msg["info"])
+    if msg.get("social") is not None:
+        out["social"] = _social(msg["social"], out["pose"])
     return out
+
+
+def _social(value, pose) -> dict:
+    """``social``: ``{"scan": [SCAN_BEAMS ranges], "velocity": [v, omega]}`` for the deployed social planner,
+    which plans with the message's goal, pose and people too (a pose is needed: the scans' history is kept by it)."""
+    if not isinstance(value, dict) or set(value) - {"scan", "velocity"}:
+        raise ValueError("social is {scan: [ranges, m], velocity: [v, omega]}")
+    if pose is None:
+        raise ValueError("social planning needs the message's pose (odometry: x, y, yaw)")
+    try:
+        scan = parse_scan(value.get("scan"))
+        velocity = parse_numbers(value.get("velocity", [0.0, 0.0]), 2, "social.velocity", "(v m/s, omega rad/s)", 100.0)
+    except InvalidRequest as err:
+        raise ValueError(str(err)) from None
+    return {"scan": [None if math.isinf(r) else float(r) for r in scan], "velocity": velocity.tolist()}
+
+
+async def _social_plan(app, service, robot: str, control: dict) -> dict:
+    """``plan_for``'s answer (as ``POST /v1/social-plan``'s) for a stream message that carried ``social``, or
+    ``{"error": {status, detail}}`` (nothing deployed, say): the terrain plan is answered either way."""
+    people = control["people"].tolist() if control["people"] is not None else None
+    stamp = control["stamp"] if isinstance(control["stamp"], (int, float)) and not isinstance(control["stamp"], bool) else None
+    try:
+        return await run_inference(app, service.social.plan_for, robot, control["social"]["scan"], list(control["goal"]),
+                                   control["social"]["velocity"], list(control["pose"]), people, stamp, sheddable=False)
+    except AlignavError as err:
+        return {"error": {"status": status_of(err), "detail": str(err)}}
 
 
 @router.websocket("/v1/stream")
@@ -142,7 +172,9 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
     Frames that arrive while a plan is computed are dropped but the newest, and counted.
     With a pose (odometry, the frame's), the ground the stream has costed keeps its cost and only cells newly
     in view, or seen much nearer, are encoded (``cells_encoded`` of ``cells_in_view``).
-    ``robot=NAME`` names the robot for viewers (``/v1/robots``); an operator's goal comes as ``{"type": "goal"}``."""
+    ``robot=NAME`` names the robot for viewers (``/v1/robots``); an operator's goal comes as ``{"type": "goal"}``.
+    ``social``: ``{"scan": [ranges], "velocity": [v, omega]}`` (with a pose) asks the deployed social planner too:
+    the plan's answer then has a ``social`` block as ``POST /v1/social-plan`` answers (or ``{"error"}``)."""
     if websocket_role(ws, "robot") is None:
         await ws.close(code=1008, reason="a valid robot token is required (?token=...)")
         return
@@ -221,6 +253,8 @@ async def stream(ws: WebSocket, profile: str = "husky-sim", costmap: bool = Fals
             except AlignavError as err:
                 await error(status_of(err), str(err), seq=seq, dropped=dropped)
                 continue
+            if control["social"] is not None:  # the social planner beside the terrain plan, on the same message
+                result["social"] = await _social_plan(ws.app, service, name, control)
             registry.planned(session, result, dropped, control["pose"], seq, control["stamp"])
             await ws.send_json(strict({"type": "plan", "seq": seq, "stamp": control["stamp"], "dropped": dropped, **result}))
             sent.labels("plan").inc()
