@@ -46,6 +46,11 @@ class ClassicalSettings:
     rotate_in_place_rad: float = 0.9  # the look-ahead point further round than this: turn on the spot first
 
 
+# The Husky's 0.99 x 0.67 m chassis as a circle for the planner: between its inscribed (0.34) and
+# circumscribed (0.6) radii, so it plans through a 1.4 m door. The simulator's robot and the service plan with it.
+HUSKY_PLANNING = ClassicalSettings(robot_radius_m=0.5, inflation_m=1.0, cost_scaling_per_m=4.0)
+
+
 def grid_shape(s: ClassicalSettings) -> int:
     return int(round(2 * s.half_size_m / s.resolution_m))
 

@@ -208,6 +208,8 @@ def demonstrations_from_tracks(scene: str, tracks: list[tuple[int, np.ndarray, n
                                    to_frame(others[:, 2:] + xy[i], xy[i], heading)]) if len(others) else np.zeros((0, 4))
             people.append(rel)
     n = len(rows["person"])
+    if n == 0:  # no walker reaches a goal ahead: no state, in the arrays' shapes
+        return _empty_demos(scene, SCAN_BEAMS, horizon)
     return SocialDemos(np.array([scene] * n), np.array(rows["person"], dtype=np.int64), np.array(rows["t"]),
                        np.array(rows["scan"]).reshape(n, -1), np.array(rows["vel"]).reshape(n, 2),
                        np.array(rows["goal"]).reshape(n, 2), np.array(rows["future"]).reshape(n, horizon, 2),

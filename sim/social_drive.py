@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from alignav.models.classical import (
+    HUSKY_PLANNING,
     ClassicalSettings,
     classical_step,
     dwa_command,
@@ -47,10 +48,8 @@ log = logging.getLogger(__name__)
 
 LEARNED_METHODS = ("bc", "bc_dn", "hybrid", "medirl")
 SOCIAL_METHODS = ("classical", "classical_social", *LEARNED_METHODS)
-# The Husky's 0.99 x 0.67 m chassis as a circle for the planner: between its inscribed (0.34) and
-# circumscribed (0.6) radii, so it plans through a 1.4 m door; a corner that still catches a door post
-# stalls the base, and the loop backs off (below).
-HUSKY_PLANNING = ClassicalSettings(robot_radius_m=0.5, inflation_m=1.0, cost_scaling_per_m=4.0)
+# HUSKY_PLANNING (models.classical): a corner that still catches a door post stalls the base, and the
+# loop backs off (below).
 
 
 @dataclass(frozen=True)

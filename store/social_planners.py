@@ -34,7 +34,7 @@ import numpy as np
 from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 
-from alignav.models.classical import ClassicalSettings, dwa_command, social_costs
+from alignav.models.classical import HUSKY_PLANNING, dwa_command, social_costs
 from alignav.models.errors import AlignavError, ModelError
 from alignav.models.social import SCAN_BEAMS, SCAN_RANGE_M, SocialDemos, scan_points
 from alignav.models.social_config import BC_TRAINING, NetTraining
@@ -55,10 +55,7 @@ MAX_EPSILON_M = 5.0
 MAX_PEOPLE = 64
 GOAL_LIMIT_M = 1000.0  # as POST /v1/plan's goal
 POSE_LIMIT_M = 1e6
-# The robot's planning settings: the simulator's Husky (sim.social_drive.HUSKY_PLANNING, which the benchmark
-# drives with; tests/test_social_service.py checks they agree). Written out here: an API replica never imports
-# the simulator.
-ROBOT_PLANNING = ClassicalSettings(robot_radius_m=0.5, inflation_m=1.0, cost_scaling_per_m=4.0)
+ROBOT_PLANNING = HUSKY_PLANNING  # the robot's planning settings: the simulated Husky's, which the benchmark drives with
 _MAGIC = {b"PK\x03\x04": "npz", b"#ROSBAG V2.0": "bag", b"\x89MCAP0\r\n": "bag"}
 TRAINING_LIMITS = {"epochs": (1, 1000), "batch_size": (1, 4096), "lr": (1e-8, 1.0), "weight_decay": (0.0, 1.0),
                    "width": (1, 256), "seed": (0, 2**31 - 1)}
@@ -333,16 +330,9 @@ def _read_dataset(upload: Path, source: str, dataset_id: str, tmp: Path) -> tupl
                            ".txt ('frame pedestrian_id x y' lines)") from None
     try:
         demos = from_pedestrian_scenes(folder)
-    except ValueError:  # no walker with a goal ahead: the track reader has no states to stack
-        return _no_states(), []
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     return demos, []
-
-
-def _no_states() -> SocialDemos:
-    from alignav.models.social import concatenate_demos
-    return concatenate_demos([])
 
 
 def _named(message: str, label: str, *paths: Path) -> str:

@@ -165,3 +165,11 @@ def test_bench_social_offline_reports_alpha_per_split_and_scene(tmp_path):
     assert 1 <= gate_training["kept_epoch"] <= 2 and len(gate_training["validation_loss"]) == 2
     assert "validation states" in out.with_suffix(".md").read_text()
     assert (tmp_path / "social_alpha.png").stat().st_size > 10_000 and out.with_suffix(".md").exists()
+
+
+def test_walkers_who_never_reach_a_goal_ahead_give_no_state_in_the_arrays_shapes():
+    from alignav.models.social import SCAN_BEAMS, concatenate_demos, demonstrations_from_tracks
+    t = np.arange(10) * 0.4
+    short = demonstrations_from_tracks("plaza", [(1, t, np.column_stack([0.1 * t, np.zeros(10)]))], 0.4)
+    assert len(short) == 0 and short.scan.shape == (0, SCAN_BEAMS) and short.path_start.tolist() == [0]
+    assert len(concatenate_demos([short, short])) == 0

@@ -270,8 +270,3 @@ def test_a_stream_message_asking_for_the_social_planner_is_checked_before_anythi
         msg = json.loads(ws.recv(timeout=10))
         assert msg["status"] == 422 and "needs the message's pose" in msg["detail"], msg
 
-
-def test_the_service_plans_with_the_simulated_robots_settings():
-    from alignav.sim.social_drive import HUSKY_PLANNING
-    from alignav.store.social_planners import ROBOT_PLANNING
-    assert ROBOT_PLANNING == HUSKY_PLANNING
