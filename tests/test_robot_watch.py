@@ -253,6 +253,41 @@ def test_a_robot_that_tracks_people_has_them_planned_round_given_way_to_and_show
         viewer.close()
 
 
+def test_a_stream_message_with_a_scan_has_the_social_planners_answer_beside_the_terrain_plan(server, frames):
+    """The terrain plan and the deployed social planner on one message: nothing deployed is an error block
+    beside a terrain plan that is still answered; a planner trained by the job and deployed answers with its
+    branch and plan, and the live view gets both."""
+    from tests.test_social_service import SCENE, _scan, _train
+    if not SCENE.exists():
+        pytest.skip(f"{SCENE} is not here")
+    cut = ("\n".join(SCENE.read_text().splitlines()[:600]) + "\n").encode()
+    r = server.client.post("/v1/social-datasets?name=zara-cut.txt", content=cut,
+                           headers=auth("operator") | {"content-type": "application/octet-stream"})
+    assert r.status_code == 201, r.text
+    social = {"scan": _scan(), "velocity": [0.5, 0.0]}
+    robot, viewer = Robot(server, "social-bot"), watch(server)
+    try:
+        alone = robot.step(frames[0], goal_x=8.0, goal_y=0.5, pose=[0.0, 0.0, 0.0], social=social)
+        assert alone["type"] == "plan" and alone["arcs"] and alone["social"]["error"]["status"] == 409
+        planner_id, job = _train(server, [r.json()["id"]])
+        assert job["state"] == "succeeded", job
+        assert server.client.post("/v1/social-planner-deployments", json={"planner_id": planner_id},
+                                  headers=auth("operator")).status_code == 201
+        both = robot.step(frames[1], goal_x=8.0, goal_y=0.5, pose=[0.1, 0.0, 0.0], social=social,
+                          people=[[4.2, 0.0, -0.8, 0.0]])
+        assert both["type"] == "plan" and both["arcs"] and both["command"] is not None  # the terrain plan
+        answer = both["social"]
+        assert answer["planner_id"] == planner_id and answer["branch"] in ("classical", "learned")
+        plan = np.asarray(answer["plan"])
+        assert plan.shape[1] == 2 and np.isfinite(plan).all() and np.linalg.norm(plan[-1] - [8.0, 0.5]) < 1.0
+        assert answer["people"] == [[4.2, 0.0, -0.8, 0.0]]
+        shown = next_about(viewer, "social-bot", lambda m: "branch" in ((m.get("plan") or {}).get("social") or {}))
+        assert shown["plan"]["social"]["branch"] == answer["branch"] and shown["plan"]["arcs"]
+    finally:
+        robot.close()
+        viewer.close()
+
+
 def test_streaming_watching_and_goals_follow_the_roles(server):
     assert handshake_refused(ws_url(server, "/v1/stream", "operator", robot="op")) == 403  # a reader cannot stream
     assert handshake_refused(ws_url(server, "/v1/stream", None, robot="anon")) == 403
