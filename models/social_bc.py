@@ -247,11 +247,12 @@ class SocialPlanners:
 
 
 def path_is_safe(path: np.ndarray, cost: np.ndarray, people_base: np.ndarray, s: ClassicalSettings,
-                 ahead_m: float = 3.0, person_gap_m: float = 1.0, person_ahead_s: float = 1.0) -> bool:
+                 ahead_m: float = 3.0, person_gap_m: float = 1.2, person_ahead_s: float = 2.0) -> bool:
     """Whether a learned path's first ``ahead_m`` (m, base frame ``[K, 2]``) keeps off C's lethal cells (``cost``
     inf: a laser hit within the robot's radius) and at least ``person_gap_m`` from every tracked person
-    (``(x, y, vx, vy)`` base frame), where they are and where they walk to within ``person_ahead_s``. The hybrid
-    follows C where L's path fails this: L learnt where people walk, not that it must never touch one."""
+    (``(x, y, vx, vy)`` base frame), where they are and where they walk to within ``person_ahead_s`` (the 2 s L
+    plans for). The hybrid follows C where L's path fails this: L learnt where people walk, not that a robot
+    must never touch one. (1 m and 1 s let people walking against the robot brush it: 2 contacts in 3 runs.)"""
     from .classical import to_cell
     path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
     if len(path) < 2 or not np.isfinite(path).all():
@@ -266,7 +267,7 @@ def path_is_safe(path: np.ndarray, cost: np.ndarray, people_base: np.ndarray, s:
     people = np.asarray(people_base, dtype=np.float64).reshape(-1, 4)
     if len(people) == 0:
         return True
-    where = np.concatenate([people[:, :2] + people[:, 2:] * t for t in np.linspace(0.0, person_ahead_s, 3)])
+    where = np.concatenate([people[:, :2] + people[:, 2:] * t for t in np.linspace(0.0, person_ahead_s, 5)])
     gap = np.linalg.norm(near[:, None] - where[None], axis=2).min()
     return bool(gap >= person_gap_m)
 

@@ -9,7 +9,8 @@ service's training job and the simulator's loop share.
 - ``train_hybrid``: L on D^N (bc_dn), the gate M and its threshold, from one set of demonstrations.
 - ``ScanHistory``: a robot's recent scans and poses, for the rasters of HISTORY_S before now;
 - ``hybrid_step``: one planning cycle on a robot: C's plan on the scan, the gate's probability, L's path where it
-  says so, vetted by ``path_is_safe``; the answer says which branch planned.
+  says so, vetted by ``path_is_safe``; where C's branch is followed among tracked people, C plans with their
+  social layer (the backbone of item 5); the answer says which branch planned.
 
 Arrays in, networks and dicts out: nothing here reads files or knows of the queue.
 """
@@ -22,7 +23,15 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from .classical import ClassicalSettings, classical_step, global_plan, inflated_costs, obstacle_grid
+from .classical import (
+    ClassicalSettings,
+    classical_step,
+    global_plan,
+    grid_shape,
+    inflated_costs,
+    obstacle_grid,
+    social_costs,
+)
 from .costmap import to_base
 from .drive import hausdorff_m
 from .social import HISTORY_S, SocialDemos, densify, scan_points
@@ -43,6 +52,10 @@ from .social_bc import (
 from .social_config import BC_TRAINING, NetTraining
 from .social_features import PLAN_POINTS, StateSet, path_from_output, point_rasters, resample_path, state_set, state_vector
 
+# How near a tracked person the robot following a learned planner may come (centre to centre): the Husky's
+# circumscribed radius (0.6 m) and a body (0.25 m) and 5 cm. C's 0.5 m planning radius lets a chassis corner
+# brush someone standing still beside its way (a replayed walker at 0.73 m).
+PERSON_CLEARANCE_M = 0.9
 VALIDATION_SHARE = 0.15  # of the demonstrators, held back to choose epochs and the gate's threshold
 # C in a walking person's place: a person's size (a body 0.25 m round) and a walker's top speed.
 PERSON_PLANNING = ClassicalSettings(robot_radius_m=0.25, inflation_m=0.55, max_speed_mps=1.6)
@@ -191,6 +204,17 @@ class ScanHistory:
         return points, np.array(poses)
 
 
+def near_people(people_base: np.ndarray, s: ClassicalSettings, radius_m: float) -> np.ndarray:
+    """bool ``[n, n]``: the grid's cells whose centres lie within ``radius_m`` of a person (x, y first, base frame)."""
+    n = grid_shape(s)
+    axis = (np.arange(n) + 0.5) * s.resolution_m - s.half_size_m
+    gx, gy = np.meshgrid(axis, axis)  # [row = y, col = x]
+    out = np.zeros((n, n), bool)
+    for x, y in np.asarray(people_base, dtype=np.float64).reshape(-1, 4)[:, :2]:
+        out |= (gx - x) ** 2 + (gy - y) ** 2 < radius_m ** 2
+    return out
+
+
 @dataclass(frozen=True)
 class HybridStep:
     """One planning cycle's answer: the path followed (``[K, 2]`` base frame, m), which branch planned it
@@ -201,27 +225,36 @@ class HybridStep:
     p_compliant: float
     classical_plan: np.ndarray
     vetoed: bool
-    cost: np.ndarray  # C's costmap (inflated laser hits) the local controller runs on
+    cost: np.ndarray  # C's costmap (inflated laser hits, and the tracked people's social layer) the local controller runs on
 
 
 def hybrid_step(planners: SocialPlanners, points_base: np.ndarray, history_points: list[np.ndarray],
                 history_pose: np.ndarray, velocity: tuple[float, float], goal_base: np.ndarray,
-                settings: ClassicalSettings, people_base: np.ndarray | None = None) -> HybridStep:
+                settings: ClassicalSettings, people_base: np.ndarray | None = None,
+                method: str = "hybrid", person_clearance_m: float = PERSON_CLEARANCE_M) -> HybridStep:
     """The hybrid's plan for one robot now: ``points_base`` the laser's hits (m, base frame), ``history_points``
     / ``history_pose`` those of HISTORY_S before (``models.social_features.point_rasters``), the robot's (v,
-    omega), the goal (base frame) and the tracked people (x, y, vx, vy; for the safety veto)."""
+    omega), the goal (base frame) and the tracked people (x, y, vx, vy; for the safety veto). The costmap the
+    robot then follows has the people's social layer and, lethal, the cells within ``person_clearance_m`` of
+    them. ``method``: another learned planner (``bc``, ``bc_dn``, ``medirl``) in L's place with the same
+    backbone and veto."""
     from .social_bc import choose_plan
-    if planners.gate is None or planners.bc_dn is None:
-        raise ValueError("the hybrid needs the trained bc_dn and gate")
+    missing = planners.needed_for(method)
+    if missing:
+        raise ValueError(f"{method} needs the trained {', '.join(missing)}")
     cost = inflated_costs(obstacle_grid(points_base, settings), settings)
     c_plan = global_plan(cost, np.asarray(goal_base, dtype=np.float64), settings)
     rasters = point_rasters(points_base, history_points, history_pose)
-    plan, used_c, p = choose_plan("hybrid", planners, rasters, state_vector(np.asarray(velocity), goal_base, c_plan),
+    plan, used_c, p = choose_plan(method, planners, rasters, state_vector(np.asarray(velocity), goal_base, c_plan),
                                   goal_base, c_plan)
     people = np.zeros((0, 4)) if people_base is None else np.asarray(people_base, dtype=np.float64).reshape(-1, 4)
     vetoed = not used_c and len(c_plan) >= 2 and not path_is_safe(plan, cost, people, settings)
-    if vetoed:
-        plan, used_c = c_plan, True
+    if len(people):  # C among tracked people is the backbone with their social layer (C's plan without it is the
+        cost = np.maximum(cost, social_costs(people, settings))  # gate's input: what the gate learnt to judge)
+        cost[near_people(people, settings, person_clearance_m)] = np.inf
+    if vetoed or used_c:
+        followed = global_plan(cost, np.asarray(goal_base, dtype=np.float64), settings) if len(people) else c_plan
+        plan, used_c = (followed if len(followed) >= 2 else c_plan), True
     return HybridStep(plan, "classical" if used_c else "learned", p, c_plan, vetoed, cost)
 
 

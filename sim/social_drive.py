@@ -26,16 +26,11 @@ from alignav.models.classical import (
     ClassicalSettings,
     classical_step,
     dwa_command,
-    global_plan,
-    inflated_costs,
-    obstacle_grid,
-    social_costs,
 )
 from alignav.models.costmap import to_base
 from alignav.models.planner import scan_to_points
 from alignav.models.social import PERSONAL_SPACE_M, SCAN_RANGE_M
-from alignav.models.social_bc import SocialPlanners, choose_plan, path_is_safe
-from alignav.models.social_features import point_rasters, state_vector
+from alignav.models.social_bc import SocialPlanners
 from alignav.models.social_training import ScanHistory, hybrid_step
 
 from .base_control import BaseController
@@ -136,21 +131,12 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
                 history.add(robot.time_s, points, pose)
                 seen = people_in_view(crowd, pose)
                 past_points, past_poses = history.before(robot.time_s, pose)
-                if method == "hybrid":
-                    step = hybrid_step(planners, points, past_points, past_poses, velocity, goal_base, settings, seen)
-                    plan, used_c, cost = step.plan, step.branch == "classical", step.cost
-                    vetoed += step.vetoed
-                else:
-                    cost = inflated_costs(obstacle_grid(points, settings), settings)
-                    c_plan = global_plan(cost, goal_base, settings)
-                    rasters = point_rasters(points, past_points, past_poses)
-                    plan, used_c, _ = choose_plan(method, planners, rasters, state_vector(velocity, goal_base, c_plan),
-                                                  goal_base, c_plan)
-                    if not used_c and len(c_plan) >= 2 and not path_is_safe(plan, cost, seen, settings):
-                        plan, used_c = c_plan, True
-                        vetoed += 1
+                step = hybrid_step(planners, points, past_points, past_poses, velocity, goal_base, settings, seen,
+                                   method)
+                plan, used_c = step.plan, step.branch == "classical"
+                vetoed += step.vetoed
                 # Whichever branch planned, the local controller keeps off the people the robot tracks.
-                command, _ = dwa_command(np.maximum(cost, social_costs(seen, settings)), plan, velocity, settings)
+                command, _ = dwa_command(step.cost, plan, velocity, settings)
                 branches.append(used_c)
             else:
                 seen = people_in_view(crowd, pose) if method == "classical_social" else None

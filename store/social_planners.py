@@ -34,7 +34,7 @@ import numpy as np
 from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 
-from alignav.models.classical import HUSKY_PLANNING, dwa_command, social_costs
+from alignav.models.classical import HUSKY_PLANNING, dwa_command
 from alignav.models.errors import AlignavError, ModelError
 from alignav.models.social import SCAN_BEAMS, SCAN_RANGE_M, SocialDemos, scan_points
 from alignav.models.social_config import BC_TRAINING, NetTraining
@@ -284,9 +284,9 @@ class SocialPlannerStore:
         velocity_t = (float(vel[0]), float(vel[1]))
         step = hybrid_step(served.planners, points, past_points, past_poses, velocity_t, goal_base, ROBOT_PLANNING,
                            seen)
-        # Whichever branch planned, the local controller keeps off the people the robot tracks (as in the simulator).
-        command, _ = dwa_command(np.maximum(step.cost, social_costs(seen, ROBOT_PLANNING)), step.plan, velocity_t,
-                                 ROBOT_PLANNING)
+        # Whichever branch planned, the local controller keeps off the people the robot tracks (step.cost has
+        # their social layer), as in the simulator.
+        command, _ = dwa_command(step.cost, step.plan, velocity_t, ROBOT_PLANNING)
         return {"planner_id": served.planner_id, "planner_version": served.version, "robot": robot,
                 "branch": step.branch, "p_compliant": float(step.p_compliant),
                 "threshold": float(served.planners.gate_threshold), "vetoed": bool(step.vetoed),

@@ -8,12 +8,14 @@ import pytest
 
 from alignav.models.classical import ClassicalSettings
 from alignav.models.social import demonstrations_from_tracks
-from alignav.models.social_bc import predict
+from alignav.models.social_bc import path_is_safe, predict
 from alignav.models.social_config import NetTraining
 from alignav.models.social_features import CHANNELS, RASTER_CELLS, VECTOR_SIZE
 from alignav.models.social_training import (
+    PERSON_CLEARANCE_M,
     ScanHistory,
     hybrid_step,
+    near_people,
     planners_checkpoint,
     planners_from_checkpoint,
     train_hybrid,
@@ -76,9 +78,20 @@ def test_the_hybrid_trains_from_walkers_saves_and_plans_a_step():
     blocked = hybrid_step(loaded, wall, past, past_pose, (0.5, 0.0), np.array([8.0, 0.0]), settings,
                           np.array([[1.5, 0.0, 0.0, 0.0]]))
     assert blocked.vetoed and blocked.branch == "classical"
-    np.testing.assert_array_equal(blocked.plan, blocked.classical_plan)
+    assert np.min(np.linalg.norm(blocked.plan - [1.5, 0.0], axis=1)) >= PERSON_CLEARANCE_M - settings.resolution_m
     free = hybrid_step(loaded, wall, past, past_pose, (0.5, 0.0), np.array([8.0, 0.0]), settings)
     assert free.branch == "learned" or free.vetoed  # L's own path unless it ran into the wall
+    # Among tracked people the robot follows a costmap with their social layer and, lethal, their bodies with
+    # the chassis's clearance round them; C's plan then goes round them.
+    aside = np.array([[3.0, 0.3, 0.0, 0.0]])
+    round_them = hybrid_step(loaded, wall, past, past_pose, (0.5, 0.0), np.array([8.0, 0.0]), settings, aside)
+    if round_them.branch == "classical":  # vetoed: C's plan round them
+        assert round_them.vetoed
+        assert np.min(np.linalg.norm(round_them.plan - aside[0, :2], axis=1)) >= PERSON_CLEARANCE_M - settings.resolution_m
+    else:  # L's path kept its distance from them
+        assert path_is_safe(round_them.plan, round_them.cost, aside, settings)
+    assert not np.isfinite(round_them.cost[near_people(aside, settings, PERSON_CLEARANCE_M)]).any()
+    assert np.isfinite(free.cost[near_people(aside, settings, PERSON_CLEARANCE_M)]).all()
 
 
 def test_training_refuses_demonstrations_it_cannot_learn_from():
