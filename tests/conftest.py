@@ -15,6 +15,15 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
+
+
+def shared_data(*parts: str) -> Path:
+    """A file or folder of ``../shared/data`` (the real bags, walkers and proprioception beside the repository);
+    the test is skipped, saying where it looked, in a clone that does not have it there."""
+    path = SHARED.joinpath("data", *parts)
+    if not path.exists():
+        pytest.skip(f"{path} is not here: the shared data is not beside the repository")
+    return path
 # Adaptations in tests train briefly: they check the job's structure; how well PATERN extrapolates is
 # measured by `alignav bench patern` at the defaults (600 steps each).
 SMALL_PATERN = {"ALIGNAV_PATERN_VISUAL_STEPS": 20, "ALIGNAV_PATERN_PROPRIO_STEPS": 150}

@@ -19,7 +19,7 @@ from websockets.sync.client import connect
 
 from alignav.bench.live import TOKENS, Server, auth
 from alignav.store.images import read_header
-from tests.conftest import SHARED, serve_copy
+from tests.conftest import serve_copy, shared_data
 
 JPEG = {"content-type": "image/jpeg"}
 DEADLINE_S = 2.0  # the body and header deadlines of this module's server (30 s by default)
@@ -156,7 +156,7 @@ def test_a_ranking_answers_the_revision_it_wrote_and_refuses_a_wildcard(server):
 @pytest.mark.slow  # a dataset build that fails
 def test_a_failed_jobs_message_names_resources_not_server_paths(server):
     c = server.client
-    bag = (SHARED / "data" / "bags" / "husky_outdoor_imu_odom.bag").read_bytes()  # a real bag with no camera
+    bag = shared_data("bags", "husky_outdoor_imu_odom.bag").read_bytes()  # a real bag with no camera
     r = c.post("/v1/recordings?name=no-camera.bag", content=bag,
                headers=auth("robot") | {"content-type": "application/octet-stream"})
     assert r.status_code in (200, 201), r.text

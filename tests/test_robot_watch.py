@@ -257,10 +257,8 @@ def test_a_stream_message_with_a_scan_has_the_social_planners_answer_beside_the_
     """The terrain plan and the deployed social planner on one message: nothing deployed is an error block
     beside a terrain plan that is still answered; a planner trained by the job and deployed answers with its
     branch and plan, and the live view gets both."""
-    from tests.test_social_service import SCENE, _scan, _train
-    if not SCENE.exists():
-        pytest.skip(f"{SCENE} is not here")
-    cut = ("\n".join(SCENE.read_text().splitlines()[:600]) + "\n").encode()
+    from tests.test_social_service import _scan, _train, zara_cut
+    cut = zara_cut()
     r = server.client.post("/v1/social-datasets?name=zara-cut.txt", content=cut,
                            headers=auth("operator") | {"content-type": "application/octet-stream"})
     assert r.status_code == 201, r.text

@@ -27,9 +27,7 @@ from alignav.models.social_force import CrowdState, SocialForceParams, social_fo
 from alignav.sim.worlds import load_world, parse_world
 from alignav.store.pedestrians import read_scene, scene_files
 
-from .conftest import SHARED
-
-PEDESTRIANS = SHARED / "data" / "pedestrians"
+from .conftest import shared_data
 
 
 def _crowd(pos, goal, vel=None, speed=1.2, group=None) -> CrowdState:
@@ -165,7 +163,7 @@ def test_demonstrations_of_a_straight_walk_have_the_goal_ahead_and_a_straight_pa
 
 
 def test_real_tracks_are_read_and_bad_files_refused(tmp_path):
-    files = scene_files(PEDESTRIANS)
+    files = scene_files(shared_data("pedestrians"))
     assert set(files) == {"biwi_eth", "biwi_hotel", "crowds_zara01", "crowds_zara02", "students001", "uni_examples"}
     scene = read_scene(files["crowds_zara01"])
     assert len(scene.tracks) == 148 and 350 < scene.duration_s < 370
@@ -296,7 +294,7 @@ def test_a_replayed_crowd_is_real_until_the_robot_comes_near():
     from alignav.store.pedestrians import read_scene
     spec = parse_world({"size_m": [16, 16], "replay": {"scene": "crowds_zara01", "origin": [0.5, 1.0], "switch_m": 2.0}},
                        "replay")
-    scene_tracks = read_scene(PEDESTRIANS / "crowds_zara01.txt").tracks
+    scene_tracks = read_scene(shared_data("pedestrians", "crowds_zara01.txt")).tracks
     with Scene(spec, seed=0, renderer="tiny", photos=False) as scene:
         crowd = Crowd(scene, np.random.default_rng(0))
         assert len(crowd) == len(scene_tracks)

@@ -12,7 +12,7 @@ from alignav.models.social import beam_angles, scan_from_points, unpack_bev
 from alignav.sim.scand_bag import ScandBagWriter
 from alignav.store.social_demos import from_bag, load_demos, save_demos
 
-from .conftest import SHARED, run_cli
+from .conftest import run_cli, shared_data
 
 
 def _person_cloud(rel_xy: np.ndarray, z0: float = -0.45) -> np.ndarray:
@@ -112,7 +112,7 @@ def test_bad_bags_and_files_are_refused_with_what_is_missing(tmp_path):
 
 def test_real_walkers_become_demonstrations_through_the_cli(tmp_path):
     out = tmp_path / "eth.npz"
-    r = run_cli("social", "demos", "--data", str(SHARED / "data" / "pedestrians"), "--out", str(out), "--stride", "10")
+    r = run_cli("social", "demos", "--data", str(shared_data("pedestrians")), "--out", str(out), "--stride", "10")
     assert r.returncode == 0, r.stderr
     demos, meta = load_demos(out)
     assert set(demos.scene) == {"biwi_eth", "biwi_hotel", "crowds_zara01", "crowds_zara02", "students001", "uni_examples"}

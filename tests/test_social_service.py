@@ -16,11 +16,11 @@ from alignav.bench.live import Server, auth
 from alignav.models.social import SCAN_BEAMS, beam_angles
 from alignav.store.social_demos import load_demos
 
-from .conftest import SHARED
+from .conftest import shared_data
 from .test_social_demos import _write_drive
 
 TINY = {"epochs": 2, "width": 8, "batch_size": 32}
-SCENE = SHARED / "data" / "pedestrians" / "crowds_zara01.txt"
+SCENE = ("pedestrians", "crowds_zara01.txt")  # under ../shared/data
 OPERATOR = auth("operator")
 
 
@@ -31,12 +31,14 @@ def server(tmp_path_factory):
     srv.stop()
 
 
+def zara_cut() -> bytes:
+    """The first 600 observations of a real UCY scene (14 walkers, 31 states)."""
+    return ("\n".join(shared_data(*SCENE).read_text().splitlines()[:600]) + "\n").encode()
+
+
 @pytest.fixture(scope="module")
 def scene_bytes() -> bytes:
-    """The first 600 observations of a real UCY scene (14 walkers, 31 states)."""
-    if not SCENE.exists():
-        pytest.skip(f"{SCENE} is not here")
-    return ("\n".join(SCENE.read_text().splitlines()[:600]) + "\n").encode()
+    return zara_cut()
 
 
 def _crossing() -> bytes:

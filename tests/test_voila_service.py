@@ -14,7 +14,7 @@ from websockets.sync.client import connect
 
 from alignav.bench.live import TOKENS, Server, auth
 
-from .conftest import SHARED, run_cli
+from .conftest import run_cli, shared_data
 
 pytestmark = pytest.mark.slow  # a server, a worker, the simulator and two trainings
 
@@ -89,7 +89,7 @@ def test_bad_demonstrations_are_refused_in_one_line_and_store_nothing(server, fi
         assert "\n" not in r.json()["detail"] and str(server.data_dir) not in r.json()["detail"], what
     # Real ROS 1 bags as multipart files: one without an image topic, one with a single camera frame.
     for bag, says in (("husky_outdoor_imu_odom.bag", "the bag has none"), ("camera_compressed_single.bag", "1 frames")):
-        path = SHARED / "data" / "bags" / bag
+        path = shared_data("bags", bag)
         r = server.client.post("/v1/demonstrations", files={"file": (bag, path.read_bytes())}, headers=auth("operator"))
         assert r.status_code == 400 and says in r.json()["detail"] and bag in r.json()["detail"], r.text
     assert len(server.client.get("/v1/demonstrations", headers=auth("robot")).json()) == 1
