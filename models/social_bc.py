@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from .classical import ClassicalSettings
+from .classical import ClassicalSettings, to_cell
 from .social_config import BC_TRAINING, NetTraining
 from .social_features import CHANNELS, COMMAND_STEPS, PATH_POINTS, RASTER_CELLS, VECTOR_SIZE
 
@@ -99,6 +99,7 @@ class TrainingRecord:
 
 
 def _batches(net: nn.Module, rasters: np.ndarray, vectors: np.ndarray, batch_size: int):
+    """(start, the network's outputs) per batch of states (``predict`` and the validation loss)."""
     for i in range(0, len(rasters), batch_size):
         yield i, net(torch.from_numpy(np.ascontiguousarray(rasters[i:i + batch_size])).float(),
                      torch.from_numpy(np.ascontiguousarray(vectors[i:i + batch_size], dtype=np.float32)))
@@ -198,9 +199,7 @@ def train_gate(rasters: np.ndarray, vectors: np.ndarray, compliant: np.ndarray, 
 def predict(net: SocialNet, rasters: np.ndarray, vectors: np.ndarray, batch_size: int = 512) -> np.ndarray:
     """The network's outputs ``[N, outputs]`` (float32) for states."""
     net.eval()
-    out = [net(torch.from_numpy(np.ascontiguousarray(rasters[i:i + batch_size])).float(),
-               torch.from_numpy(np.ascontiguousarray(vectors[i:i + batch_size], dtype=np.float32))).numpy()
-           for i in range(0, len(rasters), batch_size)]
+    out = [o.numpy() for _, o in _batches(net, rasters, vectors, batch_size)]
     return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
 
 
@@ -253,7 +252,6 @@ def path_is_safe(path: np.ndarray, cost: np.ndarray, people_base: np.ndarray, s:
     (``(x, y, vx, vy)`` base frame), where they are and where they walk to within ``person_ahead_s`` (the 2 s L
     plans for). The hybrid follows C where L's path fails this: L learnt where people walk, not that a robot
     must never touch one. (1 m and 1 s let people walking against the robot brush it: 2 contacts in 3 runs.)"""
-    from .classical import to_cell
     path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
     if len(path) < 2 or not np.isfinite(path).all():
         return False

@@ -36,9 +36,11 @@ from .costmap import to_base
 from .drive import hausdorff_m
 from .social import HISTORY_S, SocialDemos, densify, scan_points
 from .social_bc import (
+    BC_OUTPUTS,
     COMPLIANT_EPSILON_M,
     SocialNet,
     SocialPlanners,
+    choose_plan,
     choose_threshold,
     compliant_labels,
     compliant_probability,
@@ -238,7 +240,6 @@ def hybrid_step(planners: SocialPlanners, points_base: np.ndarray, history_point
     robot then follows has the people's social layer and, lethal, the cells within ``person_clearance_m`` of
     them. ``method``: another learned planner (``bc``, ``bc_dn``, ``medirl``) in L's place with the same
     backbone and veto."""
-    from .social_bc import choose_plan
     missing = planners.needed_for(method)
     if missing:
         raise ValueError(f"{method} needs the trained {', '.join(missing)}")
@@ -268,7 +269,6 @@ def planners_checkpoint(planners: SocialPlanners, width: int) -> dict:
 
 def planners_from_checkpoint(checkpoint: dict) -> SocialPlanners:
     """``SocialPlanners`` (bc_dn, gate, threshold) from ``planners_checkpoint``'s dict."""
-    from .social_bc import BC_OUTPUTS
     try:
         bc_dn, gate = SocialNet(BC_OUTPUTS, int(checkpoint["width"])), SocialNet(1, int(checkpoint["width"]))
         bc_dn.load_state_dict(checkpoint["bc_dn"])

@@ -8,7 +8,7 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, Request, Response, status
 from starlette.requests import Request as StarletteRequest
 
 from alignav.store.errors import BadInput, TooLarge
@@ -78,6 +78,14 @@ UPLOAD_CONTENT = {  # an upload's body in the OpenAPI schema: raw bytes, or a mu
     "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
     "multipart/form-data": {"schema": {"type": "object", "properties": {"file": {"type": "string", "format": "binary"}},
                                        "required": ["file"]}}}
+
+
+def answer_stored(response: Response, created: bool, location: str) -> None:
+    """An upload's answer: 201 with its ``Location``, or 200 (and the same Location) where the same bytes were
+    stored before (uploads are deduplicated by sha256)."""
+    if not created:
+        response.status_code = status.HTTP_200_OK
+    response.headers["Location"] = location
 
 
 @asynccontextmanager

@@ -43,8 +43,6 @@ log = logging.getLogger(__name__)
 
 LEARNED_METHODS = ("bc", "bc_dn", "hybrid", "medirl")
 SOCIAL_METHODS = ("classical", "classical_social", *LEARNED_METHODS)
-# HUSKY_PLANNING (models.classical): a corner that still catches a door post stalls the base, and the
-# loop backs off (below).
 
 
 @dataclass(frozen=True)
@@ -89,8 +87,9 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
     then lets the people walk on for up to ``settle_s`` (no physics) so that their delays are complete.
     A learned method (``planners`` holds its networks) follows its own path, or C's where the hybrid's gate
     says C is compliant or where its own path runs into what the laser sees or close by a tracked person
-    (``path_is_safe``), with C's dynamic window on C's costmap and the social layer of the people in view (so it
-    keeps off what the laser sees and off the people, whichever branch planned)."""
+    (``models.social_training.hybrid_step``), with C's dynamic window on C's costmap, the social layer of the
+    people in view and their bodies' clearance (so it keeps off what the laser sees and off the people,
+    whichever branch planned)."""
     if method not in SOCIAL_METHODS:
         raise ValueError(f"method must be one of {SOCIAL_METHODS}, got {method!r}")
     if method in LEARNED_METHODS:

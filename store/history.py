@@ -5,6 +5,8 @@ and the history says who served when."""
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from typing import Any
 
 from sqlalchemy import select
@@ -13,6 +15,28 @@ from sqlalchemy.orm import Session
 from .errors import Conflict
 
 DEPLOYMENT_POLL_S = 0.5  # how stale a serving process's view of the active deployment may be (another replica's switch)
+
+
+class ActiveDeployment:
+    """A serving process's view of a deployment table's active row: ``read`` (which raises when nothing is
+    deployed) is called at most every DEPLOYMENT_POLL_S, so a switch made through another replica is seen within
+    that time; ``forget`` after a switch made through this process, which is then seen at once. (A read per query
+    was a tenth of a plan that reuses its cells.)"""
+
+    def __init__(self, read: Callable[[], Any]):
+        self._read = read
+        self._cached: tuple[float, Any] | None = None  # (monotonic time read, the row)
+
+    def get(self) -> Any:
+        now, cached = time.monotonic(), self._cached
+        if cached is not None and now - cached[0] < DEPLOYMENT_POLL_S:
+            return cached[1]
+        row = self._read()
+        self._cached = (now, row)
+        return row
+
+    def forget(self) -> None:
+        self._cached = None
 
 
 def newest(s: Session, table) -> Any | None:

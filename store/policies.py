@@ -30,8 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
-from sqlalchemy import func, select, update
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy import select, update
 
 from alignav.models.drive import SCAN_RANGE_M, PolicyDriver
 from alignav.models.errors import ModelError
@@ -41,7 +40,6 @@ from . import history
 from .db import Demonstration, Job, Policy, PolicyDeployment, new_id
 from .demos import IMAGE_SUFFIXES, VIDEO_SUFFIXES, read_demo_frames
 from .errors import BadInput, Conflict, InvalidRequest, NotFound
-from .history import DEPLOYMENT_POLL_S
 from .images import decode_image
 
 if TYPE_CHECKING:
@@ -75,7 +73,7 @@ class PolicyStore:
         self.sessions, self.artifacts = service.sessions, service.artifacts
         self._lock = threading.Lock()
         self._served: tuple[int, ServedPolicy] | None = None  # (policy deployment seq, its loaded policy)
-        self._active: tuple[float, PolicyDeployment] | None = None  # (monotonic time read, the active deployment)
+        self._active = history.ActiveDeployment(self.active)
         self._drivers: OrderedDict[str, tuple[int, PolicyDriver, threading.Lock]] = OrderedDict()
         self._keep_robots = keep_robots
 
@@ -167,22 +165,15 @@ class PolicyStore:
             cfg = VoilaConfig.from_dict({**config, "method": method}).to_dict()
         except (TypeError, ValueError) as err:
             raise InvalidRequest(f"bad VOILA config: {err}") from None
-        for attempt in range(3):  # versions are unique: two concurrent creations retry
-            try:
-                with self.sessions.begin() as s:
-                    self.service._get(s, Demonstration, demonstration_id, "demonstration")
-                    version = (s.scalar(select(func.max(Policy.version))) or 0) + 1
-                    policy = Policy(id=new_id("pol"), version=version, demonstration_id=demonstration_id, world=world,
-                                    method=method, config=cfg, state="pending")
-                    s.add(policy)
-                    job = self.service.jobs.create(s, "train_policy", policy.id)
-                    policy.job_id = job.id
-                break
-            except IntegrityError:
-                if attempt == 2:
-                    raise
-        self.service.jobs.submit(job.id)
-        return policy, job
+        def insert(s, version: int) -> tuple[Policy, Job]:
+            self.service._get(s, Demonstration, demonstration_id, "demonstration")
+            policy = Policy(id=new_id("pol"), version=version, demonstration_id=demonstration_id, world=world,
+                            method=method, config=cfg, state="pending")
+            s.add(policy)
+            job = self.service.jobs.create(s, "train_policy", policy.id)
+            policy.job_id = job.id
+            return policy, job
+        return self.service.new_version(Policy, insert)
 
     def get_policy(self, policy_id: str) -> Policy:
         with self.sessions() as s:
@@ -223,7 +214,7 @@ class PolicyStore:
 
     # ------------------------------------------------------------------ deployments
     def deploy(self, policy_id: str) -> PolicyDeployment:
-        self._active = None  # this process's robots see the switch at once
+        self._active.forget()  # this process's robots see the switch at once
         with self.sessions.begin() as s:
             policy = self.service._get(s, Policy, policy_id, "policy")
             if policy.state != "ready":
@@ -231,7 +222,7 @@ class PolicyStore:
             return history.append_deploy(s, PolicyDeployment, policy_id=policy_id)
 
     def rollback(self) -> PolicyDeployment:
-        self._active = None
+        self._active.forget()
         with self.sessions.begin() as s:
             return history.append_rollback(s, PolicyDeployment, ("policy_id",))
 
@@ -248,15 +239,8 @@ class PolicyStore:
 
     # ------------------------------------------------------------------ driving
     def _deployed(self) -> tuple[PolicyDeployment, ServedPolicy]:
-        """The active deployment, read at most every ``DEPLOYMENT_POLL_S`` as the cost queries do (a switch made
-        through this process is seen at once, one made through another replica within that time)."""
-        now = time.monotonic()
-        cached = self._active
-        if cached is not None and now - cached[0] < DEPLOYMENT_POLL_S:
-            dep = cached[1]
-        else:
-            dep = self.active()
-            self._active = (now, dep)
+        """The active deployment (polled as the cost queries' is: ``history.ActiveDeployment``) and its policy."""
+        dep = self._active.get()
         with self._lock:
             if self._served is None or self._served[0] != dep.seq:
                 self._served = (dep.seq, load_served_policy(self.policy_dir(dep.policy_id), self.get_policy(dep.policy_id)))

@@ -40,7 +40,6 @@ from .bags import topic_summary
 from .costcache import CostCache
 from .db import Dataset, Deployment, Job, Model, Recording, make_engine, make_sessions, new_id
 from .errors import BadInput, Conflict, InvalidRequest, NotFound, PreconditionFailed, PreconditionRequired
-from .history import DEPLOYMENT_POLL_S
 from .images import decode_image
 from .jobs import JobLedger
 from .machine import describe_machine, machine_fingerprint
@@ -120,7 +119,7 @@ class Service:
         self.encoder_serving = encoder_serving  # "auto" or a serving path (models/serving.py)
         self.serving_speeds = self._read_speeds()  # serving paths timed once per architecture on this machine
         self.costs = CostCache(self._load_cost_model)
-        self._active: tuple[float, Deployment] | None = None  # (monotonic time read, the active deployment)
+        self._active = history.ActiveDeployment(self.active_deployment)
         self._profiles: dict[str, RobotProfile] = {}
         self.policies = PolicyStore(self)  # VOILA: demonstrations, policies, driving (store/policies.py)
         self.social = SocialPlannerStore(self)  # social datasets, planners, planning (store/social_planners.py)
@@ -274,7 +273,7 @@ class Service:
             model.job_id = job.id
             return model, job
 
-        return self._new_model_version(insert)
+        return self.new_version(Model, insert)
 
     def create_adaptation(self, base_model_id: str, recording_ids: list[str],
                           threshold: float | None = None, ambiguity_ratio: float | None = None) -> tuple[Model, Job]:
@@ -317,7 +316,7 @@ class Service:
             model.job_id = ds.job_id = job.id
             return model, job
 
-        return self._new_model_version(insert)
+        return self.new_version(Model, insert)
 
     def model_adapted(self, model_id: str, clusters: list[dict], metrics: dict, ranking: list[list[int]] | None) -> None:
         """Record a finished adaptation: its clusters, report and (where nobody must be asked) its ranking."""
@@ -346,19 +345,20 @@ class Service:
         return {"id": model.id, "base_model_id": model.parent_id, "job_id": model.job_id, "status": status,
                 "revision": model.revision, **report}
 
-    def _new_model_version(self, insert: Callable) -> tuple[Model, Job]:
-        """``insert(session, version)`` adds a model with the next version and its job, in one transaction;
-        versions are unique, so two concurrent creations retry; then the job is queued."""
+    def new_version(self, table, insert: Callable) -> tuple:
+        """``insert(session, version)`` adds a row of ``table`` (models, policies, social planners) with the next
+        version and its job, in one transaction, and returns both; versions are unique, so two concurrent
+        creations retry; then the job is queued."""
         for attempt in range(3):
             try:
                 with self.sessions.begin() as s:
-                    model, job = insert(s, (s.scalar(select(func.max(Model.version))) or 0) + 1)
+                    row, job = insert(s, (s.scalar(select(func.max(table.version))) or 0) + 1)
                 break
             except IntegrityError:
                 if attempt == 2:
                     raise
         self.jobs.submit(job.id)
-        return model, job
+        return row, job
 
     def get_model(self, model_id: str) -> Model:
         with self.sessions() as s:
@@ -425,7 +425,7 @@ class Service:
         try:  # this process's cost queries see the switch at once
             return self._deploy(model_id)
         finally:
-            self._active = None
+            self._active.forget()
 
     def _deploy(self, model_id: str) -> Deployment:
         with self.sessions.begin() as s:
@@ -445,7 +445,7 @@ class Service:
         try:  # this process's cost queries see the switch at once
             return self._rollback()
         finally:
-            self._active = None
+            self._active.forget()
 
     def _rollback(self) -> Deployment:
         with self.sessions.begin() as s:
@@ -467,16 +467,8 @@ class Service:
         return cost_model
 
     def deployed_cost_model(self) -> tuple[Deployment, Model, TerrainCostModel]:
-        """The active deployment's cost model. The active row is read at most every ``DEPLOYMENT_POLL_S`` (a
-        read per query was a tenth of a plan that reuses its cells): a switch made through this process is
-        seen at once, one made through another replica within that time."""
-        now = time.monotonic()
-        cached = self._active
-        if cached is not None and now - cached[0] < DEPLOYMENT_POLL_S:
-            dep = cached[1]
-        else:
-            dep = self.active_deployment()
-            self._active = (now, dep)
+        """The active deployment's cost model (the active row polled: ``history.ActiveDeployment``)."""
+        dep = self._active.get()
         model, cost_model = self.costs.deployed(dep, self.get_model)
         return dep, model, cost_model
 

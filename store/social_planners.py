@@ -31,8 +31,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from sqlalchemy import func, select, update
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy import select, update
 
 from alignav.models.classical import HUSKY_PLANNING, dwa_command
 from alignav.models.errors import AlignavError, ModelError
@@ -42,7 +41,6 @@ from alignav.models.social_config import BC_TRAINING, NetTraining
 from . import history
 from .db import Job, SocialDataset, SocialPlanner, SocialPlannerDeployment, new_id
 from .errors import BadInput, Conflict, InvalidRequest
-from .history import DEPLOYMENT_POLL_S
 
 if TYPE_CHECKING:
     from .service import Service
@@ -94,7 +92,7 @@ class SocialPlannerStore:
         self.sessions, self.artifacts = service.sessions, service.artifacts
         self._lock = threading.Lock()
         self._served: tuple[int, ServedPlanner] | None = None  # (deployment seq, its loaded planner)
-        self._active: tuple[float, SocialPlannerDeployment] | None = None  # (monotonic time read, active deployment)
+        self._active = history.ActiveDeployment(self.active)
         self._histories: OrderedDict[str, tuple[Any, threading.Lock]] = OrderedDict()  # robot -> ScanHistory, lock
         self._keep_robots = keep_robots
 
@@ -155,23 +153,16 @@ class SocialPlannerStore:
             raise InvalidRequest(f"epsilon_m is within (0, {MAX_EPSILON_M:g}] m, got {epsilon_m!r}")
         cfg = training_config(config).to_dict()
         ids = list(dict.fromkeys(dataset_ids))
-        for attempt in range(3):  # versions are unique: two concurrent creations retry
-            try:
-                with self.sessions.begin() as s:
-                    for d in ids:
-                        self.service._get(s, SocialDataset, d, "social dataset")
-                    version = (s.scalar(select(func.max(SocialPlanner.version))) or 0) + 1
-                    planner = SocialPlanner(id=new_id("spl"), version=version, dataset_ids=ids,
-                                            epsilon_m=float(epsilon_m), config=cfg, state="pending")
-                    s.add(planner)
-                    job = self.service.jobs.create(s, "train_social_planner", planner.id)
-                    planner.job_id = job.id
-                break
-            except IntegrityError:
-                if attempt == 2:
-                    raise
-        self.service.jobs.submit(job.id)
-        return planner, job
+        def insert(s, version: int) -> tuple[SocialPlanner, Job]:
+            for d in ids:
+                self.service._get(s, SocialDataset, d, "social dataset")
+            planner = SocialPlanner(id=new_id("spl"), version=version, dataset_ids=ids, epsilon_m=float(epsilon_m),
+                                    config=cfg, state="pending")
+            s.add(planner)
+            job = self.service.jobs.create(s, "train_social_planner", planner.id)
+            planner.job_id = job.id
+            return planner, job
+        return self.service.new_version(SocialPlanner, insert)
 
     def get_planner(self, planner_id: str) -> SocialPlanner:
         with self.sessions() as s:
@@ -204,7 +195,7 @@ class SocialPlannerStore:
 
     # ------------------------------------------------------------------ deployments
     def deploy(self, planner_id: str) -> SocialPlannerDeployment:
-        self._active = None  # this process's robots see the switch at once
+        self._active.forget()  # this process's robots see the switch at once
         with self.sessions.begin() as s:
             planner = self.service._get(s, SocialPlanner, planner_id, "social planner")
             if planner.state != "ready":
@@ -212,7 +203,7 @@ class SocialPlannerStore:
             return history.append_deploy(s, SocialPlannerDeployment, planner_id=planner_id)
 
     def rollback(self) -> SocialPlannerDeployment:
-        self._active = None
+        self._active.forget()
         with self.sessions.begin() as s:
             return history.append_rollback(s, SocialPlannerDeployment, ("planner_id",))
 
@@ -230,14 +221,8 @@ class SocialPlannerStore:
 
     # ------------------------------------------------------------------ planning
     def _deployed(self) -> tuple[SocialPlannerDeployment, ServedPlanner]:
-        """The active deployment, read at most every ``DEPLOYMENT_POLL_S`` (as ``PolicyStore._deployed``)."""
-        now = time.monotonic()
-        cached = self._active
-        if cached is not None and now - cached[0] < DEPLOYMENT_POLL_S:
-            dep = cached[1]
-        else:
-            dep = self.active()
-            self._active = (now, dep)
+        """The active deployment (polled: ``history.ActiveDeployment``) and its planner."""
+        dep = self._active.get()
         with self._lock:
             if self._served is None or self._served[0] != dep.seq:
                 planner = self.get_planner(dep.planner_id)

@@ -186,6 +186,13 @@ def draw_costmap(server: viser.ViserServer, name: str, costmap: dict, image: np.
     return server.scene.add_image(name, image, w_m, h_m, position=centre, receive_shadow=False, cast_shadow=False)
 
 
+def polyline_segments(points_xy, z: float) -> np.ndarray:
+    """float32 ``[S, 2, 3]``: the line segments of a polyline ``[K, 2]`` at height ``z`` (none for fewer than 2)."""
+    p = np.asarray(points_xy, dtype=np.float32).reshape(-1, 2)
+    p3 = np.column_stack([p, np.full(len(p), z, dtype=np.float32)])
+    return np.stack([p3[:-1], p3[1:]], axis=1) if len(p3) >= 2 else np.zeros((0, 2, 3), np.float32)
+
+
 def arcs_segments(arcs: list[dict], chosen: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Line segments [S, 2, 3] and colours [S, 2, 3] of every candidate arc (green cheap -> red costly,
     grey discarded), and the chosen arc's segments."""
@@ -195,9 +202,7 @@ def arcs_segments(arcs: list[dict], chosen: int) -> tuple[np.ndarray, np.ndarray
     segs, cols = [], []
     chosen_segs = np.zeros((0, 2, 3))
     for i, a in enumerate(arcs):
-        pts = arc_points(a["curvature"], a["length"])
-        p3 = np.column_stack([pts, np.full(len(pts), 0.06)])
-        s = np.stack([p3[:-1], p3[1:]], axis=1)
+        s = polyline_segments(arc_points(a["curvature"], a["length"]), 0.06)
         if np.isfinite(totals[i]):
             t = 0.0 if hi <= lo else (totals[i] - lo) / (hi - lo)
             colour = (255 * min(1.0, 2 * t), 220 * min(1.0, 2 * (1 - t)), 40)
@@ -224,8 +229,7 @@ def draw_path(server: viser.ViserServer, name: str, path_xy: np.ndarray, offset:
     """The path driven so far, world frame."""
     if len(path_xy) < 2:
         return
-    p3 = np.column_stack([np.asarray(path_xy) + offset, np.full(len(path_xy), 0.04)]).astype(np.float32)
-    server.scene.add_line_segments(name, np.stack([p3[:-1], p3[1:]], axis=1), colour, thickness=0.05)
+    server.scene.add_line_segments(name, polyline_segments(np.asarray(path_xy) + offset, 0.04), colour, thickness=0.05)
 
 
 def draw_goal(server: viser.ViserServer, name: str, goal_xy: tuple[float, float], offset: tuple[float, float],
@@ -265,12 +269,6 @@ def social_label(social: dict) -> str:
     return text + ", learned path vetoed" if social.get("vetoed") else text
 
 
-def _polyline(points, z: float) -> np.ndarray:
-    p = np.asarray(points, dtype=np.float32).reshape(-1, 2)
-    p3 = np.column_stack([p, np.full(len(p), z, dtype=np.float32)])
-    return np.stack([p3[:-1], p3[1:]], axis=1) if len(p3) >= 2 else np.zeros((0, 2, 3), np.float32)
-
-
 def draw_social_plan(server: viser.ViserServer, name: str, social: dict) -> dict:
     """The social planner's answer under ``name`` (in the robot's base frame): the plan followed, coloured by the
     branch that chose it (``SOCIAL_BRANCH_RGB``), C's own plan in grey where the learned one was followed, and
@@ -278,13 +276,13 @@ def draw_social_plan(server: viser.ViserServer, name: str, social: dict) -> dict
     nodes: dict = {}
     server.scene.remove_by_name(f"{name}/classical")  # only there while the learned branch plans
     if not social.get("error"):
-        plan = _polyline(social.get("plan") or [], SOCIAL_Z_M)
+        plan = polyline_segments(social.get("plan") or [], SOCIAL_Z_M)
         colour = SOCIAL_BRANCH_RGB.get(social.get("branch", ""), SOCIAL_CLASSICAL_RGB)
         if len(plan):
             nodes["plan"] = server.scene.add_line_segments(f"{name}/plan", plan, colour, thickness=0.08)
         else:
             server.scene.remove_by_name(f"{name}/plan")
-        classical = _polyline(social.get("classical_plan") or [], SOCIAL_Z_M - 0.02)
+        classical = polyline_segments(social.get("classical_plan") or [], SOCIAL_Z_M - 0.02)
         if social.get("branch") == "learned" and len(classical):
             nodes["classical"] = server.scene.add_line_segments(f"{name}/classical", classical, SOCIAL_CLASSICAL_RGB,
                                                                 thickness=0.03)

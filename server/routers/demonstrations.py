@@ -11,7 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from alignav.store.db import Demonstration
 
-from ..deps import UPLOAD_CONTENT, OperatorRole, ReaderRole, ServiceDep, received_upload
+from ..deps import UPLOAD_CONTENT, OperatorRole, ReaderRole, ServiceDep, answer_stored, received_upload
 from ..schemas import Accepted, DemonstrationOut, FilmDemonstrationIn
 
 router = APIRouter(prefix="/v1/demonstrations", tags=["demonstrations"])
@@ -42,9 +42,7 @@ async def upload_demonstration(request: Request, response: Response, service: Se
         given = sent_name or filename or ""
         row, created = await run_in_threadpool(service.policies.add_demonstration, tmp, name or given, digest, given,
                                                topic)
-    if not created:
-        response.status_code = status.HTTP_200_OK
-    response.headers["Location"] = f"/v1/demonstrations/{row.id}"
+    answer_stored(response, created, f"/v1/demonstrations/{row.id}")
     return demonstration_out(row)
 
 

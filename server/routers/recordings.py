@@ -7,7 +7,7 @@ from starlette.concurrency import run_in_threadpool
 
 from alignav.store.db import Recording
 
-from ..deps import UPLOAD_CONTENT, ReaderRole, RobotRole, ServiceDep, received_upload
+from ..deps import UPLOAD_CONTENT, ReaderRole, RobotRole, ServiceDep, answer_stored, received_upload
 from ..schemas import RecordingOut
 
 router = APIRouter(prefix="/v1/recordings", tags=["recordings"])
@@ -29,9 +29,7 @@ async def upload_recording(request: Request, response: Response, service: Servic
     """Upload a bag; it is read once through to check it, then stored. ``name`` labels it."""
     async with received_upload(request, service, ".upload") as (tmp, filename, digest):
         row, created = await run_in_threadpool(service.add_recording, tmp, name or filename or "recording", digest)
-    if not created:
-        response.status_code = status.HTTP_200_OK
-    response.headers["Location"] = f"/v1/recordings/{row.id}"
+    answer_stored(response, created, f"/v1/recordings/{row.id}")
     return recording_out(row)
 
 

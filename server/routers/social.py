@@ -12,7 +12,7 @@ from starlette.concurrency import run_in_threadpool
 from alignav.store.db import SocialDataset, SocialPlanner, SocialPlannerDeployment
 from alignav.store.service import Service
 
-from ..deps import UPLOAD_CONTENT, OperatorRole, ReaderRole, RobotRole, ServiceDep, received_upload, run_inference
+from ..deps import UPLOAD_CONTENT, OperatorRole, ReaderRole, RobotRole, ServiceDep, answer_stored, received_upload, run_inference
 from ..schemas import (
     Accepted,
     SocialDatasetOut,
@@ -56,9 +56,7 @@ async def upload_social_dataset(request: Request, response: Response, service: S
     simulator run), or an ETH/UCY scene ``.txt``. It is read through once; its states are what planners learn."""
     async with received_upload(request, service, ".social") as (tmp, sent_name, digest):
         row, created = await run_in_threadpool(service.social.add_dataset, tmp, name or sent_name, digest, sent_name)
-    if not created:
-        response.status_code = status.HTTP_200_OK
-    response.headers["Location"] = f"/v1/social-datasets/{row.id}"
+    answer_stored(response, created, f"/v1/social-datasets/{row.id}")
     return social_dataset_out(row)
 
 
