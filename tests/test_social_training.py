@@ -80,7 +80,9 @@ def test_the_hybrid_trains_from_walkers_saves_and_plans_a_step():
     assert blocked.vetoed and blocked.branch == "classical"
     assert np.min(np.linalg.norm(blocked.plan - [1.5, 0.0], axis=1)) >= PERSON_CLEARANCE_M - settings.resolution_m
     free = hybrid_step(loaded, wall, past, past_pose, (0.5, 0.0), np.array([8.0, 0.0]), settings)
-    assert free.branch == "learned" or free.vetoed  # L's own path unless it ran into the wall
+    # Whichever branch it ended on (L's path, or C's where L's ran into the wall), what is followed is safe.
+    assert free.branch == ("classical" if free.vetoed else "learned")
+    assert path_is_safe(free.plan, free.cost, np.zeros((0, 4)), settings)
     # Among tracked people the robot follows a costmap with their social layer and, lethal, their bodies with
     # the chassis's clearance round them; C's plan then goes round them.
     aside = np.array([[3.0, 0.3, 0.0, 0.0]])
