@@ -119,7 +119,7 @@ def _split(demos: SocialDemos, duration_s: float) -> tuple[np.ndarray, np.ndarra
 # The code a cached per-state score or trial depends on: another planner or measure is not served old figures.
 OFFLINE_SOURCES = ("models/classical.py", "models/social.py", "models/drive.py", "models/planner.py", "store/pedestrians.py",
                    "models/social_training.py")
-TRIAL_SOURCES = (*OFFLINE_SOURCES, "models/social_force.py", "sim")
+TRIAL_SOURCES = (*OFFLINE_SOURCES, "models/social_step.py", "models/social_force.py", "sim")
 # Simulator code a social trial never runs (another experiment's, or a tool's): a change there keeps the trials.
 TRIAL_SOURCES_EXCLUDED = ("sim/t_junction.py", "sim/teleop.py", "sim/scand_bag.py")
 

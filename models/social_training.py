@@ -1,5 +1,5 @@
-"""The hybrid social planner from demonstrations to a live step (dissertation chapter 5): what the benchmark, the
-service's training job and the simulator's loop share.
+"""The hybrid social planner from demonstrations to trained networks (dissertation chapter 5): what the benchmark,
+the service's training job and the simulator's loop share.
 
 - ``classical_in_place``: C in a demonstrator's place (its scan, velocity and goal): its plan and command, and
   the Hausdorff distance of the plan from the path the demonstrator took: the gate's label is d <= epsilon.
@@ -7,10 +7,9 @@ service's training job and the simulator's loop share.
   gate's threshold.
 - ``gate_threshold``: ``choose_threshold`` fed with the gate's probabilities and bc_dn's plans on held-out states.
 - ``train_hybrid``: L on D^N (bc_dn), the gate M and its threshold, from one set of demonstrations.
-- ``ScanHistory``: a robot's recent scans and poses, for the rasters of HISTORY_S before now;
-- ``hybrid_step``: one planning cycle on a robot: C's plan on the scan, the gate's probability, L's path where it
-  says so, vetted by ``path_is_safe``; where C's branch is followed among tracked people, C plans with their
-  social layer (the backbone of item 5); the answer says which branch planned.
+- ``planners_checkpoint`` / ``planners_from_checkpoint``: the trained hybrid as weights only.
+
+One planning cycle on a live robot with the trained planners is ``models.social_step``'s.
 
 Arrays in, networks and dicts out: nothing here reads files or knows of the queue.
 """
@@ -18,7 +17,6 @@ Arrays in, networks and dicts out: nothing here reads files or knows of the queu
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -26,38 +24,26 @@ import torch
 from .classical import (
     ClassicalSettings,
     classical_step,
-    global_plan,
-    grid_shape,
-    inflated_costs,
-    obstacle_grid,
-    social_costs,
 )
-from .costmap import to_base
 from .drive import hausdorff_m
-from .social import HISTORY_S, SocialDemos, densify, scan_points
+from .social import SocialDemos, densify, scan_points
 from .social_bc import (
     BC_OUTPUTS,
     COMPLIANT_EPSILON_M,
     SocialNet,
     SocialPlanners,
-    choose_plan,
     choose_threshold,
     compliant_labels,
     compliant_probability,
     hybrid_choice,
-    path_is_safe,
     predict,
     split_bc_output,
     train_bc,
     train_gate,
 )
 from .social_config import BC_TRAINING, NetTraining
-from .social_features import PLAN_POINTS, StateSet, path_from_output, point_rasters, resample_path, state_set, state_vector
+from .social_features import PLAN_POINTS, StateSet, path_from_output, resample_path, state_set
 
-# How near a tracked person the robot following a learned planner may come (centre to centre): the Husky's
-# circumscribed radius (0.6 m) and a body (0.25 m) and 5 cm. C's 0.5 m planning radius lets a chassis corner
-# brush someone standing still beside its way (a replayed walker at 0.73 m).
-PERSON_CLEARANCE_M = 0.9
 VALIDATION_SHARE = 0.15  # of the demonstrators, held back to choose epochs and the gate's threshold
 # C in a walking person's place: a person's size (a body 0.25 m round) and a walker's top speed.
 PERSON_PLANNING = ClassicalSettings(robot_radius_m=0.25, inflation_m=0.55, max_speed_mps=1.6)
@@ -181,82 +167,6 @@ def train_hybrid(demos: SocialDemos, epsilon_m: float = COMPLIANT_EPSILON_M, con
     metrics = {"states": len(states), "training_states": len(train), "validation_states": len(validation),
                "non_compliant_share": float(1.0 - labels.mean()), "epsilon_m": epsilon_m, "networks": info, **chosen}
     return SocialPlanners(bc_dn=nets["bc_dn"], gate=nets["gate"], gate_threshold=float(chosen["threshold"])), metrics
-
-
-class ScanHistory:
-    """The scans a learned planner looks back on: each plan's hits (base frame) and odometry pose, and the
-    ones HISTORY_S before now (the earliest kept where the run is younger)."""
-
-    def __init__(self, keep_s: float = max(HISTORY_S) + 0.5):
-        self.keep_s = keep_s
-        self.frames: list[tuple[float, np.ndarray, tuple[float, float, float]]] = []
-
-    def add(self, t_s: float, points: np.ndarray, pose: tuple[float, float, float]) -> None:
-        self.frames.append((t_s, points, pose))
-        while self.frames and self.frames[0][0] < t_s - self.keep_s:
-            self.frames.pop(0)
-
-    def before(self, t_s: float, pose: tuple[float, float, float]) -> tuple[list[np.ndarray], np.ndarray]:
-        times = np.array([f[0] for f in self.frames])
-        points, poses = [], []
-        for back in HISTORY_S:
-            _, pts, past = self.frames[int(np.argmin(np.abs(times - max(t_s - back, times[0]))))]
-            points.append(pts)
-            poses.append([*to_base(np.array([past[:2]]), pose)[0], past[2] - pose[2]])
-        return points, np.array(poses)
-
-
-def near_people(people_base: np.ndarray, s: ClassicalSettings, radius_m: float) -> np.ndarray:
-    """bool ``[n, n]``: the grid's cells whose centres lie within ``radius_m`` of a person (x, y first, base frame)."""
-    n = grid_shape(s)
-    axis = (np.arange(n) + 0.5) * s.resolution_m - s.half_size_m
-    gx, gy = np.meshgrid(axis, axis)  # [row = y, col = x]
-    out = np.zeros((n, n), bool)
-    for x, y in np.asarray(people_base, dtype=np.float64).reshape(-1, 4)[:, :2]:
-        out |= (gx - x) ** 2 + (gy - y) ** 2 < radius_m ** 2
-    return out
-
-
-@dataclass(frozen=True)
-class HybridStep:
-    """One planning cycle's answer: the path followed (``[K, 2]`` base frame, m), which branch planned it
-    (``classical`` or ``learned``), the gate's probability that C is compliant, C's own plan, and whether L's
-    path was vetoed as unsafe (then C's is followed)."""
-    plan: np.ndarray
-    branch: str
-    p_compliant: float
-    classical_plan: np.ndarray
-    vetoed: bool
-    cost: np.ndarray  # C's costmap (inflated laser hits, and the tracked people's social layer) the local controller runs on
-
-
-def hybrid_step(planners: SocialPlanners, points_base: np.ndarray, history_points: list[np.ndarray],
-                history_pose: np.ndarray, velocity: tuple[float, float], goal_base: np.ndarray,
-                settings: ClassicalSettings, people_base: np.ndarray | None = None,
-                method: str = "hybrid", person_clearance_m: float = PERSON_CLEARANCE_M) -> HybridStep:
-    """The hybrid's plan for one robot now: ``points_base`` the laser's hits (m, base frame), ``history_points``
-    / ``history_pose`` those of HISTORY_S before (``models.social_features.point_rasters``), the robot's (v,
-    omega), the goal (base frame) and the tracked people (x, y, vx, vy; for the safety veto). The costmap the
-    robot then follows has the people's social layer and, lethal, the cells within ``person_clearance_m`` of
-    them. ``method``: another learned planner (``bc``, ``bc_dn``, ``medirl``) in L's place with the same
-    backbone and veto."""
-    missing = planners.needed_for(method)
-    if missing:
-        raise ValueError(f"{method} needs the trained {', '.join(missing)}")
-    cost = inflated_costs(obstacle_grid(points_base, settings), settings)
-    c_plan = global_plan(cost, np.asarray(goal_base, dtype=np.float64), settings)
-    rasters = point_rasters(points_base, history_points, history_pose)
-    plan, used_c, p = choose_plan(method, planners, rasters, state_vector(np.asarray(velocity), goal_base, c_plan),
-                                  goal_base, c_plan)
-    people = np.zeros((0, 4)) if people_base is None else np.asarray(people_base, dtype=np.float64).reshape(-1, 4)
-    vetoed = not used_c and len(c_plan) >= 2 and not path_is_safe(plan, cost, people, settings)
-    if len(people):  # C among tracked people is the backbone with their social layer (C's plan without it is the
-        cost = np.maximum(cost, social_costs(people, settings))  # gate's input: what the gate learnt to judge)
-        cost[near_people(people, settings, person_clearance_m)] = np.inf
-    if vetoed or used_c:
-        followed = global_plan(cost, np.asarray(goal_base, dtype=np.float64), settings) if len(people) else c_plan
-        plan, used_c = (followed if len(followed) >= 2 else c_plan), True
-    return HybridStep(plan, "classical" if used_c else "learned", p, c_plan, vetoed, cost)
 
 
 def planners_checkpoint(planners: SocialPlanners, width: int) -> dict:

@@ -31,7 +31,7 @@ from alignav.models.costmap import to_base
 from alignav.models.planner import scan_to_points
 from alignav.models.social import PERSONAL_SPACE_M, SCAN_RANGE_M
 from alignav.models.social_bc import SocialPlanners
-from alignav.models.social_training import ScanHistory, hybrid_step
+from alignav.models.social_step import ScanHistory, hybrid_step
 
 from .base_control import BaseController
 from .navigate import StallRecovery, back_off_distance
@@ -87,7 +87,7 @@ def drive_among_people(scene: Scene, robot: HuskyRobot, crowd: Crowd, goal_xy: t
     then lets the people walk on for up to ``settle_s`` (no physics) so that their delays are complete.
     A learned method (``planners`` holds its networks) follows its own path, or C's where the hybrid's gate
     says C is compliant or where its own path runs into what the laser sees or close by a tracked person
-    (``models.social_training.hybrid_step``), with C's dynamic window on C's costmap, the social layer of the
+    (``models.social_step.hybrid_step``), with C's dynamic window on C's costmap, the social layer of the
     people in view and their bodies' clearance (so it keeps off what the laser sees and off the people,
     whichever branch planned)."""
     if method not in SOCIAL_METHODS:

@@ -232,7 +232,7 @@ class SocialPlannerStore:
             return dep, self._served[1]
 
     def _history(self, robot: str, t_s: float) -> tuple[Any, threading.Lock]:
-        from alignav.models.social_training import ScanHistory
+        from alignav.models.social_step import ScanHistory
         with self._lock:
             entry = self._histories.get(robot)
             if entry is None or (entry[0].frames and t_s < entry[0].frames[-1][0]):  # time went back: a new run
@@ -260,7 +260,7 @@ class SocialPlannerStore:
         elif isinstance(t_s, bool) or not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
             raise InvalidRequest(f"t_s is the scan's time in seconds, finite; got {t_s!r}")
         dep, served = self._deployed()
-        from alignav.models.social_training import hybrid_step
+        from alignav.models.social_step import hybrid_step
         points = scan_points(ranges)
         scans, lock = self._history(robot, float(t_s))
         with lock:

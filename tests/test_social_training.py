@@ -1,5 +1,6 @@
-"""The hybrid from demonstrations to a live step (models.social_training): trained on a small crowd of walkers
-that swerve round each other (what it learns on ETH/UCY is the benchmark's), saved and loaded, and planning."""
+"""The hybrid from demonstrations (models.social_training) to a live step (models.social_step): trained on a small
+crowd of walkers that swerve round each other (what it learns on ETH/UCY is the benchmark's), saved and loaded,
+and planning."""
 
 from __future__ import annotations
 
@@ -11,11 +12,8 @@ from alignav.models.social import demonstrations_from_tracks
 from alignav.models.social_bc import path_is_safe, predict
 from alignav.models.social_config import NetTraining
 from alignav.models.social_features import CHANNELS, RASTER_CELLS, VECTOR_SIZE
+from alignav.models.social_step import PERSON_CLEARANCE_M, ScanHistory, hybrid_step, person_clearance
 from alignav.models.social_training import (
-    PERSON_CLEARANCE_M,
-    ScanHistory,
-    hybrid_step,
-    near_people,
     planners_checkpoint,
     planners_from_checkpoint,
     train_hybrid,
@@ -92,8 +90,24 @@ def test_the_hybrid_trains_from_walkers_saves_and_plans_a_step():
         assert np.min(np.linalg.norm(round_them.plan - aside[0, :2], axis=1)) >= PERSON_CLEARANCE_M - settings.resolution_m
     else:  # L's path kept its distance from them
         assert path_is_safe(round_them.plan, round_them.cost, aside, settings)
-    assert not np.isfinite(round_them.cost[near_people(aside, settings, PERSON_CLEARANCE_M)]).any()
-    assert np.isfinite(free.cost[near_people(aside, settings, PERSON_CLEARANCE_M)]).all()
+    assert not np.isfinite(round_them.cost[person_clearance(aside, settings)]).any()
+    assert np.isfinite(free.cost[person_clearance(aside, settings)]).all()
+
+
+def test_the_clearance_covers_where_people_walk_to_and_never_the_robot():
+    s = ClassicalSettings()
+    n = s.half_size_m / s.resolution_m
+    def cell(x: float, y: float) -> tuple[int, int]:
+        return int(y / s.resolution_m + n), int(x / s.resolution_m + n)
+    walker = np.array([[4.0, 2.0, 0.0, -1.2]])  # 4 m ahead on the left, crossing at 1.2 m/s
+    lethal = person_clearance(walker, s, 0.9, ahead_s=(0.0, 0.5, 1.0))
+    assert lethal[cell(4.0, 2.0)] and lethal[cell(4.0, 0.8)]  # where they are and where they are in 1 s
+    assert not lethal[cell(4.0, -0.6)]  # 1.4 m past their 1 s position
+    assert not person_clearance(walker, s, 0.9, ahead_s=(0.0,))[cell(4.0, 0.8)]  # the present alone
+    close = np.array([[0.5, 0.0, -1.0, 0.0]])  # within the clearance of the robot, walking into it
+    near = person_clearance(close, s, 0.9)
+    assert not near[cell(0.0, 0.0)] and near[cell(0.45, 0.0)]  # the robot's own cell stays free: it can plan away
+    assert not person_clearance(np.zeros((0, 4)), s).any()
 
 
 def test_training_refuses_demonstrations_it_cannot_learn_from():
