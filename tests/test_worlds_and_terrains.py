@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from alignav.models.errors import WorldSpecError
-from alignav.sim.terrains import LIBRARY, draw_tile
+from alignav.sim.terrains import LIBRARY, draw_tile, load_photo
 from alignav.sim.worlds import builtin_worlds, load_world, parse_world
 
 from .conftest import run_cli
@@ -22,6 +22,18 @@ def test_builtin_worlds_load_and_collection_has_every_terrain():
     for n in names:
         load_world(n)
     assert set(load_world("collection").terrains()) == set(LIBRARY)
+
+
+def test_the_second_photo_set_changes_every_terrains_look_and_nothing_else():
+    first, second = load_world("collection"), load_world("collection_photos2")
+    assert repr(second.regions) == repr(first.regions) and second.preference == first.preference
+    assert second.ground == first.ground
+    mine, library = second.library(), first.library()
+    for name in first.terrains():
+        assert mine[name].feel == library[name].feel  # the same feel: only what the camera sees changes
+        assert set(mine[name].appearance.photos).isdisjoint(library[name].appearance.photos), name
+        assert any(load_photo(src) is not None for src in mine[name].appearance.photos), name  # a photo, not the fallback
+    assert second.fingerprint() != first.fingerprint()  # its recordings are its own
 
 
 def test_a_worlds_fingerprint_follows_its_layout_and_terrains_not_its_file(tmp_path):
