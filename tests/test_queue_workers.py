@@ -126,7 +126,9 @@ def test_a_worker_killed_mid_training_leaves_the_job_requeued_and_nothing_change
 
     store = ArtifactStore(server.data_dir / "artifacts")
     before = store.listing()
-    r = c.post("/v1/models", json={"dataset_id": ds, "config": {"epochs": 5, "checkpoint_every": 1}}, headers=h)
+    # No served student: what is killed and resumed here is the training (distillation's resume is test_training's).
+    r = c.post("/v1/models", json={"dataset_id": ds, "config": {"epochs": 5, "checkpoint_every": 1, "serve_arch": None}},
+               headers=h)
     job_id, long_model = r.json()["job_id"], r.json()["id"]
     deadline = time.monotonic() + 120
     while c.get(f"/v1/jobs/{job_id}", headers=h).json()["progress"] < 0.9 * 1 / 5:  # past a checkpoint, 4 epochs to go

@@ -55,7 +55,8 @@ def _wait_for_checkpoint(proc: subprocess.Popen, ckpt: Path, epoch: int, timeout
 @pytest.mark.slow  # an uninterrupted training beside one killed twice: about 30 s
 def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_dataset):
     killed, straight = tmp_path / "killed", tmp_path / "straight"
-    args = [*SMALL, "--distill-epochs", "4", "--distill-min-cosine", "-1"]  # a 4-epoch student is kept
+    # Three epochs and three of distillation: a kill after the second of each leaves one to resume.
+    args = [*SMALL, "--epochs", "3", "--distill-epochs", "3", "--distill-min-cosine", "-1"]  # the student is kept
     # The uninterrupted run trains beside the killed one (the test waits on the killed one's checkpoints).
     uninterrupted = subprocess.Popen([sys.executable, "-m", "alignav", "train", "sterling", str(short_dataset), "--out",
                                       str(straight), *args], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -76,7 +77,7 @@ def test_training_resumes_after_sigkill_to_the_same_weights(tmp_path, short_data
     assert {p.name for p in killed.iterdir()} == {"weights.pt", "teacher.pt", "config.json", "metrics.json",
                                                  "lineage.json", "loss.png", "calibration_views.npy"}
     metrics = json.loads((killed / "metrics.json").read_text())
-    assert len(metrics["history"]) == 4 and len(metrics["distillation"]["history"]) == 4
+    assert len(metrics["history"]) == 3 and len(metrics["distillation"]["history"]) == 3
 
     _, err = uninterrupted.communicate(timeout=300)
     assert uninterrupted.returncode == 0, err
